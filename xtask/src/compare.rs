@@ -170,7 +170,13 @@ pub fn quick_cases() -> Result<Vec<Case>> {
 /// The real grooms of `shared/grooms`, with the units stated in the closing notes: Sintel in
 /// centimetres (a bust about 50 cm tall), Ratboy in metres (degenerate stubs dropped),
 /// Curly-Cue in millimetres (strands 61–100 mm).
-pub fn real_cases(grooms: &Path) -> Result<Vec<Case>> {
+///
+/// With `sample = Some(k)` each groom keeps only `k` strands evenly spaced through the file
+/// (see [`sample_strands`]): the paper method costs minutes per hundred strands, so a full
+/// run of every method on all 2,545 strands takes hours, while a sample keeps every method ×
+/// model on every groom within minutes. The case name then says `name[k/total]`.
+pub fn real_cases(grooms: &Path, sample: Option<usize>) -> Result<Vec<Case>> {
+    let load = Load::gravity_down([0.0, 1.0, 0.0], 9.81);
     let read = |rel: &str, units: f64| -> Result<Groom> {
         let path = grooms.join(rel);
         let options = ReadOptions {
@@ -183,24 +189,61 @@ pub fn real_cases(grooms: &Path) -> Result<Vec<Case>> {
         g.widths = None;
         Ok(g)
     };
-    let load = Load::gravity_down([0.0, 1.0, 0.0], 9.81);
+    let named = |name: &str, groom: Groom| -> Case {
+        let total = groom.strand_count();
+        match sample {
+            Some(k) if k < total => Case {
+                name: format!("{name}[{k}/{total}]"),
+                groom: sample_strands(&groom, k),
+                load,
+            },
+            _ => Case {
+                name: name.into(),
+                groom,
+                load,
+            },
+        }
+    };
     Ok(vec![
-        Case {
-            name: "sintel".into(),
-            groom: read("sintel/sintel_hair.tfx", 100.0)?,
-            load,
-        },
-        Case {
-            name: "ratboy".into(),
-            groom: read("ratboy/ratboy_mohawk.tfx", 1.0)?,
-            load,
-        },
-        Case {
-            name: "curlycue".into(),
-            groom: read("curlycue/swatch_frame00.obj", 1000.0)?,
-            load,
-        },
+        named("sintel", read("sintel/sintel_hair.tfx", 100.0)?),
+        named("ratboy", read("ratboy/ratboy_mohawk.tfx", 1.0)?),
+        named("curlycue", read("curlycue/swatch_frame00.obj", 1000.0)?),
     ])
+}
+
+/// The groom reduced to `k` strands (at least 1) evenly spaced through it: strand
+/// `⌊(j + ½) n / k⌋` for `j < k`, so the sample spans the whole file (grooms are usually stored
+/// region by region) and is the same on every machine.
+pub fn sample_strands(groom: &Groom, k: usize) -> Groom {
+    let n = groom.strand_count();
+    let k = k.clamp(1, n.max(1));
+    let mut keep = vec![false; n];
+    for j in 0..k {
+        keep[((2 * j + 1) * n) / (2 * k)] = true;
+    }
+    let drop: Vec<usize> = (0..n).filter(|&s| !keep[s]).collect();
+    let mut sampled = groom.clone();
+    sampled.remove_strands(&drop);
+    sampled
+}
+
+/// The closed-box methods' settings used by a comparison (the adjoint stops at the fast
+/// method's tolerance, so that costs compare like for like).
+#[derive(Debug, Clone, PartialEq)]
+pub struct CompareSettings {
+    /// The paper method's settings; default [`PreloadSettings::paper`].
+    pub paper: PreloadSettings,
+    /// The fast method's settings; default [`PreloadSettings::fast`].
+    pub fast: PreloadSettings,
+}
+
+impl Default for CompareSettings {
+    fn default() -> Self {
+        CompareSettings {
+            paper: PreloadSettings::paper(),
+            fast: PreloadSettings::fast(),
+        }
+    }
 }
 
 /// What a method produced, before the verify.
@@ -220,6 +263,7 @@ fn produce(
     model: ModelKind,
     method: MethodKind,
     backend: &dyn Settle,
+    compare: &CompareSettings,
 ) -> Result<Produced> {
     let material = Material::default();
     let started = Instant::now();
@@ -227,9 +271,9 @@ fn produce(
     let (rest, pinned, settles, linear_solves) = match method {
         MethodKind::Paper | MethodKind::Fast => {
             let settings = if method == MethodKind::Paper {
-                PreloadSettings::paper()
+                &compare.paper
             } else {
-                PreloadSettings::fast()
+                &compare.fast
             };
             debug_assert_eq!(
                 settings.method == Method::Paper,
@@ -239,7 +283,7 @@ fn produce(
                 &case.groom,
                 backend,
                 case.load,
-                &settings,
+                settings,
                 None,
                 &|_| {},
             )?;
@@ -261,7 +305,7 @@ fn produce(
         }
         MethodKind::Adjoint => {
             let settings = AdjointSettings {
-                tolerance: PreloadSettings::default().tolerance,
+                tolerance: compare.fast.tolerance,
                 ..AdjointSettings::default()
             };
             let r = preload_baseline::adjoint(&case.groom, model, material, case.load, &settings)?;
@@ -326,23 +370,43 @@ fn judge(
 /// Run one method with one model on one case.
 pub fn run(case: &Case, model: ModelKind, method: MethodKind) -> Result<Row> {
     let backend = settle_backend(model, Material::default(), NewtonSettings::default());
-    let produced = produce(case, model, method, backend.as_ref())?;
+    let produced = produce(
+        case,
+        model,
+        method,
+        backend.as_ref(),
+        &CompareSettings::default(),
+    )?;
     judge(case, model, method, backend.as_ref(), &produced)
 }
 
-/// Every method × model on `cases`. The `inverse` and `inv-pos` rows share one inverse
-/// statics run (same cost columns), verified two ways.
-pub fn run_all(cases: &[Case], progress: &dyn Fn(&Row)) -> Result<Vec<Row>> {
+/// Both rod models, in table order.
+pub const MODELS: [ModelKind; 2] = [ModelKind::Der, ModelKind::MassSpring];
+
+/// Every method × model of `models` on `cases`. The `inverse` and `inv-pos` rows share one
+/// inverse statics run (same cost columns), verified two ways.
+pub fn run_all(cases: &[Case], models: &[ModelKind], progress: &dyn Fn(&Row)) -> Result<Vec<Row>> {
+    run_all_with(cases, models, &CompareSettings::default(), progress)
+}
+
+/// [`run_all`] with other closed-box settings.
+pub fn run_all_with(
+    cases: &[Case],
+    models: &[ModelKind],
+    settings: &CompareSettings,
+    progress: &dyn Fn(&Row),
+) -> Result<Vec<Row>> {
     let mut rows = Vec::new();
     for case in cases {
-        for model in [ModelKind::Der, ModelKind::MassSpring] {
+        for &model in models {
             let backend = settle_backend(model, Material::default(), NewtonSettings::default());
             let mut inverse: Option<Produced> = None;
             for method in MethodKind::ALL {
                 let context = || format!("{} / {} / {}", case.name, model.label(), method.label());
                 let produced = match (method, inverse.take()) {
                     (MethodKind::InversePositions, Some(p)) => p,
-                    _ => produce(case, model, method, backend.as_ref()).with_context(context)?,
+                    _ => produce(case, model, method, backend.as_ref(), settings)
+                        .with_context(context)?,
                 };
                 let row = judge(case, model, method, backend.as_ref(), &produced)
                     .with_context(context)?;

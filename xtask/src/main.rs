@@ -1,6 +1,7 @@
 //! `cargo xtask`: workspace tasks.
 //!
-//! - `cargo xtask compare [--quick] [--json] [--markdown FILE]`: method × model comparison table.
+//! - `cargo xtask compare [--quick] [--sample K] [--json] [--markdown FILE]`: method × model
+//!   comparison table.
 //! - `cargo xtask snapshots`: the insta snapshot suite (with `cargo insta test` when installed).
 
 use anyhow::{Context, Result, bail};
@@ -31,6 +32,13 @@ enum Task {
         /// Folder of the real grooms.
         #[arg(long, default_value = "../shared/grooms")]
         grooms: PathBuf,
+        /// Strands per real groom, evenly spaced through the file (0: every strand; the paper
+        /// method then takes hours).
+        #[arg(long, default_value_t = 16, value_name = "K")]
+        sample: usize,
+        /// Rod models to run (`der`, `mass-spring`; repeat or separate by commas; default both).
+        #[arg(long = "model", value_name = "MODEL", value_delimiter = ',')]
+        models: Vec<String>,
     },
     /// Run the insta snapshot suite (`cargo insta test` when installed, else `cargo test`).
     Snapshots {
@@ -47,12 +55,32 @@ fn main() -> Result<()> {
             json,
             markdown,
             grooms,
+            sample,
+            models,
         } => {
+            let models = if models.is_empty() {
+                xtask::compare::MODELS.to_vec()
+            } else {
+                models
+                    .iter()
+                    .map(|m| {
+                        xtask::compare::MODELS
+                            .into_iter()
+                            .find(|k| k.label() == m)
+                            .with_context(|| {
+                                format!("unknown model `{m}` (expected der or mass-spring)")
+                            })
+                    })
+                    .collect::<Result<Vec<_>>>()?
+            };
             let mut cases = xtask::compare::quick_cases()?;
             if !quick {
-                cases.extend(xtask::compare::real_cases(&grooms)?);
+                cases.extend(xtask::compare::real_cases(
+                    &grooms,
+                    (sample > 0).then_some(sample),
+                )?);
             }
-            let rows = xtask::compare::run_all(&cases, &|row| {
+            let rows = xtask::compare::run_all(&cases, &models, &|row| {
                 if !json {
                     eprintln!(
                         "  {} / {} / {}: {:.1} s",
