@@ -150,7 +150,21 @@ impl<'a> StrandRun<'a> {
             clamp: self.clamp,
             pins: &pins,
         };
-        let settled = ctx.settle.settle_strand(&problem, self.warm.as_ref())?;
+        // At full load every settle starts from the groom, as `verify` (and a simulation) does:
+        // a rest shape is accepted only if the groom settles back onto itself, not merely if
+        // the chain of warm starts found an equilibrium near it (an upright strand above the
+        // buckling load can have several).
+        let from_goal;
+        let warm = if t >= ctx.steps() {
+            from_goal = StrandState {
+                positions: self.goal.to_vec(),
+                internal: Vec::new(),
+            };
+            Some(&from_goal)
+        } else {
+            self.warm.as_ref()
+        };
+        let settled = ctx.settle.settle_strand(&problem, warm)?;
         self.settle_calls += 1;
         self.newton_iterations += u64::from(settled.report.newton_iterations);
         self.factorizations += u64::from(settled.report.factorizations);
@@ -350,10 +364,18 @@ impl<'a> StrandRun<'a> {
                     }
                 }
             }
-            match self.damped_attempt(ctx, t, tolerance)? {
-                Attempt::Converged => return Ok(()),
-                Attempt::Failed(reason) => {
-                    self.inner_failures.record(reason);
+            // `None`: the accelerated method goes straight to the pin search.
+            let damped = if accelerated && !ctx.settings.fast.damped_fallback {
+                None
+            } else {
+                Some(self.damped_attempt(ctx, t, tolerance)?)
+            };
+            match damped {
+                Some(Attempt::Converged) => return Ok(()),
+                Some(Attempt::Failed(_)) | None => {
+                    if let Some(Attempt::Failed(reason)) = damped {
+                        self.inner_failures.record(reason);
+                    }
                     let held = self.held_prefix(t);
                     if held + 1 >= self.vertex_count() {
                         // Every free vertex is pinned and the settle still fails.

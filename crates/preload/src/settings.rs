@@ -118,6 +118,10 @@ pub struct FastSettings {
     /// Extrapolate the rest shape linearly from the last two accepted ramp steps before a new
     /// one (a secant predictor). Default true.
     pub predictor: bool,
+    /// When the accelerated loop fails at the paper's resolution (a ramp step of one paper
+    /// step), try the paper's damped loop (up to `max_inner_iterations` settles) before the
+    /// fail-safe pin search. Default true.
+    pub damped_fallback: bool,
 }
 
 impl Default for FastSettings {
@@ -129,6 +133,7 @@ impl Default for FastSettings {
             intermediate_tolerance: 1e-3,
             max_iterations: 40,
             predictor: true,
+            damped_fallback: true,
         }
     }
 }

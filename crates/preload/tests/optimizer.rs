@@ -345,13 +345,13 @@ fn map_holds_vertices_and_they_compensate_their_fraction() {
 }
 
 #[test]
-fn settles_are_warm_started_from_the_strands_previous_state() {
+fn settles_are_warm_started_from_the_strands_previous_state_and_from_the_groom_at_full_load() {
     let groom = groom_of(&[
         horizontal([0.0; 3], 6, 0.1),
         wavy([0.0, 0.0, 1.0], 6, 0.1, 0.5),
     ]);
     for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
-        let check = WarmCheck::new(BendBox::new(0.004, 0.0));
+        let check = WarmCheck::new(BendBox::new(0.004, 0.0), &groom);
         let result = run(&groom, &check, &settings, None);
         assert_eq!(
             check.cold.load(Ordering::Relaxed),
@@ -360,6 +360,9 @@ fn settles_are_warm_started_from_the_strands_previous_state() {
             settings.method
         );
         assert_eq!(check.foreign.load(Ordering::Relaxed), 0);
+        // Full load: every settle starts from the groom, as verify does.
+        assert_eq!(check.full_load_not_from_goal.load(Ordering::Relaxed), 0);
+        assert!(check.from_goal.load(Ordering::Relaxed) >= 2);
         assert!(result.report.totals.settle_calls > 2);
     }
 }

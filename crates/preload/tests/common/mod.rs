@@ -322,21 +322,30 @@ pub fn groom_of(strands: &[Vec<V3>]) -> Groom {
     )
 }
 
-/// Wraps a box and counts settles that were not warm-started, and warm starts that were not a
-/// state this box returned for the same strand.
+/// Wraps a box and counts settles that were not warm-started, warm starts that were neither a
+/// state this box returned for the same strand nor the strand's goal, and full-load settles that
+/// did not start from the goal (the optimizer must start those from the groom, as `verify` does).
 pub struct WarmCheck<S> {
     pub inner: S,
+    pub goals: Vec<Vec<V3>>,
     pub cold: AtomicU64,
     pub foreign: AtomicU64,
+    pub from_goal: AtomicU64,
+    pub full_load_not_from_goal: AtomicU64,
     pub returned: std::sync::Mutex<Vec<(usize, Vec<V3>)>>,
 }
 
 impl<S> WarmCheck<S> {
-    pub fn new(inner: S) -> WarmCheck<S> {
+    pub fn new(inner: S, goal: &Groom) -> WarmCheck<S> {
         WarmCheck {
             inner,
+            goals: (0..goal.strand_count())
+                .map(|s| goal.strand_points(s).to_vec())
+                .collect(),
             cold: AtomicU64::new(0),
             foreign: AtomicU64::new(0),
+            from_goal: AtomicU64::new(0),
+            full_load_not_from_goal: AtomicU64::new(0),
             returned: std::sync::Mutex::new(Vec::new()),
         }
     }
@@ -352,9 +361,17 @@ impl<S: Settle> Settle for WarmCheck<S> {
         problem: &StrandProblem<'_>,
         warm: Option<&StrandState>,
     ) -> Result<StrandSettled, SettleError> {
+        let goal = &self.goals[problem.strand];
+        let starts_at_goal = warm.is_some_and(|w| w.positions == *goal);
+        if problem.load.factor == 1.0 && !starts_at_goal {
+            self.full_load_not_from_goal.fetch_add(1, Ordering::Relaxed);
+        }
         match warm {
             None => {
                 self.cold.fetch_add(1, Ordering::Relaxed);
+            }
+            Some(_) if starts_at_goal => {
+                self.from_goal.fetch_add(1, Ordering::Relaxed);
             }
             Some(w) => {
                 let returned = self.returned.lock().unwrap();
