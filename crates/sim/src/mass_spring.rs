@@ -1,96 +1,136 @@
 //! Mass-spring rod model after Selle, Lentine and Fedkiw 2008 ("A mass spring model for hair
-//! simulation"): positions only, with edge springs `(i, i+1)`, bending springs `(i-1, i+1)` and
-//! torsion springs `(i-1, i+2)`, every rest length taken from the rest positions; where the
-//! rest shape is straight, the bending element is an altitude spring (Selle et al.'s other
-//! spring type) on the same vertex triple, because a length spring has no linear stiffness
-//! there (see *Limits*).
+//! simulation"): positions only, with edge springs `(i, i+1)` and torsion springs `(i-1, i+2)`
+//! whose rest lengths come from the rest positions, and — departing from Selle et al.'s
+//! `(i-1, i+1)` bending springs, see *Why directional* — one signed, directional bending
+//! element per hinge, a *minimal-rotation direction spring*, whose rest directions also come
+//! from the rest positions.
 //!
 //! # Energy
 //!
-//! A length spring stores `½ k (l - l̄)²`, `l` its current length and `l̄` its rest length. An
-//! [`AltitudeSpring`] stores `½ k (s - s̄)² / (s + 3 s̄)` with `s` the squared distance of the
-//! middle vertex from the line through its neighbours.
+//! * A length spring stores `½ k (l - l̄)²`, `l` its current length and `l̄` its rest length.
+//! * A [`DirectionSpring`] at the interior hinge vertex `i` (between edges `i-1` and `i`),
+//!   with the current unit edge directions `d_{i-1}`, `d_i` and the rest ones `d̄_{i-1}`,
+//!   `d̄_i`, measures the deviation
 //!
-//! # Stiffnesses (derived from the material where a mapping exists)
+//!   `δ_i = d_i - R(d̄_{i-1} → d_{i-1}) d̄_i`,
+//!
+//!   `R(a → b)` the minimal rotation taking the unit vector `a` to the unit vector `b`
+//!   (Rodrigues: `R v = v + w × v + w × (w × v) / (1 + c)`, `w = a × b`, `c = a · b`; smooth
+//!   for `c > -1`): the rest outgoing direction is carried along with the incoming edge and
+//!   compared with the current outgoing one. `δ_i = 0` exactly when the hinge has its rest
+//!   turn, in magnitude *and* direction; for a deviation by the angle `φ`,
+//!   `|δ_i| = 2 sin(φ/2)`. The energy is
+//!
+//!   `E_i = ½ k_i g(|δ_i|²)`, `g(s) = s / (1 - s/4)`, i.e. `E_i = ½ k_i (2 tan(φ/2))²`,
+//!
+//!   `½ k_i φ²` to leading order (so `½ k_i |δ_i|²` near rest). The profile `g` makes the
+//!   energy convex in `φ` up to a full reversal, as the DER's `2 tan(θ/2)` curvature is: the
+//!   plain `|δ|² = 4 sin²(φ/2)` saturates and turns concave beyond 90°, which let a Newton step
+//!   from a far-off start (a pin jumping a tip by several segments) sink into a buckled,
+//!   half-stretched state it could not leave. Stencil `x_{i-1}, x_i, x_{i+1}`.
+//! * The clamp's [`RootDirectionSpring`]: the clamp tangent is a fixed ghost edge that does not
+//!   move, so the minimal rotation is the identity and `δ_0 = d_0 - d̄_0`, `E_0 = ½ k_0
+//!   g(|δ_0|²)`. It holds the first edge's direction fully (both angles, including the azimuth
+//!   of a root bent at rest), so no clamp frame springs are needed.
+//!
+//! `δ` is evaluated without the cancellation of subtracting nearly equal unit vectors (see
+//! `unit_difference`), so the energy is accurate to rounding relative to itself even for the
+//! tiny turns of near-straight hair, which the Newton line search relies on.
+//!
+//! Gradients and Hessians are exact (hand-derived through the edge vectors, checked against
+//! central differences in the tests); with `project`, every element Hessian is clamped to its
+//! closest positive semi-definite matrix.
+//!
+//! # Stiffnesses (derived from the material)
 //!
 //! * **Edge** `(i, i+1)`: `k = EA / l̄`, so `½ k (l - l̄)² = ½ EA (l/l̄ - 1)² l̄`, exactly the DER
 //!   stretching energy.
-//! * **Bending** `(i-1, i+1)` around hinge vertex `i`: rotating the tail about `x_i` by a small
-//!   angle `δθ` changes the spring length by `Λ δθ` with the *lever*
-//!   `Λ = |(X_{i+1} - X_i) × d̂|` (`d̂` the unit spring direction at rest; the maximum over
-//!   rotation axes, reached for a rotation in the osculating plane, where
-//!   `Λ = a b sin θ̄ / l̄` for segment lengths `a, b` and rest turning angle `θ̄`). Matching the
-//!   discrete elastica energy `½ (EI/ℓ) δθ²` (`ℓ = (a + b)/2`, the Voronoi length) to leading
-//!   order gives `k_b = EI / (ℓ Λ²)`, of the form `c EI / ℓ³` with `c = (ℓ/Λ)²`.
-//! * **Altitude** on `(i-1, i, i+1)` where the rest lever is below the floor
-//!   `ℓ sin(κ_ref ℓ / 2)` (a straight run; `κ_ref` the *reference curvature*,
-//!   [`DEFAULT_REFERENCE_CURVATURE`] = 20 m⁻¹): the altitude of a bend by `θ` is
-//!   `h = a b sin θ / |chord| ≈ a b θ / (a + b)`, so `½ k h² = ½ (EI/ℓ) θ²` gives
-//!   `k = EI (a + b)² / (ℓ a² b²)` (`8 EI / l̄³` for equal segments).
-//! * **Torsion** `(i-1, i+2)` over the middle edge `(i, i+1)`: for a non-planar rest shape the
-//!   spring length changes with the dihedral angle `φ` about the middle edge at the lever
-//!   `Λ_φ = |ê · ((X_{i+2} - X_{i+1}) × d̂)|`; matching `½ (GJ/ℓ_t) δφ²` (`ℓ_t` the middle edge
-//!   rest length) gives `k_t = GJ / (ℓ_t Λ_φ²)`. The same spring also changes length when the
-//!   chain bends at either inner vertex, so the lever used is the largest over all hinge
-//!   rotations at the two inner vertices, `Λ_t = max(|(X_{i+2} - X_i) × d̂|,
+//! * **Bending** at hinge `i`: `k_i = EI / ℓ_i` with the Voronoi length
+//!   `ℓ_i = (l̄_{i-1} + l̄_i)/2`, so that for small deviations `E_i ≈ ½ (EI/ℓ_i) φ²`: the discrete
+//!   elastica. On a straight rest shape it is exactly the DER bending energy of a planar bend
+//!   (`½ (EI/ℓ) (2 tan(θ/2))²`); on a bent one DER takes the difference of the `2 tan(θ/2)`
+//!   curvatures where this takes `2 tan` of the deviation angle, equal to leading order. `EI`
+//!   from the radius at vertex `i`.
+//! * **Root**: `k_0 = 2 EI / l̄₀`, the hinge counted over **half** a segment, which makes the
+//!   clamp second order (see `shared/reference/README.md`).
+//! * **Torsion** `(i-1, i+2)` over the middle edge `(i, i+1)` (Selle et al.'s springs, kept as
+//!   they are): for a non-planar rest shape the spring length changes with the dihedral angle
+//!   `φ` about the middle edge at the lever `Λ_φ = |ê · ((X_{i+2} - X_{i+1}) × d̂)|` (`d̂` the
+//!   unit spring direction at rest, `ê` the middle edge's); matching `½ (GJ/ℓ_t) δφ²` (`ℓ_t`
+//!   the middle edge rest length) gives `k_t = GJ / (ℓ_t Λ_φ²)`. The same spring also changes
+//!   length when the chain bends at either inner vertex, so the lever used is the largest over
+//!   all hinge rotations at the two inner vertices, `Λ_t = max(|(X_{i+2} - X_i) × d̂|,
 //!   |(X_{i+2} - X_{i+1}) × d̂|) ≥ Λ_φ`: then no hinge rotation of unit angle costs more than
 //!   `GJ/ℓ_t` from this spring. For a helix whose dihedral lever dominates this is the exact
 //!   mapping; for a planar curl it adds at most `GJ/ℓ_t` (≈ 0.74 EI/ℓ for hair) to the bending
 //!   stiffness. Torsion springs whose lever is below the floor `ℓ_t sin(κ_ref ℓ_t / 2)` (a
-//!   straight run) are left out: collinear with the chain, they would only add a stiff quartic
-//!   term.
+//!   straight run; `κ_ref` the *reference curvature*, [`DEFAULT_REFERENCE_CURVATURE`] =
+//!   20 m⁻¹) are left out: collinear with the chain, they would only add a stiff quartic term.
 //!
-//! # Limits of the mapping (what a positions-only chain cannot do)
+//! # Why directional
 //!
-//! * A length spring across a straight run changes length only to second order in a
-//!   transverse displacement: `(i-1, i+1)` springs would give a straight strand a quartic,
-//!   not quadratic, bending energy. Hence the altitude springs there.
-//! * Both bending elements see only the *magnitude* of the bend at a vertex, not its
-//!   direction: a vertex bent at rest and straightened sits on a small energy bump (it would
-//!   re-bend in any direction). Far from its rest altitude an altitude spring behaves as for a
-//!   straight rest (`½ k s`); near it, only the radial stiffness is matched (the azimuth of
-//!   the bend about the chord is free). A rest altitude below `1e-12 ℓ` is rounding and counts
-//!   as straight.
-//! * There is no torsional stiffness about a straight run (nothing to twist): a curl after a
-//!   straight run can spin about it.
-//! * The material-frame twist of DER has no counterpart; `GJ` enters only through the torsion
-//!   and frame springs.
+//! A rest shape must be able to hold a loaded goal: the closed-box preload and the inverse
+//! statics both look for rest positions that make the goal an equilibrium under gravity. A
+//! length spring `(i-1, i+1)` pulls along its own goal direction whatever its rest length, so
+//! across a near-straight goal vertex it acts along the chain and cannot carry a transverse
+//! load; a bend measured by its magnitude only (an altitude spring, or an isotropic root hinge)
+//! has zero force where the goal is straight, whatever its rest value, because the measure is
+//! quadratic in the displacement there. The goal's first edge is always on the clamp line (the
+//! clamp tangent is the goal's first segment), so with those elements the moment of the weight
+//! about the root could never be balanced. A direction spring's force at the goal is
+//! `k (d - R d̄)` projected: linear in the rest direction, of either sign, in any direction, so
+//! every goal is the equilibrium of some rest shape. It also holds the direction of a bend, so
+//! the chain keeps the bending stiffness about straight runs that the old elements lacked (a
+//! kink after a straight run no longer swings freely about it).
 //!
-//! On a straight rest shape the model is therefore a discrete elastica and matches the DER
-//! closely (cantilever tips within 2e-4 L of the elastica at 100 segments); on curly rest
-//! shapes it differs from DER by the torsion-spring approximations above.
+//! # Limits (what a positions-only chain does not do)
+//!
+//! * The comparison frame is world-anchored: the rest outgoing direction is carried by the
+//!   minimal rotation from the rest incoming edge, not by a material frame. Minimal rotations do
+//!   not compose to rotations of the whole chain, so the energy is **not invariant under a
+//!   rigid rotation of the strand** (it is invariant under translations, and under rotating
+//!   the rest shape together with the strand). That is acceptable here because the root is
+//!   clamped: the strand cannot rotate rigidly.
+//! * Twisting a bent section about its upstream edge moves `d_i` away from `R d̄_i` and costs
+//!   bending energy (`≈ EI/ℓ` per radian² times `sin²` of the rest turn), which stands in for a
+//!   torsional stiffness of the same order; there is no material-frame twist. `GJ` enters only
+//!   through the torsion springs, so on a straight rest shape the twist of DER has no
+//!   counterpart at all.
+//! * The element is singular where an edge has turned by 180° from its rest direction relative
+//!   to its upstream edge (`c = -1`); the rest shape is at `c = 1`, and settles under gravity
+//!   stay far from it.
+//!
+//! On a straight rest shape the model is a discrete elastica and matches the DER closely
+//! (cantilever tips within 2e-4 L of the elastica at 100 segments); on curly rest shapes it
+//! differs from DER by the torsion-spring approximation and the twist above.
 //!
 //! # Clamp
 //!
-//! Vertex 0 is clamped ([`RodModel::clamped_dofs`]). The root tangent is held by a ghost vertex
-//! one segment behind the root, `g = x_0 - l̄₀ t` (`t` the clamp tangent), moving with the root,
-//! and a [`RootHinge`]: an altitude spring on `(g, x_0, x_1)`, exactly isotropic about `t`, with
-//! the hinge counted over **half** a segment (`2 EI / l̄₀` per squared radian), which makes the
-//! clamp second order (see `shared/reference/README.md`). Because that hinge sees only the
-//! angle between `t` and the first edge, *frame springs* hold the spin of a bent root: when the
-//! rest first edge leaves `t` by more than the reference curvature allows, a ghost pulls vertex
-//! 1 along its azimuth about `t` (stiffness `GJ / (ℓ r₁²)`, `r₁` its distance from the axis,
-//! `ℓ = l̄₀/2`); when the rest shape bends at vertex 1, another pulls vertex 2 along its azimuth
-//! about the first edge. Their ghosts are fixed in the clamp frame, at the same offsets from
-//! the root as in the rest configuration.
+//! Vertex 0 is clamped ([`RodModel::clamped_dofs`]); the root tangent by the
+//! [`RootDirectionSpring`] above. The rest shape is placed on the clamp root as it is (the rest
+//! first edge may leave the clamp tangent: a root bent at rest keeps that bend).
 //!
 //! # Mass
 //!
 //! Lumped: every vertex gets half the mass `ρ π r_e² l̄_e` of each adjacent edge, with
 //! `r_e² = (r_a² + r_b²)/2` from the per-vertex radii.
 
+use nalgebra::{Matrix3, SMatrix, Vector3};
+
 use crate::band::Band;
 use crate::material::Material;
 use crate::model::{ClampSi, ModelError, RodModel};
 
-/// Default reference curvature, 1/m (a 5 cm bend radius): rest bends below it count as straight
-/// (altitude springs, no torsion springs, no frame springs); see the module documentation.
+type V3 = Vector3<f64>;
+type M3 = Matrix3<f64>;
+
+/// Default reference curvature, 1/m (a 5 cm bend radius): torsion springs whose rest lever is
+/// below that of a bend of this curvature (a straight run) are left out; see the module
+/// documentation.
 pub const DEFAULT_REFERENCE_CURVATURE: f64 = 20.0;
 
-const SNAP: f64 = 1e-12;
-
-/// The mass-spring rod model (Selle et al. 2008). See the [module documentation](self) for the
-/// energy, the stiffness mapping and its limits.
+/// The mass-spring rod model (Selle et al. 2008, with directional bending). See the
+/// [module documentation](self) for the energy, the stiffness mapping and its limits.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct MassSpring {
     material: Material,
@@ -102,13 +142,8 @@ pub struct MassSpring {
 pub enum SpringKind {
     /// Edge spring `(i, i+1)`: stretching.
     Edge,
-    /// Bending spring `(i-1, i+1)`.
-    Bending,
     /// Torsion spring `(i-1, i+2)`.
     Torsion,
-    /// Ghost-to-vertex spring holding the azimuth of a bent root (vertex 1 about the clamp
-    /// tangent, vertex 2 about the first edge).
-    ClampFrame,
 }
 
 /// A spring between two strand vertices.
@@ -126,107 +161,59 @@ pub struct Spring {
     pub stiffness: f64,
 }
 
-/// An altitude spring on the vertex triple `(i-1, i, i+1)` of a straight run: with the squared
-/// distance `s` of `x_i` from the line through `x_{i-1}` and `x_{i+1}` and its rest value `s̄`,
-/// it stores `½ k (s - s̄)² / (s + 3 s̄)`, which is smooth (a function of `s`, itself smooth),
-/// has its minimum at the rest shape with the radial stiffness `k` there, and becomes `½ k s`
-/// once `s ≫ s̄`. A rest altitude below `1e-12 ℓ` counts as zero (see `prepare`).
+/// The minimal-rotation direction spring at the interior hinge vertex `i` (between edges `i-1`
+/// and `i`): `½ k |d_i - R(d̄_{i-1} → d_{i-1}) d̄_i|²`; see the module documentation.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AltitudeSpring {
-    /// The middle vertex `i`.
+pub struct DirectionSpring {
+    /// The hinge vertex `i` (`1 ≤ i ≤ n - 2`).
     pub vertex: usize,
-    /// Rest squared altitude `s̄`, m².
-    pub rest_altitude_squared: f64,
-    /// Stiffness `k`, N/m.
+    /// Rest unit direction `d̄_{i-1}` of the incoming edge.
+    pub rest_incoming: [f64; 3],
+    /// Rest unit direction `d̄_i` of the outgoing edge.
+    pub rest_outgoing: [f64; 3],
+    /// The rest turn `d̄_i - d̄_{i-1}`, computed without cancellation (see the module docs).
+    pub rest_turn: [f64; 3],
+    /// Stiffness `k = EI / ℓ`, N·m (J per unit squared direction change).
     pub stiffness: f64,
 }
 
-/// The clamp's root hinge: an altitude spring (see [`AltitudeSpring`]) on the triple
-/// `(g, x_0, x_1)` with the ghost vertex `g = x_0 + ghost_offset` one segment behind the root
-/// along the clamp tangent, its stiffness matched to a hinge over half a segment.
+/// The clamp's direction spring on the first edge: `½ k |d_0 - d̄_0|²` (the clamp tangent is a
+/// fixed ghost edge, so the minimal rotation is the identity).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct RootHinge {
-    /// `g - x_0 = -l̄₀ t`, m.
-    pub ghost_offset: [f64; 3],
-    /// Rest squared altitude of `x_0` from the line `(g, x_1)`, m².
-    pub rest_altitude_squared: f64,
-    /// Stiffness `k`, N/m.
+pub struct RootDirectionSpring {
+    /// Rest unit direction `d̄_0` of the first edge.
+    pub rest_direction: [f64; 3],
+    /// Rest first edge vector `X_1 - X_0`, m.
+    pub rest_edge: [f64; 3],
+    /// Stiffness `k = 2 EI / l̄₀` (a hinge over half a segment), N·m.
     pub stiffness: f64,
 }
 
-impl RootHinge {
+impl RootDirectionSpring {
     /// Its energy at the DOF vector `q`, J.
     pub fn energy(&self, q: &[f64]) -> f64 {
-        self.eval(q, None, None)
-    }
-
-    /// Energy, and with `grad` its gradient in `(x_0, x_1)` (6 entries), with `hess` its
-    /// Hessian (6×6 row-major).
-    fn eval(&self, q: &[f64], grad: Option<&mut [f64; 6]>, hess: Option<&mut [f64; 36]>) -> f64 {
-        let x0 = vertex(q, 0);
-        let x1 = vertex(q, 1);
-        let g = add(x0, self.ghost_offset);
-        let mut h9 = [0.0; 81];
-        let want_hess = hess.is_some();
-        let (s, ds) = altitude_derivatives(g, x0, x1, if want_hess { Some(&mut h9) } else { None });
-        let (e, g1, g2) = altitude_profile(s, self.rest_altitude_squared);
-        let half_k = 0.5 * self.stiffness;
-        // (x_0, x_1) from (g, x_0, x_1): the ghost moves with x_0.
-        let reduce = |a: usize| -> [usize; 2] {
-            match a {
-                0 => [0, 3],
-                _ => [6, 6],
-            }
-        };
-        let mut d6 = [0.0; 6];
-        for c in 0..3 {
-            d6[c] = ds[c] + ds[3 + c];
-            d6[3 + c] = ds[6 + c];
-        }
-        if let Some(grad) = grad {
-            for k in 0..6 {
-                grad[k] = half_k * g1 * d6[k];
-            }
-        }
-        if let Some(hess) = hess {
-            for a in 0..2 {
-                for b in 0..2 {
-                    for i in 0..3 {
-                        for j in 0..3 {
-                            let rows = reduce(a);
-                            let cols = reduce(b);
-                            let mut v = 0.0;
-                            let nr = if a == 0 { 2 } else { 1 };
-                            let nc = if b == 0 { 2 } else { 1 };
-                            for r in &rows[..nr] {
-                                for c in &cols[..nc] {
-                                    v += h9[(r + i) * 9 + c + j];
-                                }
-                            }
-                            let (ri, cj) = (3 * a + i, 3 * b + j);
-                            hess[ri * 6 + cj] = half_k * (g2 * d6[ri] * d6[cj] + g1 * v);
-                        }
-                    }
-                }
-            }
-        }
-        half_k * e
+        let e = vertex(q, 1) - vertex(q, 0);
+        0.5 * self.stiffness
+            * bend_profile(unit_difference(&e, &v3(self.rest_edge)).norm_squared()).0
     }
 }
 
-/// A spring between a fixed ghost point and a strand vertex (the clamp).
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub struct AnchorSpring {
-    /// What it models.
-    pub kind: SpringKind,
-    /// The fixed ghost point in the deformed (clamp) frame, m.
-    pub anchor: [f64; 3],
-    /// The strand vertex.
-    pub vertex: usize,
-    /// Rest length, m.
-    pub rest_length: f64,
-    /// Stiffness, N/m.
-    pub stiffness: f64,
+impl DirectionSpring {
+    /// Its energy at the DOF vector `q`, J.
+    pub fn energy(&self, q: &[f64]) -> f64 {
+        let i = self.vertex;
+        let (xm, xi, xp) = (vertex(q, i - 1), vertex(q, i), vertex(q, i + 1));
+        let (e_in, e_out) = (xi - xm, xp - xi);
+        let b = e_in.normalize();
+        let delta = hinge_deviation(
+            &e_in,
+            &e_out,
+            &v3(self.rest_incoming),
+            &b,
+            &v3(self.rest_turn),
+        );
+        0.5 * self.stiffness * bend_profile(delta.norm_squared()).0
+    }
 }
 
 /// Rest data of one strand for [`MassSpring`].
@@ -234,32 +221,26 @@ pub struct AnchorSpring {
 pub struct MassSpringRest {
     vertices: usize,
     springs: Vec<Spring>,
-    altitudes: Vec<AltitudeSpring>,
-    root_hinge: RootHinge,
-    anchors: Vec<AnchorSpring>,
+    hinges: Vec<DirectionSpring>,
+    root: RootDirectionSpring,
     masses: Vec<f64>,
     rest_dofs: Vec<f64>,
 }
 
 impl MassSpringRest {
-    /// The springs between strand vertices.
+    /// The springs between strand vertices (edge and torsion springs).
     pub fn springs(&self) -> &[Spring] {
         &self.springs
     }
 
-    /// The altitude springs of the straight runs.
-    pub fn altitude_springs(&self) -> &[AltitudeSpring] {
-        &self.altitudes
+    /// The direction springs of the interior hinges, root to tip.
+    pub fn direction_springs(&self) -> &[DirectionSpring] {
+        &self.hinges
     }
 
-    /// The root hinge of the clamp.
-    pub fn root_hinge(&self) -> &RootHinge {
-        &self.root_hinge
-    }
-
-    /// The clamp's frame springs from fixed ghost points.
-    pub fn anchor_springs(&self) -> &[AnchorSpring] {
-        &self.anchors
+    /// The clamp's direction spring on the first edge.
+    pub fn root_spring(&self) -> &RootDirectionSpring {
+        &self.root
     }
 }
 
@@ -273,7 +254,7 @@ impl MassSpring {
     }
 
     /// The same model with another reference curvature (1/m, finite and positive), below which
-    /// a rest bend counts as straight; see the module documentation.
+    /// a rest shape counts as straight for the torsion springs; see the module documentation.
     pub fn with_reference_curvature(self, reference_curvature: f64) -> MassSpring {
         MassSpring {
             reference_curvature,
@@ -299,187 +280,233 @@ impl MassSpring {
 }
 
 #[inline]
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+fn v3(a: [f64; 3]) -> V3 {
+    V3::new(a[0], a[1], a[2])
 }
 
 #[inline]
-fn add(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
+fn vertex(q: &[f64], i: usize) -> V3 {
+    V3::new(q[3 * i], q[3 * i + 1], q[3 * i + 2])
 }
 
 #[inline]
-fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-#[inline]
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-#[inline]
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-#[inline]
-fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
-}
-
-fn is_finite3(a: [f64; 3]) -> bool {
-    a.iter().all(|v| v.is_finite())
-}
-
-#[inline]
-fn vertex(q: &[f64], i: usize) -> [f64; 3] {
-    [q[3 * i], q[3 * i + 1], q[3 * i + 2]]
+fn to_array(v: V3) -> [f64; 3] {
+    [v.x, v.y, v.z]
 }
 
 /// Spring energy `½ k (l - l̄)²` of the vector `d = x_b - x_a`.
 #[inline]
-fn spring_energy(d: [f64; 3], rest_length: f64, k: f64) -> f64 {
-    let s = norm(d) - rest_length;
+fn spring_energy(d: V3, rest_length: f64, k: f64) -> f64 {
+    let s = d.norm() - rest_length;
     0.5 * k * s * s
 }
 
-/// The 3×3 block `K` of a spring's Hessian with respect to `x_b` (`∂²E/∂x_b²`), row-major.
+/// The 3×3 block `K` of a spring's Hessian with respect to `x_b` (`∂²E/∂x_b²`).
 /// `K = k [d̂ d̂ᵀ + (1 - l̄/l)(I - d̂ d̂ᵀ)]`; with `project`, the transverse factor (negative for a
 /// compressed spring) is clamped at zero, which is the closest PSD matrix: the element Hessian
 /// `[[K, -K], [-K, K]]` has the eigenvalues `2 eig(K)` and 0.
 #[inline]
-fn spring_block(d: [f64; 3], rest_length: f64, k: f64, project: bool) -> [f64; 9] {
-    let l = norm(d);
-    let n = scale(d, 1.0 / l);
+fn spring_block(d: V3, rest_length: f64, k: f64, project: bool) -> M3 {
+    let l = d.norm();
+    let n = d / l;
     let mut transverse = 1.0 - rest_length / l;
     if project && transverse < 0.0 {
         transverse = 0.0;
     }
-    let mut m = [0.0; 9];
-    for r in 0..3 {
-        for c in 0..3 {
-            let id = if r == c { 1.0 } else { 0.0 };
-            m[3 * r + c] = k * (n[r] * n[c] + transverse * (id - n[r] * n[c]));
+    let nn = n * n.transpose();
+    (nn + (M3::identity() - nn) * transverse) * k
+}
+
+/// The cross-product matrix `[a]×` (`[a]× x = a × x`).
+#[inline]
+fn skew(a: &V3) -> M3 {
+    M3::new(0.0, -a.z, a.y, a.z, 0.0, -a.x, -a.y, a.x, 0.0)
+}
+
+/// `Σ_m λ_m ∂²u_m/∂e²` for the unit vector `u = e/|e|` (`l = |e|`):
+/// `-[λ uᵀ + u λᵀ + (λ·u)(I - 3 u uᵀ)] / l²`.
+#[inline]
+fn normalisation_curvature(u: &V3, l: f64, lambda: &V3) -> M3 {
+    let lu = lambda.dot(u);
+    let m = lambda * u.transpose()
+        + u * lambda.transpose()
+        + (M3::identity() - u * u.transpose() * 3.0) * lu;
+    m * (-1.0 / (l * l))
+}
+
+/// The rest direction `v` carried by the minimal rotation from `a` to `b`,
+/// `r = v + w × v + w × (w × v)/(1 + c)` (`w = a × b`, `c = a · b`), as a function of the
+/// 3-vector `b`: its Jacobian `∂r/∂b` (and [`carry_curvature`] the Hessian of `λ · r`).
+struct CarriedDirection {
+    jacobian: M3,
+}
+
+fn carry(a: &V3, v: &V3, b: &V3) -> CarriedDirection {
+    let w = a.cross(b);
+    let s = 1.0 / (1.0 + a.dot(b));
+    let wv = w.dot(v);
+    // f = w × (w × v) = w (w·v) - v |w|².
+    let f = w * wv - v * w.norm_squared();
+    let am = skew(a);
+    let jacobian = -skew(v) * am
+        + (w * v.transpose() + M3::identity() * wv - v * w.transpose() * 2.0) * am * s
+        - f * a.transpose() * (s * s);
+    CarriedDirection { jacobian }
+}
+
+/// `∇²_b (λ · r(b))` for the carried direction of [`carry`].
+fn carry_curvature(a: &V3, v: &V3, b: &V3, lambda: &V3) -> M3 {
+    let s = 1.0 / (1.0 + a.dot(b));
+    // λ · (w × v) is linear in b; λ · f = (p·b)(q·b) - (λ·v) bᵀ(|a|² I - a aᵀ) b with
+    // p = λ × a, q = v × a (since λ·w = (λ × a)·b and w·v = (v × a)·b).
+    let p = lambda.cross(a);
+    let q = v.cross(a);
+    let lv = lambda.dot(v);
+    let ata = M3::identity() * a.norm_squared() - a * a.transpose();
+    let g = p.dot(b) * q.dot(b) - lv * b.dot(&(ata * b));
+    let grad_g = p * q.dot(b) + q * p.dot(b) - ata * b * (2.0 * lv);
+    let hess_g = p * q.transpose() + q * p.transpose() - ata * (2.0 * lv);
+    // s g with ∇s = -s² a, ∇²s = 2 s³ a aᵀ.
+    a * a.transpose() * (2.0 * s * s * s * g)
+        - (a * grad_g.transpose() + grad_g * a.transpose()) * (s * s)
+        + hess_g * s
+}
+
+/// The bending measure `g(s) = s / (1 - s/4) = 4s / (4 - s)` of the squared deviation
+/// `s = |δ|² = (2 sin(φ/2))²` (`φ` the deviation angle), and `g'`, `g''`: `g = (2 tan(φ/2))²`,
+/// the DER's measure, `φ²` to leading order; convex in `φ` up to a full reversal (where it is
+/// infinite), unlike `s` itself, which saturates and turns concave beyond 90°.
+#[inline]
+fn bend_profile(s: f64) -> (f64, f64, f64) {
+    let d = 4.0 - s;
+    (4.0 * s / d, 16.0 / (d * d), 32.0 / (d * d * d))
+}
+
+/// `p/|p| - q/|q|` without the cancellation of subtracting two unit vectors:
+/// `(p - q)/|p| + q (|q| - |p|)/(|p| |q|)` with `|q| - |p| = (q - p)·(q + p)/(|q| + |p|)`. For
+/// nearly equal directions the difference of the rounded unit vectors has an absolute error
+/// of `ε`, hence an energy `½ k |δ|²` with a relative error `ε/|δ|`, which for near-straight
+/// hair (turns of 1e-4 to 1e-3) is far above the rounding level the Newton line search
+/// assumes; edge vectors of neighbouring vertices subtract nearly exactly, so this form is
+/// accurate to a few `ε` relative to the difference itself.
+fn unit_difference(p: &V3, q: &V3) -> V3 {
+    let (lp, lq) = (p.norm(), q.norm());
+    let pq = p - q;
+    let shrink = -(pq.dot(&(q + p))) / (lq + lp);
+    pq / lp + q * (shrink / (lp * lq))
+}
+
+/// The deviation `δ = d_i - R(a → b) d̄_i` of a hinge, in the cancellation-free form
+/// `(d_i - b) - R(a → b)(d̄_i - a)` (`R(a → b) a = b`), `a = d̄_{i-1}`, `b = d_{i-1}`: both
+/// turns are differences of nearly equal unit vectors computed by [`unit_difference`].
+fn hinge_deviation(e_in: &V3, e_out: &V3, a: &V3, b: &V3, rest_turn: &V3) -> V3 {
+    unit_difference(e_out, e_in) - minimal_rotation(a, b, rest_turn)
+}
+
+/// `R(a → b) x = x + w × x + w × (w × x)/(1 + c)`, `w = a × b`, `c = a · b`.
+#[inline]
+fn minimal_rotation(a: &V3, b: &V3, x: &V3) -> V3 {
+    let w = a.cross(b);
+    let wx = w.cross(x);
+    x + wx + w.cross(&wx) / (1.0 + a.dot(b))
+}
+
+/// A direction spring's energy, gradient in the edge vectors `(e_in, e_out)` and, with
+/// `want_hessian`, its Hessian (6×6, `e_in` first); without an incoming edge (the root) the
+/// `e_in` parts are zero.
+struct DirectionDerivatives {
+    energy: f64,
+    grad_in: V3,
+    grad_out: V3,
+    hess: SMatrix<f64, 6, 6>,
+}
+
+/// `incoming = (e_in, d̄_{i-1}, d̄_i - d̄_{i-1})`; for the root, `rest` is the rest edge vector
+/// and `v` its direction.
+fn direction_derivatives(
+    incoming: Option<(V3, V3, V3)>,
+    e_out: V3,
+    v: &V3,
+    rest: &V3,
+    k: f64,
+    want_hessian: bool,
+) -> DirectionDerivatives {
+    let l_out = e_out.norm();
+    let u = e_out / l_out;
+    let ju = (M3::identity() - u * u.transpose()) / l_out; // ∂u/∂e_out, symmetric
+    let (delta, jr, b_data) = match incoming {
+        Some((e_in, a, rest_turn)) => {
+            let l_in = e_in.norm();
+            let b = e_in / l_in;
+            let jb = (M3::identity() - b * b.transpose()) / l_in; // ∂b/∂e_in, symmetric
+            let c = carry(&a, v, &b);
+            let delta = hinge_deviation(&e_in, &e_out, &a, &b, &rest_turn);
+            (delta, c.jacobian * jb, Some((a, b, l_in, jb, c.jacobian)))
+        }
+        None => (unit_difference(&e_out, rest), M3::zeros(), None),
+    };
+    let (g, g1, g2) = bend_profile(delta.norm_squared());
+    let energy = 0.5 * k * g;
+    // With s = |δ|²: ∂E/∂e = ½ k g' ∂s/∂e = k g' Jᵀδ, and the Hessian is k g' (JᵀJ + Σ δ_m ∇²δ_m)
+    // + 2 k g'' (Jᵀδ)(Jᵀδ)ᵀ.
+    let s_out = ju * delta;
+    let s_in = -(jr.transpose() * delta);
+    let grad_out = s_out * (k * g1);
+    let grad_in = s_in * (k * g1);
+    let mut hess = SMatrix::<f64, 6, 6>::zeros();
+    if want_hessian {
+        let kg = k * g1;
+        let rank_one = 2.0 * k * g2;
+        let h_oo = (ju * ju + normalisation_curvature(&u, l_out, &delta)) * kg
+            + s_out * s_out.transpose() * rank_one;
+        hess.fixed_view_mut::<3, 3>(3, 3).copy_from(&h_oo);
+        if let Some((a, b, l_in, jb, jr_b)) = b_data {
+            let mu = jr_b.transpose() * delta;
+            let second = jb * carry_curvature(&a, v, &b, &delta) * jb
+                + normalisation_curvature(&b, l_in, &mu);
+            let h_ii = (jr.transpose() * jr - second) * kg + s_in * s_in.transpose() * rank_one;
+            let h_io = -(jr.transpose() * ju) * kg + s_in * s_out.transpose() * rank_one;
+            hess.fixed_view_mut::<3, 3>(0, 0).copy_from(&h_ii);
+            hess.fixed_view_mut::<3, 3>(0, 3).copy_from(&h_io);
+            hess.fixed_view_mut::<3, 3>(3, 0)
+                .copy_from(&h_io.transpose());
         }
     }
-    m
-}
-
-/// Squared distance of the point `u` (relative to the line's start) from the line along `c`:
-/// `s = |u × c|² / |c|²` (equal to `|u|² - (u·c)²/|c|²`, but without its cancellation: for a
-/// straight triple the difference form leaves a rounding residue of `ε |u|²`, the cross form
-/// one of `ε² |u|²`).
-#[inline]
-fn altitude_squared(u: [f64; 3], c: [f64; 3]) -> f64 {
-    let x = cross(u, c);
-    dot(x, x) / dot(c, c)
-}
-
-/// The altitude profile `g(s) = (s - r)² / (s + 3r)` and its first two derivatives in `s`
-/// (for `r = 0`: `g = s`). The `3r` makes the stiffness near rest, `d²(½ k g)/dh² = k` at
-/// `h² = r`, equal to the far-field one (`½ k s` for `s ≫ r`).
-#[inline]
-fn altitude_profile(s: f64, r: f64) -> (f64, f64, f64) {
-    if r == 0.0 {
-        return (s, 1.0, 0.0);
+    DirectionDerivatives {
+        energy,
+        grad_in,
+        grad_out,
+        hess,
     }
-    let den = s + 3.0 * r;
-    let g = (s - r) * (s - r) / den;
-    let g1 = (s - r) * (s + 7.0 * r) / (den * den);
-    let g2 = 32.0 * r * r / (den * den * den);
-    (g, g1, g2)
-}
-
-/// `s` of the vertex triple `(x_m, x_i, x_p)`, its gradient (9, in the order m, i, p) and, with
-/// `hess`, its Hessian (9×9 row-major).
-fn altitude_derivatives(
-    xm: [f64; 3],
-    xi: [f64; 3],
-    xp: [f64; 3],
-    hess: Option<&mut [f64; 81]>,
-) -> (f64, [f64; 9]) {
-    let u = sub(xi, xm);
-    let c = sub(xp, xm);
-    let p = dot(u, c);
-    let w = dot(c, c);
-    let s = altitude_squared(u, c);
-    let r = p / w;
-    let ds_du = sub(scale(u, 2.0), scale(c, 2.0 * r));
-    let ds_dc = add(scale(u, -2.0 * r), scale(c, 2.0 * r * r));
-    let mut grad = [0.0; 9];
-    for k in 0..3 {
-        grad[k] = -ds_du[k] - ds_dc[k];
-        grad[3 + k] = ds_du[k];
-        grad[6 + k] = ds_dc[k];
-    }
-    if let Some(h) = hess {
-        // Second derivatives in (u, c): A = ∂²s/∂u², B = ∂²s/∂u∂c (rows u), C = ∂²s/∂c².
-        let mut a = [[0.0; 3]; 3];
-        let mut b = [[0.0; 3]; 3];
-        let mut cc = [[0.0; 3]; 3];
-        for i in 0..3 {
-            for j in 0..3 {
-                let id = if i == j { 1.0 } else { 0.0 };
-                a[i][j] = 2.0 * id - 2.0 * c[i] * c[j] / w;
-                b[i][j] = -2.0 * (c[i] * u[j] / w + r * id - 2.0 * r * c[i] * c[j] / w);
-                cc[i][j] = -2.0 * u[i] * u[j] / w
-                    + 4.0 * r * (u[i] * c[j] + c[i] * u[j]) / w
-                    + 2.0 * r * r * id
-                    - 8.0 * r * r * c[i] * c[j] / w;
-            }
-        }
-        let mut put = |bi: usize, bj: usize, blk: &dyn Fn(usize, usize) -> f64| {
-            for i in 0..3 {
-                for j in 0..3 {
-                    let v = blk(i, j);
-                    h[(3 * bi + i) * 9 + 3 * bj + j] = v;
-                    h[(3 * bj + j) * 9 + 3 * bi + i] = v;
-                }
-            }
-        };
-        put(0, 0, &|i, j| a[i][j] + b[i][j] + b[j][i] + cc[i][j]);
-        put(0, 1, &|i, j| -(a[i][j] + b[j][i]));
-        put(0, 2, &|i, j| -(b[i][j] + cc[i][j]));
-        put(1, 1, &|i, j| a[i][j]);
-        put(1, 2, &|i, j| b[i][j]);
-        put(2, 2, &|i, j| cc[i][j]);
-    }
-    (s, grad)
 }
 
 /// The closest positive semi-definite matrix: eigenvalues clamped at zero.
 macro_rules! project_psd_fn {
     ($name:ident, $n:literal) => {
-        fn $name(m: nalgebra::SMatrix<f64, $n, $n>) -> nalgebra::SMatrix<f64, $n, $n> {
+        fn $name(m: SMatrix<f64, $n, $n>) -> SMatrix<f64, $n, $n> {
             let eig = m.symmetric_eigen();
             if eig.eigenvalues.iter().all(|&l| l >= 0.0) {
                 return m;
             }
             let clamped = eig.eigenvalues.map(|l| l.max(0.0));
             eig.eigenvectors
-                * nalgebra::SMatrix::<f64, $n, $n>::from_diagonal(&clamped)
+                * SMatrix::<f64, $n, $n>::from_diagonal(&clamped)
                 * eig.eigenvectors.transpose()
         }
     };
 }
-project_psd_fn!(project_psd6, 6);
+project_psd_fn!(project_psd3, 3);
 project_psd_fn!(project_psd9, 9);
 
-impl AltitudeSpring {
-    fn points(&self, q: &[f64]) -> ([f64; 3], [f64; 3], [f64; 3]) {
-        let v = self.vertex;
-        (vertex(q, v - 1), vertex(q, v), vertex(q, v + 1))
-    }
-
-    fn energy(&self, q: &[f64]) -> f64 {
-        let (xm, xi, xp) = self.points(q);
-        let s = altitude_squared(sub(xi, xm), sub(xp, xm));
-        0.5 * self.stiffness * altitude_profile(s, self.rest_altitude_squared).0
+/// Add the 3×3 block `m` at DOF offsets `(r0, c0)` into the upper triangle of `hess`
+/// (`r0 ≤ c0`; a diagonal block adds its upper triangle only).
+#[inline]
+fn add_block(hess: &mut Band, r0: usize, c0: usize, m: &M3) {
+    for r in 0..3 {
+        let c_start = if r0 == c0 { r } else { 0 };
+        for c in c_start..3 {
+            hess.add(r0 + r, c0 + c, m[(r, c)]);
+        }
     }
 }
 
@@ -516,18 +543,22 @@ impl RodModel for MassSpring {
         }
         self.material.validate().map_err(|m| err(0, m))?;
         for (i, p) in rest.iter().enumerate() {
-            if !is_finite3(*p) {
+            if !p.iter().all(|v| v.is_finite()) {
                 return Err(err(i, "non-finite rest position".into()));
             }
         }
-        if !is_finite3(clamp.root) || !is_finite3(clamp.tangent) {
+        if !clamp
+            .root
+            .iter()
+            .chain(&clamp.tangent)
+            .all(|v| v.is_finite())
+        {
             return Err(err(0, "non-finite clamp".into()));
         }
-        let tangent_norm = norm(clamp.tangent);
+        let tangent_norm = v3(clamp.tangent).norm();
         if tangent_norm.is_nan() || tangent_norm <= 0.0 {
             return Err(err(0, "zero clamp tangent".into()));
         }
-        let t = scale(clamp.tangent, 1.0 / tangent_norm);
         let radius: Vec<f64> = match radii {
             Some(r) => {
                 if r.len() != n {
@@ -545,16 +576,20 @@ impl RodModel for MassSpring {
             }
             None => vec![self.material.radius; n],
         };
+        let x: Vec<V3> = rest.iter().map(|p| v3(*p)).collect();
 
         // Edge lengths; a zero-length segment has no direction.
-        let total: f64 = rest.windows(2).map(|w| norm(sub(w[1], w[0]))).sum();
+        let total: f64 = x.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
         let mut lengths = Vec::with_capacity(n - 1);
+        let mut directions = Vec::with_capacity(n - 1);
         for i in 0..n - 1 {
-            let l = norm(sub(rest[i + 1], rest[i]));
+            let e = x[i + 1] - x[i];
+            let l = e.norm();
             if l.is_nan() || l <= 1e-12 * total {
                 return Err(err(i + 1, format!("zero-length segment ({i}, {})", i + 1)));
             }
             lengths.push(l);
+            directions.push(e / l);
         }
 
         let m = &self.material;
@@ -581,54 +616,37 @@ impl RodModel for MassSpring {
             masses[e + 1] += 0.5 * mass;
         }
 
+        // A strand folding back onto itself (vertex i+1 on vertex i-1) is degenerate rest data
+        // (DER rejects it too), though a direction spring itself would be well defined there.
         let fold_tol = 1e-9;
-        let mut altitudes = Vec::new();
+        let mut hinges = Vec::with_capacity(n.saturating_sub(2));
         for i in 1..n.saturating_sub(1) {
-            let d = sub(rest[i + 1], rest[i - 1]);
-            let l = norm(d);
-            let (a, b) = (lengths[i - 1], lengths[i]);
-            let voronoi = 0.5 * (a + b);
-            if l.is_nan() || l <= fold_tol * voronoi {
+            let chord = (x[i + 1] - x[i - 1]).norm();
+            let voronoi = 0.5 * (lengths[i - 1] + lengths[i]);
+            if chord.is_nan() || chord <= fold_tol * voronoi {
                 return Err(err(
                     i,
                     "the strand folds back onto itself at this vertex".into(),
                 ));
             }
-            let dh = scale(d, 1.0 / l);
-            let lever = norm(cross(sub(rest[i + 1], rest[i]), dh));
-            let ei = sec(radius[i]).bend;
-            if lever >= self.lever_floor(voronoi) {
-                springs.push(Spring {
-                    kind: SpringKind::Bending,
-                    a: i - 1,
-                    b: i + 1,
-                    rest_length: l,
-                    stiffness: ei / (voronoi * lever * lever),
-                });
-            } else {
-                let u = sub(rest[i], rest[i - 1]);
-                let rest_s = altitude_squared(u, d);
-                // A rest altitude at rounding level is straight: keeping it would put a
-                // rounding-sized unstable region (a magnitude-only bend wants to re-bend in any
-                // direction) with an O(k) negative curvature right at the straight state.
-                let snap = SNAP * voronoi;
-                altitudes.push(AltitudeSpring {
-                    vertex: i,
-                    rest_altitude_squared: if rest_s < snap * snap { 0.0 } else { rest_s },
-                    stiffness: ei * (a + b) * (a + b) / (voronoi * a * a * b * b),
-                });
-            }
+            hinges.push(DirectionSpring {
+                vertex: i,
+                rest_incoming: to_array(directions[i - 1]),
+                rest_outgoing: to_array(directions[i]),
+                rest_turn: to_array(unit_difference(&(x[i + 1] - x[i]), &(x[i] - x[i - 1]))),
+                stiffness: sec(radius[i]).bend / voronoi,
+            });
         }
         for i in 1..n.saturating_sub(2) {
-            let d = sub(rest[i + 2], rest[i - 1]);
-            let l = norm(d);
+            let d = x[i + 2] - x[i - 1];
+            let l = d.norm();
             let mid = lengths[i];
             if l.is_nan() || l <= fold_tol * mid {
                 return Err(err(i + 2, "the strand folds back onto itself here".into()));
             }
-            let dh = scale(d, 1.0 / l);
-            let lever_a = norm(cross(sub(rest[i + 2], rest[i]), dh));
-            let lever_b = norm(cross(sub(rest[i + 2], rest[i + 1]), dh));
+            let dh = d / l;
+            let lever_a = (x[i + 2] - x[i]).cross(&dh).norm();
+            let lever_b = (x[i + 2] - x[i + 1]).cross(&dh).norm();
             let lever = lever_a.max(lever_b);
             // Without a lever (a straight run) the spring would only add a stiff quartic term.
             if lever >= self.lever_floor(mid) {
@@ -642,71 +660,22 @@ impl RodModel for MassSpring {
             }
         }
 
-        // The clamp: a ghost vertex one segment behind the root, `g = x0 - l̄₀ t`, moving with
-        // the root, and an altitude spring on (g, x0, x1) whose hinge counts over half a segment.
-        let l0 = lengths[0];
-        let x0 = rest[0];
-        let e0 = sub(rest[1], x0);
-        let ghost_offset = scale(t, -l0);
-        let hinge_length = 0.5 * l0;
-        let rest_s = altitude_squared(
-            sub(x0, add(x0, ghost_offset)),
-            sub(rest[1], add(x0, ghost_offset)),
-        );
-        let snap = SNAP * hinge_length;
-        let root_hinge = RootHinge {
-            ghost_offset,
-            rest_altitude_squared: if rest_s < snap * snap { 0.0 } else { rest_s },
-            // s ≈ (l̄₀/2)² θ² for a ghost segment as long as the first one.
-            stiffness: sec(radius[0]).bend * 4.0 * l0 * l0 / (hinge_length * l0 * l0 * l0 * l0),
+        // The clamp: the clamp tangent is a fixed ghost edge, and the root hinge counts over
+        // half a segment.
+        let root = RootDirectionSpring {
+            rest_direction: to_array(directions[0]),
+            rest_edge: to_array(x[1] - x[0]),
+            stiffness: 2.0 * sec(radius[0]).bend / lengths[0],
         };
-        let mut anchors = Vec::new();
-        let gj_root = twist_of(radius[0].powi(4));
-        // Spin about the clamp tangent when the first edge leaves it: the altitude hinge only
-        // sees the angle, so a frame spring holds vertex 1's azimuth about t.
-        let radial = norm(cross(t, e0));
-        if radial >= l0 * (self.reference_curvature * hinge_length).min(1.0).sin() {
-            let az = scale(cross(t, e0), 1.0 / radial);
-            let anchor_rest = sub(rest[1], scale(az, l0));
-            anchors.push(AnchorSpring {
-                kind: SpringKind::ClampFrame,
-                anchor: add(clamp.root, sub(anchor_rest, x0)),
-                vertex: 1,
-                rest_length: l0,
-                stiffness: gj_root / (hinge_length * radial * radial),
-            });
-        }
-        // Spin about the first edge when the strand bends at vertex 1: vertex 2's azimuth.
-        if n >= 3 {
-            let e0h = scale(e0, 1.0 / l0);
-            let az = cross(e0h, sub(rest[2], x0));
-            let radial = norm(az);
-            let voronoi = 0.5 * (l0 + lengths[1]);
-            if radial >= lengths[1] * (self.reference_curvature * voronoi).min(1.0).sin() {
-                let az = scale(az, 1.0 / radial);
-                // Anchor one edge behind vertex 2 along its azimuth: the spring measures only
-                // the azimuthal displacement, ψ r₂ for a spin ψ about the first edge.
-                let anchor_rest = sub(rest[2], scale(az, lengths[1]));
-                let gj = twist_of(0.5 * (radius[0].powi(4) + radius[2].powi(4)));
-                anchors.push(AnchorSpring {
-                    kind: SpringKind::ClampFrame,
-                    anchor: add(clamp.root, sub(anchor_rest, x0)),
-                    vertex: 2,
-                    rest_length: lengths[1],
-                    stiffness: gj / (voronoi * radial * radial),
-                });
-            }
-        }
 
         // The rest configuration placed on the clamp root (the energy is translation invariant).
-        let shift = sub(clamp.root, x0);
-        let rest_dofs = rest.iter().flat_map(|p| add(*p, shift)).collect();
+        let shift = v3(clamp.root) - x[0];
+        let rest_dofs = x.iter().flat_map(|p| to_array(p + shift)).collect();
         Ok(MassSpringRest {
             vertices: n,
             springs,
-            altitudes,
-            root_hinge,
-            anchors,
+            hinges,
+            root,
             masses,
             rest_dofs,
         })
@@ -755,63 +724,59 @@ impl RodModel for MassSpring {
     fn energy(&self, rest: &MassSpringRest, _frames: &(), q: &[f64]) -> f64 {
         let mut e = 0.0;
         for s in &rest.springs {
-            e += spring_energy(
-                sub(vertex(q, s.b), vertex(q, s.a)),
-                s.rest_length,
-                s.stiffness,
-            );
+            e += spring_energy(vertex(q, s.b) - vertex(q, s.a), s.rest_length, s.stiffness);
         }
-        for s in &rest.anchors {
-            e += spring_energy(
-                sub(vertex(q, s.vertex), s.anchor),
-                s.rest_length,
-                s.stiffness,
-            );
+        for h in &rest.hinges {
+            e += h.energy(q);
         }
-        for s in &rest.altitudes {
-            e += s.energy(q);
-        }
-        e + rest.root_hinge.eval(q, None, None)
+        e + rest.root.energy(q)
     }
 
     fn gradient(&self, rest: &MassSpringRest, _frames: &(), q: &[f64], grad: &mut [f64]) -> f64 {
         let mut e = 0.0;
+        let mut add = |v: usize, f: V3| {
+            for c in 0..3 {
+                grad[3 * v + c] += f[c];
+            }
+        };
         for s in &rest.springs {
-            let d = sub(vertex(q, s.b), vertex(q, s.a));
-            let l = norm(d);
+            let d = vertex(q, s.b) - vertex(q, s.a);
+            let l = d.norm();
             let stretch = l - s.rest_length;
             e += 0.5 * s.stiffness * stretch * stretch;
-            let f = scale(d, s.stiffness * stretch / l);
-            for c in 0..3 {
-                grad[3 * s.b + c] += f[c];
-                grad[3 * s.a + c] -= f[c];
-            }
+            let f = d * (s.stiffness * stretch / l);
+            add(s.b, f);
+            add(s.a, -f);
         }
-        for s in &rest.anchors {
-            let d = sub(vertex(q, s.vertex), s.anchor);
-            let l = norm(d);
-            let stretch = l - s.rest_length;
-            e += 0.5 * s.stiffness * stretch * stretch;
-            let f = scale(d, s.stiffness * stretch / l);
-            for c in 0..3 {
-                grad[3 * s.vertex + c] += f[c];
-            }
+        for h in &rest.hinges {
+            let i = h.vertex;
+            let (xm, xi, xp) = (vertex(q, i - 1), vertex(q, i), vertex(q, i + 1));
+            let d = direction_derivatives(
+                Some((xi - xm, v3(h.rest_incoming), v3(h.rest_turn))),
+                xp - xi,
+                &v3(h.rest_outgoing),
+                &V3::zeros(),
+                h.stiffness,
+                false,
+            );
+            e += d.energy;
+            // e_in = x_i - x_{i-1}, e_out = x_{i+1} - x_i.
+            add(i - 1, -d.grad_in);
+            add(i, d.grad_in - d.grad_out);
+            add(i + 1, d.grad_out);
         }
-        for s in &rest.altitudes {
-            let (xm, xi, xp) = s.points(q);
-            let (alt, ds) = altitude_derivatives(xm, xi, xp, None);
-            let (g, g1, _) = altitude_profile(alt, s.rest_altitude_squared);
-            e += 0.5 * s.stiffness * g;
-            let base = 3 * (s.vertex - 1);
-            for (k, d) in ds.iter().enumerate() {
-                grad[base + k] += 0.5 * s.stiffness * g1 * d;
-            }
-        }
-        let mut g6 = [0.0; 6];
-        e += rest.root_hinge.eval(q, Some(&mut g6), None);
-        for (k, v) in g6.iter().enumerate() {
-            grad[k] += v;
-        }
+        let r = &rest.root;
+        let d = direction_derivatives(
+            None,
+            vertex(q, 1) - vertex(q, 0),
+            &v3(r.rest_direction),
+            &v3(r.rest_edge),
+            r.stiffness,
+            false,
+        );
+        e += d.energy;
+        add(0, -d.grad_out);
+        add(1, d.grad_out);
         e
     }
 
@@ -824,62 +789,69 @@ impl RodModel for MassSpring {
         hess: &mut Band,
     ) {
         for s in &rest.springs {
-            let d = sub(vertex(q, s.b), vertex(q, s.a));
+            let d = vertex(q, s.b) - vertex(q, s.a);
             let k = spring_block(d, s.rest_length, s.stiffness, project);
             let (a, b) = (3 * s.a, 3 * s.b);
             // [[K, -K], [-K, K]], upper triangle only (a < b).
-            for r in 0..3 {
-                for c in r..3 {
-                    hess.add(a + r, a + c, k[3 * r + c]);
-                    hess.add(b + r, b + c, k[3 * r + c]);
-                }
-                for c in 0..3 {
-                    hess.add(a + r, b + c, -k[3 * r + c]);
-                }
-            }
+            add_block(hess, a, a, &k);
+            add_block(hess, b, b, &k);
+            add_block(hess, a, b, &-k);
         }
-        for s in &rest.anchors {
-            let d = sub(vertex(q, s.vertex), s.anchor);
-            let k = spring_block(d, s.rest_length, s.stiffness, project);
-            let v = 3 * s.vertex;
-            for r in 0..3 {
-                for c in r..3 {
-                    hess.add(v + r, v + c, k[3 * r + c]);
-                }
-            }
-        }
-        for s in &rest.altitudes {
-            let (xm, xi, xp) = s.points(q);
-            let mut h2 = [0.0; 81];
-            let (alt, ds) = altitude_derivatives(xm, xi, xp, Some(&mut h2));
-            let (_, g1, g2) = altitude_profile(alt, s.rest_altitude_squared);
-            let half_k = 0.5 * s.stiffness;
-            let mut m = nalgebra::SMatrix::<f64, 9, 9>::zeros();
-            for i in 0..9 {
-                for j in 0..9 {
-                    m[(i, j)] = half_k * (g2 * ds[i] * ds[j] + g1 * h2[9 * i + j]);
+        for h in &rest.hinges {
+            let i = h.vertex;
+            let (xm, xi, xp) = (vertex(q, i - 1), vertex(q, i), vertex(q, i + 1));
+            let d = direction_derivatives(
+                Some((xi - xm, v3(h.rest_incoming), v3(h.rest_turn))),
+                xp - xi,
+                &v3(h.rest_outgoing),
+                &V3::zeros(),
+                h.stiffness,
+                true,
+            );
+            // Vertex blocks from the edge blocks: x_{i-1} = -e_in, x_i = e_in - e_out,
+            // x_{i+1} = e_out, i.e. H9 = T H6 Tᵀ.
+            let h_ii = d.hess.fixed_view::<3, 3>(0, 0).into_owned();
+            let h_io = d.hess.fixed_view::<3, 3>(0, 3).into_owned();
+            let h_oo = d.hess.fixed_view::<3, 3>(3, 3).into_owned();
+            let h_oi = h_io.transpose();
+            let mut m = SMatrix::<f64, 9, 9>::zeros();
+            let blocks: [[M3; 3]; 3] = [
+                [h_ii, -h_ii + h_io, -h_io],
+                [-h_ii + h_oi, h_ii - h_io - h_oi + h_oo, h_io - h_oo],
+                [-h_oi, h_oi - h_oo, h_oo],
+            ];
+            for (bi, row) in blocks.iter().enumerate() {
+                for (bj, blk) in row.iter().enumerate() {
+                    m.fixed_view_mut::<3, 3>(3 * bi, 3 * bj).copy_from(blk);
                 }
             }
             if project {
                 m = project_psd9(m);
             }
-            let base = 3 * (s.vertex - 1);
-            for i in 0..9 {
-                for j in i..9 {
-                    hess.add(base + i, base + j, m[(i, j)]);
+            let base = 3 * (i - 1);
+            for r in 0..9 {
+                for c in r..9 {
+                    hess.add(base + r, base + c, m[(r, c)]);
                 }
             }
         }
-        let mut h6 = [0.0; 36];
-        rest.root_hinge.eval(q, None, Some(&mut h6));
-        let mut m = nalgebra::SMatrix::<f64, 6, 6>::from_row_slice(&h6);
+        let r = &rest.root;
+        let d = direction_derivatives(
+            None,
+            vertex(q, 1) - vertex(q, 0),
+            &v3(r.rest_direction),
+            &v3(r.rest_edge),
+            r.stiffness,
+            true,
+        );
+        // [[H, -H], [-H, H]] on (x_0, x_1): its eigenvalues are 2 eig(H) and 0, so projecting H
+        // is the closest PSD element Hessian.
+        let mut h = d.hess.fixed_view::<3, 3>(3, 3).into_owned();
         if project {
-            m = project_psd6(m);
+            h = project_psd3(h);
         }
-        for i in 0..6 {
-            for j in i..6 {
-                hess.add(i, j, m[(i, j)]);
-            }
-        }
+        add_block(hess, 0, 0, &h);
+        add_block(hess, 3, 3, &h);
+        add_block(hess, 0, 3, &-h);
     }
 }

@@ -9,7 +9,7 @@ pub enum ModelKind {
     /// Discrete elastic rod (Bergou et al. 2008/2010).
     #[default]
     Der,
-    /// Mass-spring chain with edge, bending and torsion springs (Selle et al. 2008).
+    /// Mass-spring chain (Selle et al. 2008): edge and torsion springs, directional bending.
     MassSpring,
 }
 

@@ -147,10 +147,11 @@ pub struct NewtonSettings {
     /// Trust the modified step (used where the exact Hessian is not positive definite) only if
     /// it moves no vertex by more than 10 step caps and needs at most 4 step reductions, else
     /// go to Levenberg–Marquardt; when false, line search it like the exact step and use
-    /// Levenberg–Marquardt only when that fails. Default true: on the mass-spring model's nearly
-    /// singular real grooms (free bend azimuths, swivels at straight runs) far fewer strands hit
-    /// a 200-iteration cap (measured: Sintel 97 of 228 converged instead of 2, Ratboy 365 of
-    /// 2,219 instead of 57, Curly-Cue 94 of 98 instead of 10); DER strands rarely get here.
+    /// Levenberg–Marquardt only when that fails. Default true: on nearly singular strands far
+    /// fewer hit a 200-iteration cap (measured with the former, magnitude-only mass-spring
+    /// bending, whose real grooms had free bend azimuths and swivels at straight runs: Sintel
+    /// 97 of 228 converged instead of 2, Ratboy 365 of 2,219 instead of 57, Curly-Cue 94 of 98
+    /// instead of 10); DER strands rarely get here.
     pub cautious_modified_steps: bool,
     /// Saddle escapes allowed before the status `Unstable`. Default 10.
     pub max_saddle_escapes: u32,

@@ -3,7 +3,7 @@
 mod common;
 
 use common::{Rng, curly, straight};
-use preload_sim::mass_spring::{MassSpring, SpringKind};
+use preload_sim::mass_spring::{MassSpring, MassSpringRest};
 use preload_sim::{Band, ClampSi, Material, RodModel};
 
 fn clamp_of(rest: &[[f64; 3]]) -> ClampSi {
@@ -24,9 +24,10 @@ fn curly_rest(rng: &mut Rng) -> Vec<[f64; 3]> {
     curly(20, 4e-3, 6e-3, 1.5, 0.2, rng)
 }
 
-/// Rest shapes covering every element kind: curly (chord bending and torsion springs), exactly
-/// straight (altitude springs with zero rest altitude) and nearly straight (small rest
-/// altitudes), and a strand that is curly at the root and straight at the tip.
+/// Rest shapes covering every element kind: curly with unequal segments (direction and
+/// torsion springs everywhere), exactly straight and nearly straight (no torsion springs),
+/// a strand that is curly at the root and straight at the tip, and a zigzag with strongly
+/// unequal segments and a sharp bend at the root.
 fn rest_shapes(rng: &mut Rng) -> Vec<Vec<[f64; 3]>> {
     let straight_pts = straight(16, 0.015, [0.01, 0.0, 0.0], [0.6, 0.0, 0.8]);
     let nearly: Vec<[f64; 3]> = straight_pts
@@ -44,7 +45,19 @@ fn rest_shapes(rng: &mut Rng) -> Vec<Vec<[f64; 3]>> {
     for i in 1..8 {
         mixed.push([last[0], last[1], last[2] + 1e-3 * i as f64]);
     }
-    vec![curly_rest(rng), straight_pts, nearly, mixed]
+    let mut zigzag = vec![[0.0; 3]];
+    for i in 1..12 {
+        let len = 1e-3 * (0.4 + 1.2 * (0.5 + 0.5 * rng.uniform()));
+        let turn = 1.2 * i as f64;
+        let dir = [turn.cos() * 0.8, turn.sin() * 0.8, 0.6];
+        let p = zigzag[i - 1];
+        zigzag.push([
+            p[0] + len * dir[0],
+            p[1] + len * dir[1],
+            p[2] + len * dir[2],
+        ]);
+    }
+    vec![curly_rest(rng), straight_pts, nearly, mixed, zigzag]
 }
 
 /// Rest plus a perturbation of relative size `amount` of the segment length.
@@ -59,6 +72,17 @@ fn dense(band: &Band) -> Vec<Vec<f64>> {
         .collect()
 }
 
+/// The configurations the derivatives are checked at: the rest shape itself (straight or bent
+/// hinges exactly at their rest turn), a small and a large generic perturbation of it.
+fn configurations(model: &MassSpring, rest: &MassSpringRest, rng: &mut Rng) -> Vec<Vec<f64>> {
+    let q0 = model.rest_dofs(rest);
+    vec![
+        q0.clone(),
+        perturbed(&q0, 0.02, 1e-3, rng),
+        perturbed(&q0, 0.3, 1e-3, rng),
+    ]
+}
+
 #[test]
 fn gradient_matches_central_differences() {
     let model = MassSpring::new(Material::default());
@@ -70,25 +94,43 @@ fn gradient_matches_central_differences() {
             .prepare(&rest_pts, &clamp_of(&rest_pts), None)
             .unwrap();
         let seg = 1e-3;
-        let q = perturbed(&model.rest_dofs(&rest), 0.3, seg, &mut rng);
-        let mut g = vec![0.0; q.len()];
-        let e = model.gradient(&rest, &(), &q, &mut g);
-        assert!((e - model.energy(&rest, &(), &q)).abs() <= 1e-12 * e.abs());
-        let h = 1e-7 * seg;
-        let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-        for d in 0..q.len() {
-            let mut qp = q.clone();
-            qp[d] += h;
-            let mut qm = q.clone();
-            qm[d] -= h;
-            let fd = (model.energy(&rest, &(), &qp) - model.energy(&rest, &(), &qm)) / (2.0 * h);
-            assert!(
-                (fd - g[d]).abs() <= 1e-6 * gmax,
-                "trial {trial} dof {d}: analytic {} fd {fd}",
-                g[d]
-            );
+        for (config, q) in configurations(&model, &rest, &mut rng)
+            .into_iter()
+            .enumerate()
+        {
+            let mut g = vec![0.0; q.len()];
+            let e = model.gradient(&rest, &(), &q, &mut g);
+            assert!((e - model.energy(&rest, &(), &q)).abs() <= 1e-12 * e.abs());
+            let h = 1e-7 * seg;
+            // At the rest shape the gradient is zero: compare with the force scale instead (the
+            // differences' truncation error is about (h/l̄)² of it).
+            let scale = g
+                .iter()
+                .fold(0.0f64, |m, v| m.max(v.abs()))
+                .max(1e-4 * force_scale(&rest));
+            for d in 0..q.len() {
+                let mut qp = q.clone();
+                qp[d] += h;
+                let mut qm = q.clone();
+                qm[d] -= h;
+                let fd =
+                    (model.energy(&rest, &(), &qp) - model.energy(&rest, &(), &qm)) / (2.0 * h);
+                assert!(
+                    (fd - g[d]).abs() <= 1e-6 * scale,
+                    "trial {trial} config {config} dof {d}: analytic {} fd {fd}",
+                    g[d]
+                );
+            }
         }
     }
+}
+
+/// The largest force scale `k·l̄` of the length springs, N.
+fn force_scale(rest: &MassSpringRest) -> f64 {
+    rest.springs()
+        .iter()
+        .map(|s| s.stiffness * s.rest_length)
+        .fold(0.0f64, f64::max)
 }
 
 #[test]
@@ -100,52 +142,128 @@ fn hessian_matches_differences_of_the_gradient_and_projection_is_psd() {
             .prepare(&rest_pts, &clamp_of(&rest_pts), None)
             .unwrap();
         let seg = 1e-3;
-        // Large enough that some springs are compressed (negative transverse stiffness).
-        let q = perturbed(&model.rest_dofs(&rest), 0.3, seg, &mut rng);
-        let n = q.len();
-        let mut band = Band::zeros(n, model.bandwidth());
-        model.hessian(&rest, &(), &q, false, &mut band);
-        let exact = dense(&band);
-        let hmax = exact.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
-        let h = 1e-6 * seg;
-        for d in 0..n {
-            let mut qp = q.clone();
-            qp[d] += h;
-            let mut qm = q.clone();
-            qm[d] -= h;
-            let mut gp = vec![0.0; n];
-            let mut gm = vec![0.0; n];
-            model.gradient(&rest, &(), &qp, &mut gp);
-            model.gradient(&rest, &(), &qm, &mut gm);
-            for i in 0..n {
-                let fd = (gp[i] - gm[i]) / (2.0 * h);
+        // The last configuration is perturbed enough that some springs are compressed
+        // (negative transverse stiffness): the exact Hessian is indefinite there.
+        let configs = configurations(&model, &rest, &mut rng);
+        let last = configs.len() - 1;
+        for (config, q) in configs.into_iter().enumerate() {
+            let n = q.len();
+            let mut band = Band::zeros(n, model.bandwidth());
+            model.hessian(&rest, &(), &q, false, &mut band);
+            let exact = dense(&band);
+            let hmax = exact.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            let h = 1e-6 * seg;
+            for d in 0..n {
+                let mut qp = q.clone();
+                qp[d] += h;
+                let mut qm = q.clone();
+                qm[d] -= h;
+                let mut gp = vec![0.0; n];
+                let mut gm = vec![0.0; n];
+                model.gradient(&rest, &(), &qp, &mut gp);
+                model.gradient(&rest, &(), &qm, &mut gm);
+                for i in 0..n {
+                    let fd = (gp[i] - gm[i]) / (2.0 * h);
+                    assert!(
+                        (fd - exact[i][d]).abs() <= 1e-6 * hmax,
+                        "trial {trial} config {config} entry ({i}, {d}): analytic {} fd {fd}",
+                        exact[i][d]
+                    );
+                }
+            }
+            let mut projected = Band::zeros(n, model.bandwidth());
+            model.hessian(&rest, &(), &q, true, &mut projected);
+            let min_eig = |b: &Band| {
+                let m = nalgebra::DMatrix::from_fn(n, n, |i, j| b.get(i, j));
+                m.symmetric_eigenvalues()
+                    .iter()
+                    .copied()
+                    .fold(f64::INFINITY, f64::min)
+            };
+            let projected_min = min_eig(&projected);
+            assert!(
+                projected_min >= -1e-12 * hmax,
+                "trial {trial} config {config}: projected min eigenvalue {projected_min}"
+            );
+            if config == last {
+                let exact_min = min_eig(&band);
                 assert!(
-                    (fd - exact[i][d]).abs() <= 1e-6 * hmax,
-                    "trial {trial} entry ({i}, {d}): analytic {} fd {fd}",
-                    exact[i][d]
+                    exact_min < -1e-6 * hmax,
+                    "trial {trial}: test configuration should be indefinite, min eig {exact_min}"
                 );
             }
         }
-        // The exact Hessian is indefinite here; the projected one is PSD.
-        let mut projected = Band::zeros(n, model.bandwidth());
-        model.hessian(&rest, &(), &q, true, &mut projected);
-        let min_eig = |b: &Band| {
-            let m = nalgebra::DMatrix::from_fn(n, n, |i, j| b.get(i, j));
-            m.symmetric_eigenvalues()
-                .iter()
-                .copied()
-                .fold(f64::INFINITY, f64::min)
-        };
-        let exact_min = min_eig(&band);
-        let projected_min = min_eig(&projected);
-        assert!(
-            exact_min < -1e-6 * hmax,
-            "trial {trial}: test configuration should be indefinite, min eig {exact_min}"
-        );
-        assert!(
-            projected_min >= -1e-12 * hmax,
-            "trial {trial}: projected min eigenvalue {projected_min}"
-        );
+    }
+}
+
+/// The direction springs' derivatives where they dominate: a rod as thick as its segments are
+/// long (for hair, EA/l̄ is about 1600 times EI/ℓ³, so the generic checks above see the bending
+/// Hessian only through a tolerance relative to the edge springs'), at the rest shape, at pure
+/// rotations of the edges (edge springs at rest), and at a generic perturbation; rest turns
+/// from straight to nearly folded, unequal segments.
+#[test]
+fn direction_spring_derivatives_match_differences_on_a_thick_rod() {
+    let model = MassSpring::new(Material {
+        radius: 1e-3,
+        ..Material::default()
+    });
+    let mut rng = Rng::new(23);
+    let (a, b) = (1e-3, 0.37e-3);
+    for theta in [0.0f64, 0.4, 2.0, 2.9] {
+        let pts = vec![
+            [0.0, 0.0, 0.0],
+            [a, 0.0, 0.0],
+            [a + b * theta.cos(), b * theta.sin(), 0.0],
+            [a + b * theta.cos(), b * theta.sin() + a, 0.2 * a],
+        ];
+        let rest = model.prepare(&pts, &clamp_of(&pts), None).unwrap();
+        // Rotate each edge by a random rotation of up to 1 rad, keeping its length.
+        let mut rotated = vec![0.0; 12];
+        let mut p = nalgebra::Vector3::zeros();
+        for e in 0..3 {
+            let d = nalgebra::Vector3::from(pts[e + 1]) - nalgebra::Vector3::from(pts[e]);
+            let axis = nalgebra::Vector3::new(rng.uniform(), rng.uniform(), rng.uniform());
+            let rot = nalgebra::Rotation3::from_scaled_axis(axis * 0.6);
+            p += rot * d;
+            rotated[3 * (e + 1)..3 * (e + 2)].copy_from_slice(p.as_slice());
+        }
+        let q0 = model.rest_dofs(&rest);
+        let generic = perturbed(&q0, 0.2, b, &mut rng);
+        for q in [q0, rotated, generic] {
+            let mut g = vec![0.0; 12];
+            model.gradient(&rest, &(), &q, &mut g);
+            let mut band = Band::zeros(12, model.bandwidth());
+            model.hessian(&rest, &(), &q, false, &mut band);
+            let exact = dense(&band);
+            let gmax = g.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+            let hmax = exact.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
+            let h = 1e-9;
+            for d in 0..12 {
+                let mut qp = q.clone();
+                qp[d] += h;
+                let mut qm = q.clone();
+                qm[d] -= h;
+                let fd =
+                    (model.energy(&rest, &(), &qp) - model.energy(&rest, &(), &qm)) / (2.0 * h);
+                assert!(
+                    (fd - g[d]).abs() <= 1e-6 * gmax.max(1e-4 * force_scale(&rest)),
+                    "θ {theta} dof {d}: analytic {} fd {fd}",
+                    g[d]
+                );
+                let mut gp = vec![0.0; 12];
+                let mut gm = vec![0.0; 12];
+                model.gradient(&rest, &(), &qp, &mut gp);
+                model.gradient(&rest, &(), &qm, &mut gm);
+                for i in 0..12 {
+                    let fd = (gp[i] - gm[i]) / (2.0 * h);
+                    assert!(
+                        (fd - exact[i][d]).abs() <= 1e-6 * hmax,
+                        "θ {theta} entry ({i}, {d}): analytic {} fd {fd}",
+                        exact[i][d]
+                    );
+                }
+            }
+        }
     }
 }
 
@@ -174,69 +292,58 @@ fn rest_is_force_free_and_energy_zero() {
 }
 
 #[test]
-fn energy_is_invariant_under_rigid_motion() {
-    // The clamp springs pin the strand to fixed ghost points, so the strand's own elements
-    // (total energy minus the clamp springs) are checked under rotation and translation; the
-    // whole energy under a translation of the strand together with its clamp.
+fn energy_is_invariant_under_translation_and_under_rotating_rest_and_strand_together() {
+    // The direction springs compare with rest directions carried by minimal rotations from the
+    // world-anchored rest edges, so a rigid rotation of the strand alone changes the energy
+    // (the root is clamped; see the module documentation); rotating the rest shape and the
+    // clamp with it does not, nor does a translation of everything.
     let model = MassSpring::new(Material::default());
     let mut rng = Rng::new(5);
+    let axis = nalgebra::Unit::new_normalize(nalgebra::Vector3::new(0.3, -0.5, 0.8));
+    let rot = nalgebra::Rotation3::from_axis_angle(&axis, 1.1);
+    let offset = nalgebra::Vector3::new(0.1, -0.2, 0.05);
+    let rotate = |p: [f64; 3]| -> [f64; 3] {
+        let v = rot * nalgebra::Vector3::from(p) + offset;
+        [v.x, v.y, v.z]
+    };
+    let shift = |p: [f64; 3]| -> [f64; 3] {
+        let v = nalgebra::Vector3::from(p) + offset;
+        [v.x, v.y, v.z]
+    };
     for rest_pts in rest_shapes(&mut rng) {
-        let rest = model
-            .prepare(&rest_pts, &clamp_of(&rest_pts), None)
-            .unwrap();
-        let q = perturbed(&model.rest_dofs(&rest), 0.2, 1e-3, &mut rng);
-        let own_energy = |q: &[f64]| -> f64 {
-            let clamp_part: f64 = rest
-                .anchor_springs()
-                .iter()
-                .map(|s| {
-                    let d: Vec<f64> = (0..3).map(|c| q[3 * s.vertex + c] - s.anchor[c]).collect();
-                    let l = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
-                    0.5 * s.stiffness * (l - s.rest_length).powi(2)
-                })
-                .sum();
-            model.energy(&rest, &(), q) - clamp_part - rest.root_hinge().energy(q)
-        };
-        let e0 = own_energy(&q);
-        assert!(e0 > 0.0);
-        let axis = nalgebra::Unit::new_normalize(nalgebra::Vector3::new(0.3, -0.5, 0.8));
-        let rot = nalgebra::Rotation3::from_axis_angle(&axis, 1.1);
-        let moved: Vec<f64> = q
-            .chunks(3)
-            .flat_map(|p| {
-                let v = rot * nalgebra::Vector3::new(p[0], p[1], p[2])
-                    + nalgebra::Vector3::new(0.1, -0.2, 0.05);
-                [v.x, v.y, v.z]
-            })
-            .collect();
-        let e1 = own_energy(&moved);
-        assert!((e1 - e0).abs() <= 1e-8 * e0, "strand energy {e0} -> {e1}");
-
         let clamp = clamp_of(&rest_pts);
-        let offset = [0.1, -0.2, 0.05];
-        let shift = |p: [f64; 3]| [p[0] + offset[0], p[1] + offset[1], p[2] + offset[2]];
-        let shifted_rest: Vec<[f64; 3]> = rest_pts.iter().map(|p| shift(*p)).collect();
-        let shifted_clamp = ClampSi {
-            root: shift(clamp.root),
-            tangent: clamp.tangent,
-        };
-        let rest2 = model.prepare(&shifted_rest, &shifted_clamp, None).unwrap();
-        let q2: Vec<f64> = q
-            .chunks(3)
-            .flat_map(|p| shift([p[0], p[1], p[2]]))
-            .collect();
-        let (ea, eb) = (model.energy(&rest, &(), &q), model.energy(&rest2, &(), &q2));
-        assert!(
-            (ea - eb).abs() <= 1e-8 * ea,
-            "translated energy {ea} -> {eb}"
-        );
+        let rest = model.prepare(&rest_pts, &clamp, None).unwrap();
+        let q = perturbed(&model.rest_dofs(&rest), 0.2, 1e-3, &mut rng);
+        let e0 = model.energy(&rest, &(), &q);
+        assert!(e0 > 0.0);
+        for (name, motion, tangent) in [
+            ("rotated", &rotate as &dyn Fn([f64; 3]) -> [f64; 3], {
+                let t = rot * nalgebra::Vector3::from(clamp.tangent);
+                [t.x, t.y, t.z]
+            }),
+            ("translated", &shift, clamp.tangent),
+        ] {
+            let moved_rest: Vec<[f64; 3]> = rest_pts.iter().map(|p| motion(*p)).collect();
+            let moved_clamp = ClampSi {
+                root: motion(clamp.root),
+                tangent,
+            };
+            let rest2 = model.prepare(&moved_rest, &moved_clamp, None).unwrap();
+            let q2: Vec<f64> = q
+                .chunks(3)
+                .flat_map(|p| motion([p[0], p[1], p[2]]))
+                .collect();
+            let e1 = model.energy(&rest2, &(), &q2);
+            assert!((e1 - e0).abs() <= 1e-8 * e0, "{name}: energy {e0} -> {e1}");
+        }
     }
 }
 
 #[test]
 fn clamp_hinge_is_isotropic_and_matched_to_a_half_segment() {
-    // Rotating the first edge by a small angle δ about any axis ⟂ t costs ½ (2 EI / l̄₀) δ²; a
-    // two-vertex strand has nothing but the edge spring (unchanged) and the hinge.
+    // Rotating the first edge by δ about any axis ⟂ t costs ½ (2 EI / l̄₀) (2 tan(δ/2))², δ² to
+    // leading order; a two-vertex strand has nothing but the edge spring (unchanged) and the
+    // root spring.
     let material = Material::default();
     let model = MassSpring::new(material);
     let l0 = 1e-3;
@@ -244,10 +351,10 @@ fn clamp_hinge_is_isotropic_and_matched_to_a_half_segment() {
     let rest = model
         .prepare(&rest_pts, &clamp_of(&rest_pts), None)
         .unwrap();
-    assert!(rest.anchor_springs().is_empty());
+    assert!(rest.direction_springs().is_empty());
     let ei = material.section(material.radius).bend;
     for axis in [[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.6, 0.8]] {
-        for delta in [1e-4f64, 0.3] {
+        for delta in [1e-4f64, 0.3, 2.5] {
             let t = [1.0, 0.0, 0.0];
             let w = [
                 axis[1] * t[2] - axis[2] * t[1],
@@ -263,9 +370,7 @@ fn clamp_hinge_is_isotropic_and_matched_to_a_half_segment() {
                 l0 * (delta.cos() * t[2] + delta.sin() * w[2]),
             ];
             let e = model.energy(&rest, &(), &q);
-            // The altitude of the root from the ghost-to-x1 line is (l̄₀/2) sin δ / cos(δ/2)
-            // exactly: the hinge energy is ½ (2EI/l̄₀) (2 sin(δ/2))², δ² to leading order.
-            let expected = 0.5 * (2.0 * ei / l0) * (2.0 * (0.5 * delta).sin()).powi(2);
+            let expected = 0.5 * (2.0 * ei / l0) * (2.0 * (0.5 * delta).tan()).powi(2);
             assert!(
                 (e - expected).abs() < 1e-9 * expected,
                 "axis {axis:?} δ {delta}: {e} vs {expected}"
@@ -275,32 +380,106 @@ fn clamp_hinge_is_isotropic_and_matched_to_a_half_segment() {
 }
 
 #[test]
-fn bending_spring_matches_ei_for_a_bent_rest_shape() {
-    // An arc of curvature κ ≫ κ_ref: bending the tail about the middle vertex by δ costs
-    // ½ (EI/ℓ) δ² from the bending spring, to leading order.
+fn root_spring_holds_a_root_bent_at_rest_in_direction_not_only_in_angle() {
+    // A rest first edge 0.4 rad off the clamp tangent: spinning it about the tangent (same
+    // angle to the clamp, other azimuth) costs energy, and with the first edge *on* the clamp
+    // line (where a magnitude-only hinge exerts no force) the root spring pushes vertex 1
+    // towards the rest direction with the force k₀ (I - d dᵀ)(d̄ - d) / l̄₀.
     let material = Material::default();
     let model = MassSpring::new(material);
-    let h = 1e-3;
+    let l0 = 1e-3;
+    let bent = 0.4f64;
+    let rest_pts = vec![[0.0; 3], [l0 * bent.cos(), l0 * bent.sin(), 0.0]];
+    let clamp = ClampSi {
+        root: [0.0; 3],
+        tangent: [1.0, 0.0, 0.0],
+    };
+    let rest = model.prepare(&rest_pts, &clamp, None).unwrap();
+    let ei = material.section(material.radius).bend;
+    let k0 = 2.0 * ei / l0;
+    let spun = [0.0, 0.0, 0.0, l0 * bent.cos(), 0.0, l0 * bent.sin()];
+    let e = model.energy(&rest, &(), &spun);
+    // Spun by 90° about the tangent: |d - d̄|² = s = 2 sin²(0.4), and the measure is 4s/(4 - s).
+    let chord2 = 2.0 * bent.sin().powi(2);
+    let expected = 0.5 * k0 * 4.0 * chord2 / (4.0 - chord2);
+    assert!((e - expected).abs() < 1e-9 * expected, "{e} vs {expected}");
+    // On the clamp line: d = t, d̄ = (cos, sin, 0); the force on vertex 1 is
+    // -∂E/∂x_1 = k0 g'(s) (I - t tᵀ)(d̄ - t) / l̄₀ = k0 g'(s) sin(0.4) / l̄₀ along +y, with
+    // s = |t - d̄|² = 4 sin²(0.2) and g'(s) = 16 / (4 - s)².
+    let on_line = [0.0, 0.0, 0.0, l0, 0.0, 0.0];
+    let mut g = vec![0.0; 6];
+    model.gradient(&rest, &(), &on_line, &mut g);
+    let s_line = 4.0 * (0.5 * bent).sin().powi(2);
+    let expected_force = k0 * 16.0 / (4.0 - s_line).powi(2) * bent.sin() / l0;
+    assert!(
+        (-g[4] - expected_force).abs() < 1e-9 * expected_force,
+        "force {} vs {expected_force}",
+        -g[4]
+    );
+    assert!(g[3].abs() < 1e-9 * expected_force && g[5].abs() < 1e-12 * expected_force);
+}
+
+#[test]
+fn direction_spring_matches_ei_over_the_voronoi_length_in_every_direction() {
+    // A bent rest hinge with unequal segments: turning the tail about the hinge vertex by the
+    // rotation Q costs ½ (EI/ℓ) g(|Q d̄ - d̄|²) from the direction spring, g(s) = 4s/(4 - s),
+    // ℓ = (a + b)/2 (three vertices: the root spring and the edge springs are unchanged). The
+    // chord |Q d̄ - d̄| is 2 sin(δ/2) about an axis perpendicular to d̄ (then g = (2 tan(δ/2))²,
+    // δ² to leading order), and 2 sin(δ/2) sin θ̄ about the incoming edge (a twist of the bent
+    // tail).
+    let material = Material::default();
+    let model = MassSpring::new(material);
+    let (a, b) = (1e-3, 0.6e-3);
     let theta: f64 = 0.3;
     let pts = vec![
         [0.0, 0.0, 0.0],
-        [h, 0.0, 0.0],
-        [h + h * theta.cos(), h * theta.sin(), 0.0],
+        [a, 0.0, 0.0],
+        [a + b * theta.cos(), b * theta.sin(), 0.0],
     ];
     let rest = model.prepare(&pts, &clamp_of(&pts), None).unwrap();
-    let bend = rest
-        .springs()
-        .iter()
-        .find(|s| s.kind == SpringKind::Bending)
-        .unwrap();
     let ei = material.section(material.radius).bend;
-    let delta = 1e-5;
-    let a = theta + delta;
-    let x2 = [h + h * a.cos(), h * a.sin(), 0.0];
-    let l = (x2[0] * x2[0] + x2[1] * x2[1]).sqrt();
-    let e = 0.5 * bend.stiffness * (l - bend.rest_length).powi(2);
-    let expected = 0.5 * ei / h * delta * delta;
-    assert!((e - expected).abs() < 1e-3 * expected, "{e} vs {expected}");
+    let ell = 0.5 * (a + b);
+    for axis in [[0.0, 0.0, 1.0], [1.0, 0.0, 0.0], [0.36, 0.48, 0.8]] {
+        for delta in [1e-4f64, 0.5] {
+            let rot = nalgebra::Rotation3::from_axis_angle(
+                &nalgebra::Unit::new_normalize(nalgebra::Vector3::from(axis)),
+                delta,
+            );
+            let rest_tail = nalgebra::Vector3::from(pts[2]) - nalgebra::Vector3::from(pts[1]);
+            let tail = rot * rest_tail;
+            let q = [0.0, 0.0, 0.0, a, 0.0, 0.0, a + tail.x, tail.y, tail.z];
+            let e = model.energy(&rest, &(), &q);
+            let chord = (tail - rest_tail).norm() / b;
+            let expected = 0.5 * ei / ell * 4.0 * chord * chord / (4.0 - chord * chord);
+            let closed_form = match axis {
+                [0.0, 0.0, 1.0] => 2.0 * (0.5 * delta).sin(),
+                [1.0, 0.0, 0.0] => 2.0 * (0.5 * delta).sin() * theta.sin(),
+                _ => chord,
+            };
+            assert!(
+                (chord - closed_form).abs() < 1e-12,
+                "{chord} vs {closed_form}"
+            );
+            assert!(
+                (e - expected).abs() < 1e-9 * expected,
+                "axis {axis:?} δ {delta}: {e} vs {expected}"
+            );
+        }
+    }
+    // Rotating the whole strand about the root in the bend's plane (the hinge keeps its turn,
+    // the incoming edge carries the rest direction along) costs only the root spring.
+    let delta = 0.2f64;
+    let rot = nalgebra::Rotation3::from_axis_angle(&nalgebra::Vector3::z_axis(), delta);
+    let q: Vec<f64> = pts
+        .iter()
+        .flat_map(|p| {
+            let v = rot * nalgebra::Vector3::from(*p);
+            [v.x, v.y, v.z]
+        })
+        .collect();
+    let e = model.energy(&rest, &(), &q);
+    let expected = 0.5 * (2.0 * ei / a) * (2.0 * (0.5 * delta).tan()).powi(2);
+    assert!((e - expected).abs() < 1e-9 * expected, "{e} vs {expected}");
 }
 
 #[test]

@@ -67,28 +67,21 @@ fn real_grooms_settle_with_der() {
     }
 }
 
-/// The mass-spring model needs far more iterations on these grooms: their polylines are
-/// straight runs between kinks, and a positions-only chain has no torsional stiffness about a
-/// straight run, so under gravity every kink swings down about it (and its bends, measured by
-/// magnitude only, may re-bend in another direction). With 2,000 iterations (one to two minutes for
-/// the three grooms on 2 cores) at least 95 % of every groom's strands converge (measured:
-/// Sintel 227/228, Ratboy 2,157/2,219, Curly-Cue 98/98; 2 minutes here).
+/// The mass-spring model at the default 200-iteration cap. Measured (directional bending
+/// elements): Sintel 228/228, Ratboy 2,218/2,219, Curly-Cue 98/98, Newton iterations mean
+/// 6.5 / 11.2 / 2.0. (The former magnitude-only bending, with no stiffness about straight
+/// runs, converged 97/228, 365/2,219 and 94/98 here and needed 2,000 iterations for 95 %.)
 #[test]
-#[ignore = "about two minutes; run with --ignored"]
-fn real_grooms_settle_with_mass_spring_given_enough_iterations() {
-    let settings = NewtonSettings {
-        max_iterations: 2000,
-        ..NewtonSettings::default()
-    };
+fn real_grooms_settle_with_mass_spring() {
     let mut lines = Vec::new();
     let mut worst: f64 = 1.0;
     for (file, upm) in GROOMS {
         let groom = load_groom(file, upm);
-        let out = settle(&groom, ModelKind::MassSpring, settings);
+        let out = settle(&groom, ModelKind::MassSpring, NewtonSettings::default());
         let line = summary(file, ModelKind::MassSpring, &out);
         println!("{line}");
         worst = worst.min(out.totals().converged as f64 / groom.strand_count() as f64);
         lines.push(line);
     }
-    assert!(worst >= 0.95, "{lines:#?}");
+    assert!(worst >= 0.99, "{lines:#?}");
 }

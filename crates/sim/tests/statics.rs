@@ -68,8 +68,9 @@ fn der_cantilever_matches_the_elastica_within_2e4_of_the_length() {
     println!("der: largest tip error {worst:.2e} L");
 }
 
-/// The mass-spring model reproduces the elastica on a straight rest shape through its altitude
-/// springs (exact to leading order in the turning angle) and its half-segment root hinge: it is
+/// The mass-spring model reproduces the elastica on a straight rest shape through its direction
+/// springs (on a straight rest shape, exactly the DER's planar bending energy) and its
+/// half-segment root spring: it is
 /// held to the same 2e-4 L as the DER (both leave about 1.4e-4 L at qL³/EI = 50, the
 /// discretisation error of N = 100 segments).
 #[test]
