@@ -7,7 +7,9 @@
 
 use preload_groom::Style;
 use preload_optimizer::{Method, PreloadSettings, StrandOutcome, preload, verify};
-use preload_sim::{Material, NewtonSettings, der::Der, newton::NewtonSettle};
+use preload_sim::{
+    MassSpring, Material, NewtonSettings, RodModel, der::Der, newton::NewtonSettle,
+};
 use preload_tests::{gravity_for, single_strand};
 
 const LENGTH: f64 = 0.05;
@@ -33,26 +35,27 @@ fn analytic_rest_tip(beta: f64) -> (f64, f64) {
     (x / (3.0 * n as f64), y / (3.0 * n as f64))
 }
 
-fn run(method: Method) {
+fn run<M: RodModel + 'static>(method: Method, model: M) {
     let material = Material::default();
     let goal = single_strand(Style::Cantilever, 41, LENGTH);
     let load = gravity_for(&material, LENGTH, BETA);
-    let backend = NewtonSettle::new(Der::new(material), NewtonSettings::default());
+    let name = model.name();
+    let backend = NewtonSettle::new(model, NewtonSettings::default());
     let settings = match method {
         Method::Paper => PreloadSettings::paper(),
         Method::Fast => PreloadSettings::fast(),
     };
     let result = preload(&goal, &backend, load, &settings, None, &|_| {}).unwrap();
     let strand = &result.report.strands[0];
-    assert_eq!(strand.outcome, StrandOutcome::Converged, "{strand:?}");
-    assert!(strand.failsafe_pins.is_empty());
+    assert_eq!(strand.outcome, StrandOutcome::Converged, "{name}: {strand:?}");
+    assert!(strand.failsafe_pins.is_empty(), "{name}: {strand:?}");
 
     let tip = result.rest_points.last().unwrap();
     let (ex, ey) = analytic_rest_tip(BETA);
     let (tx, ty) = (tip[0] / LENGTH, tip[1] / LENGTH);
     assert!(
         (tx - ex).abs() < 1e-3 && (ty - ey).abs() < 1e-3,
-        "{method:?}: rest tip ({tx:.6}, {ty:.6}) L, analytic ({ex:.6}, {ey:.6}) L"
+        "{name} {method:?}: rest tip ({tx:.6}, {ty:.6}) L, analytic ({ex:.6}, {ey:.6}) L"
     );
     // The rest shape curls upward in the plane of gravity and the strand.
     assert!(
@@ -75,7 +78,7 @@ fn run(method: Method) {
         let measured = turn / h;
         assert!(
             (measured - expected).abs() < 0.02 * BETA / (2.0 * LENGTH),
-            "{method:?}: vertex {i}: κ̄ {measured:.4} /m, analytic {expected:.4} /m"
+            "{name} {method:?}: vertex {i}: κ̄ {measured:.4} /m, analytic {expected:.4} /m"
         );
     }
 
@@ -86,12 +89,19 @@ fn run(method: Method) {
 
 #[test]
 fn paper_method_finds_the_exact_inverse_cantilever() {
-    run(Method::Paper);
+    run(Method::Paper, Der::new(Material::default()));
 }
 
 #[test]
 fn fast_method_finds_the_exact_inverse_cantilever() {
-    run(Method::Fast);
+    run(Method::Fast, Der::new(Material::default()));
+}
+
+/// The mass-spring model's direction springs let a rest shape hold the loaded goal (its former
+/// magnitude-only bending could not: every strand ended fully pinned).
+#[test]
+fn fast_method_finds_the_exact_inverse_cantilever_with_mass_spring() {
+    run(Method::Fast, MassSpring::new(Material::default()));
 }
 
 #[test]

@@ -24,29 +24,25 @@
 //! This is the exact discrete balance of the model: the goal's residual force under the
 //! computed strains is rounding (checked and reported per strand).
 //!
-//! # Mass-spring (least squares)
+//! # Mass-spring (Newton on the force balance in the rest positions)
 //!
-//! The spring set and stiffnesses are prepared from the goal. Each spring's force is its
-//! tension `τ_s = k_s (l_s - l̄_s)` along the spring, so the force balance of the free vertices
-//! is linear in the tensions, `A τ = f - g₀` (`g₀` the forces of the springs that are not
-//! replaced: the straight-run altitude springs and the root hinge, zero at the goal). `A` has
-//! `3(n - 1)` rows and one column per spring (edge `n - 1`, bending `n - 2`, torsion up to
-//! `n - 3`, clamp frame springs up to 2): **over-determined** by at least one equation for any
-//! strand, and rank deficient where springs are collinear (a straight run cannot take a
-//! transverse load at all). So the tensions are the minimum-norm least-squares solution in the
-//! energy norm `Σ τ_s²/k_s` (a truncated SVD), the masses are updated from the edge rest lengths
-//! and the solve repeated until they settle; the remaining force residual is reported.
+//! The mass-spring model is positions-only: every rest quantity (edge rest lengths, rest edge
+//! directions of its direction springs, torsion rest lengths, masses) follows from the rest
+//! positions `X`, so its rest strains are carried as positions, exactly. The inverse statics
+//! solves the free vertices' force balance at the goal,
+//! `R(X) = ∇_q E(x_goal; X) - m(X) a = 0` (`3(n - 1)` equations in the `3(n - 1)` free rest
+//! coordinates), by Newton's method from `X = x_goal` with `dR/dX` from the model's mixed
+//! derivatives ([`crate::mixed`]), damped (Levenberg–Marquardt) when a full step does not
+//! reduce `|R|`.
 //!
-//! That residual is not a weakness of the solve but of the model: at the goal every spring
-//! force acts along the spring's goal direction, whatever the rest data, so no rest state of the
-//! chain at all balances a load outside the range of `A` (only the clamp's frame springs change
-//! direction with the rest positions). In particular the moment of the weight about the root:
-//! springs from the root pass through it, and the clamp's root hinge (an altitude spring on the
-//! ghost, the root and vertex 1) exerts no force where vertex 1 lies on the clamp line, which
-//! is where the goal puts it (the clamp is the goal's first segment), whatever its rest
-//! altitude. So a mass-spring goal under a load with a moment about the root is not an
-//! equilibrium of any rest shape; the least squares leave a residual of the order of a vertex's
-//! weight, which the chain's soft modes turn into large settle errors.
+//! The system is square and, at the goal, regular: each edge spring carries the tension along
+//! its edge (its rest length), and each hinge's direction spring a transverse force of either
+//! sign in both directions (its rest outgoing direction); the root's direction spring holds the
+//! moment of the weight about the clamp even though the goal's first edge lies on the clamp
+//! line. (The former model's bending elements, length springs across a hinge and altitude
+//! springs, exerted forces along fixed goal directions or none at all where the goal is
+//! straight, so no rest shape held a loaded goal.) Newton converges in a few iterations for
+//! hair; the residual force of the goal under the result is reported per strand.
 //!
 //! # Carrying the strains
 //!
@@ -62,25 +58,20 @@
 //!   moment (any non-planar goal, or a planar one whose plane does not contain gravity), the
 //!   plain verify of the positions misses by that twist; where it does not (a planar goal in a
 //!   vertical plane, e.g. the cantilever), positions are exact.
-//! - Mass-spring: the rest positions whose own rest data (the model prepares them) best balance
-//!   the goal, by a Levenberg–Marquardt iteration on the force balance with the model's mixed
-//!   derivatives ([`InverseSettings::reconstruction_iterations`]); by the range argument above
-//!   it reaches about the same residual as the rest-length least squares, no better.
+//! - Mass-spring: the rest positions are the result itself (above), so the plain verify and the
+//!   strains verify settle the same rest shape.
 
 use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use preload_groom::Groom;
 use preload_settle::Load;
 use preload_sim::der::{DerRest, DerStrains, HingeMomentMap};
-use preload_sim::mass_spring::SpringKind;
 use preload_sim::newton::STANDARD_GRAVITY;
 use preload_sim::{Der, MassSpring, Material, ModelKind, NewtonSettings, RodModel};
 use rayon::prelude::*;
 use std::time::Instant;
 
 use crate::mixed::MixedDerivatives;
-use crate::overrides::{
-    MassSpringOverride, MassSpringStrains, StrandStrains, edge_mass_per_length,
-};
+use crate::overrides::{MassSpringStrains, StrandStrains};
 use crate::strand::{GoalStrand, goal_strands};
 use crate::{
     BaselineError, BaselineMethod, BaselineOutcome, BaselineReport, BaselineTotals, OverrideSettle,
@@ -98,15 +89,8 @@ pub struct InverseSettings {
     /// DOF's rounding floor as the Newton settle measures it. Default 1e-9, the Newton settle's
     /// own tolerance: below it the settle cannot tell the goal from an equilibrium.
     pub equilibrium_tolerance: f64,
-    /// Mass-spring: relative singular-value cutoff of the least-squares solve (singular values
-    /// below this times the largest are dropped, i.e. loads the springs cannot take are left as
-    /// residual rather than answered with huge tensions). Default 1e-10.
-    pub rank_tolerance: f64,
-    /// Mass-spring: fixed-point passes over the masses (which follow the rest lengths).
-    /// Default 10; it converges to rounding in 2 or 3 for hair (strains are ~1e-7).
-    pub mass_iterations: u32,
-    /// Mass-spring: Levenberg–Marquardt iterations of the rest-position reconstruction.
-    /// Default 3 (it stalls at the model's structural residual within a few).
+    /// Mass-spring: iteration cap of the (damped) Newton solve of the force balance in the
+    /// rest positions. Default 30; hair strands need 2 to 5.
     pub reconstruction_iterations: u32,
 }
 
@@ -114,9 +98,7 @@ impl Default for InverseSettings {
     fn default() -> Self {
         InverseSettings {
             equilibrium_tolerance: 1e-9,
-            rank_tolerance: 1e-10,
-            mass_iterations: 10,
-            reconstruction_iterations: 3,
+            reconstruction_iterations: 30,
         }
     }
 }
@@ -124,19 +106,15 @@ impl Default for InverseSettings {
 impl InverseSettings {
     /// Check every field; the message names the field.
     pub fn validate(&self) -> Result<(), BaselineError> {
-        for (name, v) in [
-            ("inverse.equilibrium_tolerance", self.equilibrium_tolerance),
-            ("inverse.rank_tolerance", self.rank_tolerance),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(BaselineError::InvalidSettings(format!(
-                    "{name} must be finite and positive, got {v}"
-                )));
-            }
+        let v = self.equilibrium_tolerance;
+        if !(v.is_finite() && v > 0.0) {
+            return Err(BaselineError::InvalidSettings(format!(
+                "inverse.equilibrium_tolerance must be finite and positive, got {v}"
+            )));
         }
-        if self.mass_iterations == 0 {
+        if self.reconstruction_iterations == 0 {
             return Err(BaselineError::InvalidSettings(
-                "inverse.mass_iterations must be at least 1".into(),
+                "inverse.reconstruction_iterations must be at least 1".into(),
             ));
         }
         Ok(())
@@ -572,167 +550,15 @@ pub(crate) fn mass_spring_strand(
     g: &GoalStrand,
     settings: &InverseSettings,
 ) -> Result<StrandInverse, BaselineError> {
-    let s = g.strand;
-    let n = g.goal_si.len();
-    let rest0 = model
-        .prepare(&g.goal_si, &g.clamp_si, g.radii_si.as_deref())
-        .map_err(|e| model_error(s, e))?;
-    let q = model.rest_dofs(&rest0);
-    let a = v3(g.acceleration);
-    let length_si = g.length / g.units_per_meter;
-    let x = |i: usize| V3::new(q[3 * i], q[3 * i + 1], q[3 * i + 2]);
-    let springs = rest0.springs();
-    let anchors = rest0.anchor_springs();
-    let cols = springs.len() + anchors.len();
-    let rows = 3 * (n - 1);
-
-    // Columns: the force of a unit tension of each spring on the free vertices.
-    let mut amat = DMatrix::<f64>::zeros(rows, cols);
-    let mut current = Vec::with_capacity(cols);
-    let mut stiffness = Vec::with_capacity(cols);
-    let mut reference = Vec::with_capacity(cols);
-    let mut put = |col: usize, vertex: usize, v: &V3, sign: f64| {
-        if vertex >= 1 {
-            for c in 0..3 {
-                amat[(3 * (vertex - 1) + c, col)] += sign * v[c];
-            }
-        }
-    };
-    for (col, sp) in springs.iter().enumerate() {
-        let d = x(sp.b) - x(sp.a);
-        let l = d.norm();
-        let dir = d / l;
-        put(col, sp.b, &dir, 1.0);
-        put(col, sp.a, &dir, -1.0);
-        current.push(l);
-        stiffness.push(sp.stiffness);
-        reference.push(sp.rest_length);
-    }
-    for (k, an) in anchors.iter().enumerate() {
-        let d = x(an.vertex) - v3(an.anchor);
-        let l = d.norm();
-        put(springs.len() + k, an.vertex, &(d / l), 1.0);
-        current.push(l);
-        stiffness.push(an.stiffness);
-        reference.push(an.rest_length);
-    }
-    // Forces of everything that is not replaced (altitude springs, root hinge), at the goal.
-    let mut grad = vec![0.0; 3 * n];
-    model.gradient(&rest0, &(), &q, &mut grad);
-    let mut fixed = DVector::<f64>::from_iterator(rows, grad[3..].iter().copied());
-    for col in 0..cols {
-        let tension = stiffness[col] * (current[col] - reference[col]);
-        fixed -= amat.column(col) * tension;
-    }
-
-    // Energy-norm minimum-norm least squares: v = τ / √k.
-    let sqrt_k: Vec<f64> = stiffness.iter().map(|k| k.sqrt()).collect();
-    let mut scaled = amat.clone();
-    for (col, sk) in sqrt_k.iter().enumerate() {
-        scaled.column_mut(col).scale_mut(*sk);
-    }
-    let svd = scaled.svd(true, true);
-    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return Err(BaselineError::InvalidInput {
-            strand: s,
-            vertex: None,
-            message: "singular value decomposition failed".into(),
-        });
-    };
-    let singular = svd.singular_values;
-    let sigma_max = singular.iter().copied().fold(0.0, f64::max);
-    let eps = settings.rank_tolerance * sigma_max;
-    let material = model.material();
-    let edge_mass: Vec<Option<f64>> = springs
-        .iter()
-        .map(|sp| {
-            (sp.kind == SpringKind::Edge)
-                .then(|| edge_mass_per_length(material, sp.stiffness, sp.rest_length))
-        })
-        .collect();
-    let mut lengths = reference.clone();
-    let mut iterations = 0;
-    let mut back_substitutions = 0;
-    for _ in 0..settings.mass_iterations {
-        iterations += 1;
-        let mut masses = vec![0.0; n];
-        for (sp, (mu, l)) in springs.iter().zip(edge_mass.iter().zip(&lengths)) {
-            if let Some(mu) = mu {
-                masses[sp.a] += 0.5 * mu * l;
-                masses[sp.b] += 0.5 * mu * l;
-            }
-        }
-        let mut rhs = -fixed.clone();
-        for i in 1..n {
-            for c in 0..3 {
-                rhs[3 * (i - 1) + c] += masses[i] * a[c];
-            }
-        }
-        let v = pseudo_inverse_solve(&u, &singular, &v_t, &rhs, eps);
-        back_substitutions += 1;
-        let mut change: f64 = 0.0;
-        for col in 0..cols {
-            let tension = v[col] * sqrt_k[col];
-            let new = current[col] - tension / stiffness[col];
-            change = change.max((new - lengths[col]).abs() / current[col]);
-            lengths[col] = new;
-        }
-        if change <= 4.0 * f64::EPSILON {
-            break;
-        }
-    }
-    if let Some(col) = lengths.iter().position(|l| !(*l > 0.0 && l.is_finite())) {
-        return Ok(failed_strand(
-            g,
-            StrandStrains::MassSpring(MassSpringStrains {
-                reference: g.goal_si.clone(),
-                spring_lengths: reference[..springs.len()].to_vec(),
-                anchor_lengths: reference[springs.len()..].to_vec(),
-            }),
-            format!(
-                "spring {col} would need a non-positive rest length (least-squares tensions \
-                 beyond what a spring can take)"
-            ),
-        ));
-    }
-    let strains = MassSpringStrains {
-        reference: g.goal_si.clone(),
-        spring_lengths: lengths[..springs.len()].to_vec(),
-        anchor_lengths: lengths[springs.len()..].to_vec(),
-    };
-    let over = MassSpringOverride {
-        model: *model,
-        strains: &strains,
-    };
-    let rest_over = over
-        .prepare(&g.goal_si, &g.clamp_si, g.radii_si.as_deref())
-        .map_err(|e| model_error(s, e))?;
-    let (residual, converged) = equilibrium_residual(
-        &over,
-        &rest_over,
-        &(),
-        &q,
-        &a,
-        length_si,
-        settings.equilibrium_tolerance,
-    );
-    let (rest_si, positions_residual, _, position_factorizations) =
+    let (rest_si, residual, converged, iterations, factorizations) =
         mass_spring_positions(model, g, settings)?;
-    // How far the rest lengths of those positions are from the least-squares ones.
-    let positions_strain_error = match model.prepare(&rest_si, &g.clamp_si, g.radii_si.as_deref()) {
-        Ok(r) if r.springs().len() == strains.spring_lengths.len() => r
-            .springs()
-            .iter()
-            .zip(&strains.spring_lengths)
-            .map(|(sp, l)| (sp.rest_length - l).abs() / l)
-            .fold(0.0, f64::max),
-        _ => f64::INFINITY,
-    };
     Ok(StrandInverse {
-        strains: StrandStrains::MassSpring(strains),
+        strains: StrandStrains::MassSpring(MassSpringStrains {
+            rest_positions: rest_si.clone(),
+        }),
         rest_si,
         report: StrandBaselineReport {
-            strand: s,
+            strand: g.strand,
             outcome: if converged {
                 BaselineOutcome::Converged
             } else {
@@ -740,17 +566,16 @@ pub(crate) fn mass_spring_strand(
             },
             residual,
             iterations,
-            // One SVD of the strand's balance, reused by every mass pass, and the position
-            // Newton's factorisations.
-            factorizations: 1 + position_factorizations,
-            back_substitutions: back_substitutions + position_factorizations,
-            positions_strain_error,
-            positions_residual,
+            factorizations,
+            back_substitutions: factorizations,
+            // The strains are the positions.
+            positions_strain_error: 0.0,
+            positions_residual: residual,
             rest_twist: 0.0,
             message: (!converged).then(|| {
                 format!(
-                    "least squares leaves a residual force {residual:.1e} of the weight \
-                     (loads the springs cannot take)"
+                    "the Newton solve of the force balance stopped at a residual force \
+                     {residual:.1e} of the weight"
                 )
             }),
             ..Default::default()
@@ -758,32 +583,17 @@ pub(crate) fn mass_spring_strand(
     })
 }
 
-/// Rest positions (SI), their force residual, whether it is within tolerance, and the
-/// factorisations made.
-type MassSpringPositions = (Vec<[f64; 3]>, f64, bool, u64);
-
-/// `x = V Σ⁺ Uᵀ b` with singular values at most `eps` dropped: the minimum-norm least-squares
-/// solution.
-fn pseudo_inverse_solve(
-    u: &DMatrix<f64>,
-    singular: &DVector<f64>,
-    v_t: &DMatrix<f64>,
-    b: &DVector<f64>,
-    eps: f64,
-) -> DVector<f64> {
-    let mut c = u.transpose() * b;
-    for (ci, &s) in c.iter_mut().zip(singular.iter()) {
-        *ci = if s > eps { *ci / s } else { 0.0 };
-    }
-    v_t.transpose() * c
-}
+/// Rest positions (SI), their force residual, whether it is within tolerance, the Newton
+/// iterations and the factorisations made.
+type MassSpringPositions = (Vec<[f64; 3]>, f64, bool, u32, u64);
 
 /// Rest positions (SI, root at the origin) that make the goal an equilibrium of the plain
 /// model (which derives every rest quantity from them), by Newton's method on the free
 /// vertices' force balance `R(X) = ∇_q E(x_goal; X) - m(X) a = 0` from `X = x_goal`, with
-/// `dR/dX` from the model's mixed derivatives, damped (Levenberg–Marquardt) where `dR/dX` is
-/// nearly singular (the chain's soft modes; exactly singular along straight runs). Returns the positions,
-/// the residual (as [`equilibrium_residual`]) with whether it is within tolerance, and the
+/// `dR/dX` from the model's mixed derivatives: the Newton step, halved up to 12 times until it
+/// reduces `|R|`, else damped (Levenberg–Marquardt) steps; trial points along an arc-length
+/// preserving curve. Returns the positions, the residual (as
+/// [`equilibrium_residual`]) with whether it is within tolerance, the iterations and the
 /// factorisations made.
 fn mass_spring_positions(
     model: &MassSpring,
@@ -819,7 +629,38 @@ fn mass_spring_positions(
         message: "the goal is no valid rest shape".into(),
     })?;
     let mut factorizations = 0;
+    let mut iterations = 0;
     let mut damping = 1e-6;
+    // `X + step` along an arc-length preserving curve: each rest edge `e + Δe` is rescaled to
+    // its first-order length `|e| + ê·Δe` and the polyline rebuilt from the root. The rest
+    // shape of a loaded goal is the goal bent back (by a third of its length for a cantilever
+    // at qL³/EI = 3): a straight step rotating the stiff edges would stretch them to second
+    // order and the edge springs' forces would swamp |R| (the same reason the Newton settle
+    // takes its trial points along such a curve). Same tangent at the start, so the Newton
+    // and Levenberg–Marquardt steps keep their meaning.
+    let moved_by = |x: &[[f64; 3]], step: &DVector<f64>| -> Vec<[f64; 3]> {
+        let delta = |i: usize| {
+            if i == 0 {
+                V3::zeros()
+            } else {
+                let k = 3 * (i - 1);
+                V3::new(step[k], step[k + 1], step[k + 2])
+            }
+        };
+        let mut out = Vec::with_capacity(n);
+        out.push(x[0]);
+        let mut p = v3(x[0]);
+        for j in 0..n - 1 {
+            let e = v3(x[j + 1]) - v3(x[j]);
+            let de = delta(j + 1) - delta(j);
+            let l = e.norm();
+            let length = l + e.dot(&de) / l;
+            let moved = e + de;
+            p += moved * (length / moved.norm());
+            out.push([p.x, p.y, p.z]);
+        }
+        out
+    };
     for _ in 0..settings.reconstruction_iterations {
         let (_, within) = equilibrium_residual(
             model,
@@ -833,6 +674,7 @@ fn mass_spring_positions(
         if within {
             break;
         }
+        iterations += 1;
         let (mixed, mass) = model
             .mixed_derivatives(&x, &g.clamp_si, radii, &rest, &(), &q, 1e-6)
             .map_err(|e| model_error(s, e))?;
@@ -840,12 +682,33 @@ fn mass_spring_positions(
             let (i, c) = (1 + row / 3, row % 3);
             mixed[(3 * i + c, col + 3)] - a[c] * mass[(i, col + 3)]
         });
-        // Levenberg–Marquardt: the chain's soft modes (springs nearly along the chain) make
-        // dR/dX nearly singular, and a plain Newton step huge.
+        let squared = r.norm_squared();
+        // The Newton step, backtracked until it reduces |R|.
+        factorizations += 1;
+        if let Some(step) = jac.clone().lu().solve(&(-&r)) {
+            let mut alpha = 1.0;
+            let mut taken = false;
+            for _ in 0..12 {
+                let trial = moved_by(&x, &(&step * alpha));
+                if let Some((rt, restt)) = balance(&trial)
+                    && rt.norm_squared() < squared
+                {
+                    x = trial;
+                    r = rt;
+                    rest = restt;
+                    taken = true;
+                    break;
+                }
+                alpha *= 0.5;
+            }
+            if taken {
+                continue;
+            }
+        }
+        // Else Levenberg–Marquardt on the normal equations, with the Marquardt scaling.
         let jt = jac.transpose();
         let normal = &jt * &jac;
         let gradient = &jt * &r;
-        let squared = r.norm_squared();
         let mut moved = false;
         for _ in 0..30 {
             let mut damped = normal.clone();
@@ -858,20 +721,7 @@ fn mass_spring_positions(
                 continue;
             };
             let step = chol.solve(&(-&gradient));
-            let trial: Vec<[f64; 3]> = (0..n)
-                .map(|i| {
-                    if i == 0 {
-                        x[0]
-                    } else {
-                        let k = 3 * (i - 1);
-                        [
-                            x[i][0] + step[k],
-                            x[i][1] + step[k + 1],
-                            x[i][2] + step[k + 2],
-                        ]
-                    }
-                })
-                .collect();
+            let trial = moved_by(&x, &step);
             if let Some((rt, restt)) = balance(&trial)
                 && rt.norm_squared() < squared
             {
@@ -897,5 +747,5 @@ fn mass_spring_positions(
         length_si,
         settings.equilibrium_tolerance,
     );
-    Ok((x, residual, within, factorizations))
+    Ok((x, residual, within, iterations, factorizations))
 }

@@ -2,9 +2,10 @@
 //! closed-box optimizer (`preload-optimizer`) that does not.
 //!
 //! - [`inverse_statics`]: the rest strains that make the goal an equilibrium, directly, from the
-//!   tip-to-root force and moment balance of a root-clamped strand (exact for DER, least squares
-//!   for mass-spring); see [`inverse`]. The strains are carried into the model exactly by the
-//!   override models of [`overrides`], and [`OverrideSettle`] settles with them; rest positions
+//!   tip-to-root force and moment balance of a root-clamped strand (DER), or by Newton's method
+//!   on the force balance in the rest positions (mass-spring, whose rest strains are its rest
+//!   positions); see [`inverse`]. The strains are carried into the model exactly by the
+//!   override model of [`overrides`], and [`OverrideSettle`] settles with them; rest positions
 //!   are reconstructed too (exact for DER up to the rest twist, which positions cannot carry).
 //! - [`adjoint()`]: Gauss–Newton on `½|S(X) - x_goal|²` over rest positions, with the settle's
 //!   Jacobian `dS/dX = -H⁻¹ ∂²E/∂q∂X` from the model's mixed derivatives ([`mixed`]).
@@ -27,10 +28,7 @@ mod strand;
 pub use adjoint::{AdjointResult, AdjointSettings, adjoint};
 pub use inverse::{InverseResult, InverseSettings, inverse_statics};
 pub use mixed::{JacobianError, MixedDerivatives, SettleJacobian, settle_jacobian};
-pub use overrides::{
-    DerOverride, MassSpringOverride, MassSpringOverrideRest, MassSpringStrains, OverrideSettle,
-    StrandStrains,
-};
+pub use overrides::{DerOverride, MassSpringStrains, OverrideSettle, StrandStrains};
 pub use report::{
     BaselineMethod, BaselineOutcome, BaselineReport, BaselineTotals, StrandBaselineReport,
 };

@@ -4,11 +4,11 @@
 //! - DER: analytic, from the model ([`Der::rest_position_jacobian`],
 //!   [`Der::vertex_mass_jacobian`]), including the running rotation of the rest Bishop frames.
 //! - Mass-spring: central finite differences of the model's analytic gradient and masses with
-//!   respect to the rest positions (the model re-prepared at `X ± h e_k`). Its rest data depend
-//!   on `X` through piecewise mappings (lever floors, the choice between a bending and an
-//!   altitude spring, the clamp's frame springs), which a difference quotient follows without a
-//!   second implementation of those rules; at a switch of those rules the derivative does not
-//!   exist and the quotient is what the adjoint gets.
+//!   respect to the rest positions (the model re-prepared at `X ± h e_k`). Its rest data are
+//!   smooth in `X` (rest lengths and directions) except for the torsion springs' lever rules
+//!   (a C¹ fade-in at the lever floor, the larger of two levers), which a difference quotient
+//!   follows without a second implementation of those rules; where the two levers cross, the
+//!   derivative has a kink and the quotient is what the adjoint and the inverse statics get.
 
 use nalgebra::DMatrix;
 use preload_sim::{Band, ClampSi, Der, MassSpring, ModelError, RodModel};

@@ -32,10 +32,9 @@ pub enum BaselineOutcome {
     /// floor). Adjoint: the residual reached the tolerance.
     #[default]
     Converged,
-    /// Inverse statics: the least-squares balance left a residual force (the model cannot hold
-    /// the goal with rest-length changes alone, e.g. a mass-spring straight run under a
-    /// transverse load). Adjoint: the iteration cap was reached, or no step decreased the
-    /// residual any more (a goal no rest shape reaches).
+    /// Inverse statics: the balance left a residual force above the tolerance (mass-spring: the
+    /// Newton solve in the rest positions stopped short). Adjoint: the iteration cap was
+    /// reached, or no step decreased the residual any more (a goal no rest shape reaches).
     Inexact,
     /// Inverse statics: the balance has no solution of the model's form (a singular hinge
     /// balance, a spring that would need a non-positive rest length); the goal's own rest
@@ -77,8 +76,8 @@ pub struct StrandBaselineReport {
     pub newton_iterations: u64,
     /// Linear solves: numeric factorisations, those of the settles and the method's own (the
     /// adjoint's Hessian, twist re-balance and Jacobian factorisations; inverse statics'
-    /// per-strand block-triangular solve (DER) or least-squares decomposition and
-    /// position-reconstruction factorisations (mass-spring)).
+    /// per-strand block-triangular solve (DER) or the Newton solve's factorisations
+    /// (mass-spring)).
     pub factorizations: u64,
     /// Right-hand sides solved with the method's own factorisations.
     pub back_substitutions: u64,

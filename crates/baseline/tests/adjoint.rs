@@ -118,12 +118,13 @@ fn adjoint_converges_on_a_small_wavy_groom() {
 }
 
 #[test]
-fn mass_spring_adjoint_reports_a_goal_it_cannot_reach() {
-    // No mass-spring rest shape holds a straight cantilever (see the inverse-statics docs):
-    // the adjoint must stop and say so, not claim convergence.
+fn mass_spring_adjoint_converges_on_the_cantilever_to_the_inverse_statics_rest_shape() {
+    // With directional bending a mass-spring rest shape holds the loaded cantilever: the
+    // adjoint converges, and to the inverse statics' rest positions.
     let material = Material::default();
-    let goal = cantilever(11, 0.05);
-    let load = gravity_for(&material, 0.05, 3.0);
+    let length = 0.05;
+    let goal = cantilever(11, length);
+    let load = gravity_for(&material, length, 3.0);
     let r = adjoint(
         &goal,
         ModelKind::MassSpring,
@@ -134,8 +135,29 @@ fn mass_spring_adjoint_reports_a_goal_it_cannot_reach() {
     .unwrap();
     let s = &r.report.strands[0];
     println!("{s:?}");
-    assert_ne!(s.outcome, BaselineOutcome::Converged);
-    assert!(s.residual > 1e-3 && s.message.is_some(), "{s:?}");
+    assert_eq!(s.outcome, BaselineOutcome::Converged, "{s:?}");
+    let check = verify(ModelKind::MassSpring, material, &r.to_groom(&goal), load);
+    println!("verify {check:.1e} L");
+    assert!(check < 1e-8, "{check:e}");
+    let inv = inverse_statics(
+        &goal,
+        ModelKind::MassSpring,
+        material,
+        load,
+        &InverseSettings::default(),
+    )
+    .unwrap();
+    let d = r
+        .rest_points
+        .iter()
+        .zip(&inv.rest_points)
+        .map(|(a, b)| {
+            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
+        })
+        .fold(0.0, f64::max)
+        / length;
+    println!("adjoint vs inverse statics rest shape: {d:.1e} L");
+    assert!(d < 1e-6, "{d:e}");
 }
 
 #[test]

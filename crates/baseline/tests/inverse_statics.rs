@@ -1,6 +1,6 @@
 //! Inverse statics on the straight cantilever (against the analytic inverse), on a settled
 //! elastica used as goal (gives back the straight rest shape), on 3D grooms (exact with the
-//! override; what rest positions alone give), and the mass-spring model's structural limit.
+//! override; what rest positions alone give), and the mass-spring model (exact from positions).
 
 mod support;
 
@@ -267,25 +267,62 @@ fn a_3d_der_goal_is_exact_with_the_override_but_not_with_positions_alone() {
 }
 
 #[test]
-fn mass_spring_inverse_reports_the_load_it_cannot_balance() {
+fn mass_spring_inverse_is_exact_on_the_cantilever_and_on_3d_goals() {
+    // The rest positions are the mass-spring rest strains: the plain settle of them, and the
+    // override settle (the same thing), give back the goal.
     let material = Material::default();
+    let cases = [
+        (
+            "cantilever",
+            cantilever(21, LENGTH),
+            gravity_for(&material, LENGTH, BETA),
+        ),
+        (
+            "wavy",
+            wavy(4, 16, 0.08, 7),
+            Load::gravity_down([0.0, 1.0, 0.0], 9.81),
+        ),
+        (
+            "curly",
+            curly_groom(3, 24, 0.06, 3),
+            Load::gravity_down([0.0, 1.0, 0.0], 9.81),
+        ),
+    ];
+    for (name, goal, load) in cases {
+        let r = inverse_statics(
+            &goal,
+            ModelKind::MassSpring,
+            material,
+            load,
+            &InverseSettings::default(),
+        )
+        .unwrap();
+        let over = r.override_settle(material, NewtonSettings::default());
+        let plain = settle_backend(ModelKind::MassSpring, material, NewtonSettings::default());
+        let by_strains = max(&verify(&over, &goal, &r.rest_points, load));
+        let by_positions = max(&verify(plain.as_ref(), &goal, &r.rest_points, load));
+        let iterations = r
+            .report
+            .strands
+            .iter()
+            .map(|s| s.iterations)
+            .max()
+            .unwrap_or(0);
+        println!(
+            "{name}: equilibrium residual {:.1e} W in up to {iterations} Newton iterations; \
+             verify {by_positions:.1e} L (override {by_strains:.1e} L)",
+            r.report.totals.max_residual
+        );
+        assert_eq!(r.report.totals.converged, goal.strand_count(), "{name}");
+        assert!(by_positions < 1e-8, "{name}: {by_positions:e}");
+        assert!(by_strains < 1e-8, "{name}: {by_strains:e}");
+        let StrandStrains::MassSpring(strains) = &r.strains[0] else {
+            panic!("mass-spring strains expected")
+        };
+        assert_eq!(strains.rest_positions.len(), goal.strand_ranges()[0].len());
+    }
+    // Zero load: the goal itself is the answer, with no iteration.
     let goal = cantilever(21, LENGTH);
-    let load = gravity_for(&material, LENGTH, BETA);
-    let r = inverse_statics(
-        &goal,
-        ModelKind::MassSpring,
-        material,
-        load,
-        &InverseSettings::default(),
-    )
-    .unwrap();
-    let s = &r.report.strands[0];
-    println!("{s:?}");
-    // A straight chain's springs are collinear: no rest length holds a transverse load, and
-    // the root moment has no spring to carry it.
-    assert_eq!(s.outcome, BaselineOutcome::Inexact);
-    assert!(s.residual > 1e-2 && s.message.is_some(), "{s:?}");
-    // Zero load: the goal itself is the answer, exactly.
     let none = inverse_statics(
         &goal,
         ModelKind::MassSpring,
@@ -295,10 +332,7 @@ fn mass_spring_inverse_reports_the_load_it_cannot_balance() {
     )
     .unwrap();
     assert_eq!(none.report.strands[0].outcome, BaselineOutcome::Converged);
-    let StrandStrains::MassSpring(strains) = &none.strains[0] else {
-        panic!("mass-spring strains expected")
-    };
-    assert_eq!(strains.reference.len(), 21);
+    assert_eq!(none.report.strands[0].iterations, 0);
 }
 
 #[test]
@@ -320,7 +354,7 @@ fn bad_input_is_an_error() {
         .is_err()
     );
     let settings = InverseSettings {
-        rank_tolerance: 0.0,
+        equilibrium_tolerance: 0.0,
         ..InverseSettings::default()
     };
     assert!(inverse_statics(&goal, ModelKind::Der, material, Load::NONE, &settings).is_err());

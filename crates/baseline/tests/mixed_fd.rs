@@ -184,8 +184,7 @@ fn check_settle_jacobian<M: MixedDerivatives>(
     let clamp = clamp_of(points);
     let settings = NewtonSettings {
         tolerance: 1e-12,
-        // The mass-spring chain converges linearly on its soft (quartic) modes: hundreds of
-        // iterations on the arc below.
+        // Generous: the 1e-12 tolerance is below what some strands reach quickly.
         max_iterations: 5000,
         ..NewtonSettings::default()
     };

@@ -63,9 +63,18 @@
 //!   |(X_{i+2} - X_{i+1}) × d̂|) ≥ Λ_φ`: then no hinge rotation of unit angle costs more than
 //!   `GJ/ℓ_t` from this spring. For a helix whose dihedral lever dominates this is the exact
 //!   mapping; for a planar curl it adds at most `GJ/ℓ_t` (≈ 0.74 EI/ℓ for hair) to the bending
-//!   stiffness. Torsion springs whose lever is below the floor `ℓ_t sin(κ_ref ℓ_t / 2)` (a
-//!   straight run; `κ_ref` the *reference curvature*, [`DEFAULT_REFERENCE_CURVATURE`] =
-//!   20 m⁻¹) are left out: collinear with the chain, they would only add a stiff quartic term.
+//!   stiffness. Torsion springs whose *dihedral* lever `Λ_φ` is below the floor
+//!   `ℓ_t sin(κ_ref ℓ_t / 2)` (`κ_ref` the *reference curvature*,
+//!   [`DEFAULT_REFERENCE_CURVATURE`] = 20 m⁻¹) are left out: on a straight run they would only
+//!   add a stiff quartic term, and on a planar bend (no torsion to resist) only spurious
+//!   bending, which the direction springs already carry. (Earlier the test used `Λ_t`, so planar
+//!   bends got torsion springs too: at a straight goal such a spring, stretched by the chord
+//!   difference, pulls with about `GJ/ℓ²` however slight the rest bend, which made inverse
+//!   statics of a cantilever a near-discontinuous problem.) Rather than switching at the floor,
+//!   a spring's stiffness is faded in by a C¹ ramp of `Λ_φ` over `[floor/2, floor]` (full above
+//!   it): with a hard switch the rest data jump where a lever crosses the floor, so the force
+//!   of a goal as a function of the rest positions does too, and a Newton solve for rest
+//!   positions (inverse statics; the closed-box preload moves them as well) stalls there.
 //!
 //! # Why directional
 //!
@@ -277,6 +286,14 @@ impl MassSpring {
     fn lever_floor(&self, len: f64) -> f64 {
         len * (0.5 * (self.reference_curvature * len).min(std::f64::consts::FRAC_PI_2)).sin()
     }
+}
+
+/// The torsion springs' fade-in at the lever floor, as a function of `t = lever / floor`: 0 up to
+/// `t = ½`, 1 from `t = 1`, the C¹ smoothstep `3u² - 2u³` (`u = 2t - 1`) in between.
+#[inline]
+fn floor_ramp(t: f64) -> f64 {
+    let u = (2.0 * t - 1.0).clamp(0.0, 1.0);
+    u * u * (3.0 - 2.0 * u)
 }
 
 #[inline]
@@ -648,14 +665,21 @@ impl RodModel for MassSpring {
             let lever_a = (x[i + 2] - x[i]).cross(&dh).norm();
             let lever_b = (x[i + 2] - x[i + 1]).cross(&dh).norm();
             let lever = lever_a.max(lever_b);
-            // Without a lever (a straight run) the spring would only add a stiff quartic term.
-            if lever >= self.lever_floor(mid) {
+            // The dihedral lever: what the spring has to do with torsion at all.
+            let middle = (x[i + 1] - x[i]) / mid;
+            let dihedral = middle.dot(&(x[i + 2] - x[i + 1]).cross(&dh)).abs();
+            // Without a dihedral lever (a straight run, or a planar bend) the spring would only
+            // add a stiff quartic term, or spurious bending; it is faded in over
+            // [floor/2, floor] so that the rest data stay continuous in the rest positions (see
+            // the module documentation).
+            let fade = floor_ramp(dihedral / self.lever_floor(mid));
+            if fade > 0.0 {
                 springs.push(Spring {
                     kind: SpringKind::Torsion,
                     a: i - 1,
                     b: i + 2,
                     rest_length: l,
-                    stiffness: twist_of(edge_r4(i)) / (mid * lever * lever),
+                    stiffness: fade * twist_of(edge_r4(i)) / (mid * lever * lever),
                 });
             }
         }

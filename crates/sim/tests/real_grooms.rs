@@ -68,8 +68,8 @@ fn real_grooms_settle_with_der() {
 }
 
 /// The mass-spring model at the default 200-iteration cap. Measured (directional bending
-/// elements): Sintel 228/228, Ratboy 2,218/2,219, Curly-Cue 98/98, Newton iterations mean
-/// 6.5 / 11.2 / 2.0. (The former magnitude-only bending, with no stiffness about straight
+/// elements): Sintel 228/228, Ratboy 2,219/2,219, Curly-Cue 98/98, Newton iterations mean
+/// 4.4 / 5.2 / 2.0 (max 6 / 54 / 2). (The former magnitude-only bending, with no stiffness about straight
 /// runs, converged 97/228, 365/2,219 and 94/98 here and needed 2,000 iterations for 95 %.)
 #[test]
 fn real_grooms_settle_with_mass_spring() {
