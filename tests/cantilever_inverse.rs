@@ -7,9 +7,7 @@
 
 use preload_groom::Style;
 use preload_optimizer::{Method, PreloadSettings, StrandOutcome, preload, verify};
-use preload_sim::{
-    MassSpring, Material, NewtonSettings, RodModel, der::Der, newton::NewtonSettle,
-};
+use preload_sim::{MassSpring, Material, NewtonSettings, RodModel, der::Der, newton::NewtonSettle};
 use preload_tests::{gravity_for, single_strand};
 
 const LENGTH: f64 = 0.05;
@@ -47,7 +45,11 @@ fn run<M: RodModel + 'static>(method: Method, model: M) {
     };
     let result = preload(&goal, &backend, load, &settings, None, &|_| {}).unwrap();
     let strand = &result.report.strands[0];
-    assert_eq!(strand.outcome, StrandOutcome::Converged, "{name}: {strand:?}");
+    assert_eq!(
+        strand.outcome,
+        StrandOutcome::Converged,
+        "{name}: {strand:?}"
+    );
     assert!(strand.failsafe_pins.is_empty(), "{name}: {strand:?}");
 
     let tip = result.rest_points.last().unwrap();
