@@ -1,7 +1,7 @@
 //! `cargo xtask compare`: every method × model on fixtures and real grooms, one table.
 //!
-//! Every row is judged the same way: the rest shape a method produced is settled from a cold
-//! start under full gravity with its pins (`preload_optimizer::verify`), and the residual is the
+//! Every row is judged the same way: the rest shape a method produced is settled from the groom
+//! under full gravity with its pins (`preload_optimizer::verify`), and the residual is the
 //! largest vertex distance to the groom over the strand length. Cost columns count what the
 //! method itself used: settle calls and linear solves (numeric factorisations).
 //!
@@ -9,8 +9,8 @@
 //!
 //! - `inverse`: inverse statics. Its exact result is rest *strains*; the verify settles them
 //!   with `OverrideSettle`, the same Newton settle with the strains carried into the model
-//!   (column `verify` = `strains`). Rest positions cannot carry a DER rest twist (nor the
-//!   mass-spring stiffnesses prepared from the goal), so
+//!   (column `verify` = `strains`). Rest positions cannot carry a DER rest twist, so
+//!   (mass-spring's rest data are positions, so both its rows verify the same positions)
 //! - `inv-pos` verifies the same run's reconstructed rest *positions* with the plain backend
 //!   (`verify` = `points`): what a file written from inverse statics gives another simulator.
 //! - `adjoint`: Gauss–Newton on `½|S(X) - x_goal|²` over rest positions with the model's mixed

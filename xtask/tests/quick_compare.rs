@@ -8,13 +8,12 @@ fn quick_comparison_table() {
     let cases = xtask::compare::quick_cases().unwrap();
     let rows = xtask::compare::run_all(&cases, &xtask::compare::MODELS, &|_| {}).unwrap();
     for row in &rows {
-        // Closed-box methods reach the goal (with fail-safe pins where needed) and so do the
-        // DER baselines, except inverse statics verified by rest positions alone, which lose
-        // the rest twist on the non-planar wavy groom. No mass-spring rest shape balances these
-        // goals (see preload_baseline::inverse): those baseline rows show how far they get.
-        let must_pass = row.closed_box
-            || (row.model == "der"
-                && !(row.method == MethodKind::InversePositions && row.groom == "wavy-8"));
+        // Every method reaches the goal (the closed-box ones with fail-safe pins where needed),
+        // except DER inverse statics verified by rest positions alone, which lose the rest
+        // twist on the non-planar wavy groom.
+        let must_pass = !(row.model == "der"
+            && row.method == MethodKind::InversePositions
+            && row.groom == "wavy-8");
         if must_pass {
             assert!(row.max_residual <= 1e-5, "{row:?}");
         }
@@ -44,7 +43,10 @@ fn a_changed_tolerance_fails_the_snapshot() {
         .map(|(new, _)| new)
         .collect();
     assert!(!changed.is_empty());
-    eprintln!("rows changed by fast.tolerance = 1e-6:\n{}", changed.join("\n"));
+    eprintln!(
+        "rows changed by fast.tolerance = 1e-6:\n{}",
+        changed.join("\n")
+    );
     for line in &changed {
         let method = line.split_whitespace().nth(2).unwrap();
         assert!(
