@@ -286,7 +286,10 @@ fn bench_model<M: RodModel + Clone + 'static>(c: &mut Criterion, name: &str, mod
             black_box(big_rhs[0]);
         })
     });
-    // The two must agree.
+    // The two must agree. Solve once more here: a name filter (`cargo bench -- mass-spring`)
+    // skips the bench closures above, and `big_rhs` would still be the right-hand side.
+    big_rhs.copy_from_slice(&big_rhs0);
+    big.factor_and_solve(&mut big_rhs);
     let mut check = rhs0.clone();
     ws.load(&pattern, &bands[STRANDS - 1], 0.0);
     ws.factor(&pattern, 1e-11).expect("LDLT");

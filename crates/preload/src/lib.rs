@@ -12,8 +12,9 @@
 //! `X += α F⁻¹ dx` at every free vertex until the largest free-vertex distance is at most `h·L`
 //! (`L` the strand length). `F` is the per-vertex deformation gradient from positions alone (see
 //! [`deformation`]). The root never moves: it is the goal's root. Each settle is warm-started
-//! from the strand's previous settled state. Strands run in parallel (rayon), one outer step at
-//! a time, so that progress reports "step i of n".
+//! from the strand's previous settled state (at full load, from the goal, as `verify` starts).
+//! Strands run in parallel (rayon), each through all its outer steps; progress counts
+//! strand-steps as "step i of n".
 //!
 //! **Clamp.** Every settle is clamped at the goal's root and root tangent
 //! (`Clamp::of_polyline(goal strand)`): the clamp is the scalp, the rest shape is free to leave
@@ -168,23 +169,30 @@ pub fn preload(
     let strands = runs.len();
     match settings.method {
         Method::Paper => {
-            for i in 1..=settings.steps {
-                let done = AtomicUsize::new(0);
-                runs.par_iter_mut().for_each(|run| {
+            // Strands are independent, so each runs all its outer steps in one task: a strand
+            // that needs many fail-safe attempts at one step then holds up only itself, not a
+            // barrier of every strand at every step (one Ratboy mohawk strand kept the second
+            // core idle for most of a run). The result is the same, step for step.
+            // A strand stops at its own error only (no early abort of the others), so that the
+            // error reported, the first in strand order, does not depend on the schedule.
+            let completed = AtomicUsize::new(0);
+            runs.par_iter_mut().for_each(|run| {
+                for i in 1..=settings.steps {
                     run.paper_step(&ctx, i);
-                    let d = done.fetch_add(1, Ordering::Relaxed) + 1;
+                    if run.error.is_some() {
+                        return;
+                    }
+                    // Strand-steps done, reported as "step i, d strands done".
+                    let c = completed.fetch_add(1, Ordering::Relaxed);
                     progress(&Progress {
                         method: Method::Paper,
-                        step: i,
+                        step: c / strands + 1,
                         steps: settings.steps,
-                        strands_done: d,
+                        strands_done: c % strands + 1,
                         strands,
                     });
-                });
-                if runs.iter().any(|r| r.error.is_some()) {
-                    break;
                 }
-            }
+            });
         }
         Method::Fast => {
             let done = AtomicUsize::new(0);

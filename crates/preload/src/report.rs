@@ -309,12 +309,14 @@ impl PreloadResult {
 pub struct Progress {
     /// The method that runs.
     pub method: Method,
-    /// Paper: the outer ramp step `i` in progress (1-based). Fast: always 1 (strands run their own
-    /// adaptive ramps, so there is one pass).
+    /// Paper: the outer ramp step `i` in progress (1-based), counted over all strands
+    /// (`⌊completed strand-steps / strands⌋ + 1`: strands run their steps independently). Fast:
+    /// always 1 (strands run their own adaptive ramps, so there is one pass).
     pub step: usize,
     /// Paper: the ramp steps `n`. Fast: 1.
     pub steps: usize,
-    /// Strands that have finished the current step (paper) or their whole ramp (fast).
+    /// Strands that have finished the current step (paper, in the strand-step count above) or
+    /// their whole ramp (fast).
     pub strands_done: usize,
     /// Strands in the groom.
     pub strands: usize,
