@@ -107,7 +107,10 @@ pub struct FastSettings {
     /// in (0, 1]). Default 1.
     pub mixing: f64,
     /// First ramp step as a fraction of the full load, in (0, 1]; it doubles after every accepted
-    /// step and halves after a rejected one. Default 0.25.
+    /// step and halves after a rejected one. Default 1: most strands converge at full load
+    /// straight away, and a rejected step costs only its capped attempt (measured: a third
+    /// fewer settles than 0.25 on Sintel and the 10k-vertex groom, the same on Ratboy's
+    /// upright strands).
     pub initial_step: f64,
     /// Tolerance (relative to `L`) of the ramp steps that are neither the last nor a map stop; it
     /// only has to give the next step a good start; a value below `tolerance` acts as
@@ -129,7 +132,7 @@ impl Default for FastSettings {
         FastSettings {
             memory: 5,
             mixing: 1.0,
-            initial_step: 0.25,
+            initial_step: 1.0,
             intermediate_tolerance: 1e-3,
             max_iterations: 40,
             predictor: true,

@@ -353,10 +353,16 @@ fn settles_are_warm_started_from_the_strands_previous_state_and_from_the_groom_a
     for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
         let check = WarmCheck::new(BendBox::new(0.004, 0.0), &groom);
         let result = run(&groom, &check, &settings, None);
+        // Paper: one cold start per strand (step 1); fast: none, its first step is the full
+        // load (`fast.initial_step` 1), started from the groom.
+        let cold = match settings.method {
+            preload_optimizer::Method::Paper => 2,
+            preload_optimizer::Method::Fast => 0,
+        };
         assert_eq!(
             check.cold.load(Ordering::Relaxed),
-            2,
-            "{:?}: one cold start per strand",
+            cold,
+            "{:?}: cold starts",
             settings.method
         );
         assert_eq!(check.foreign.load(Ordering::Relaxed), 0);
