@@ -77,15 +77,7 @@ fn adjoint_converges_on_the_cantilever_to_the_inverse_statics_rest_shape() {
         &InverseSettings::default(),
     )
     .unwrap();
-    let d = r
-        .rest_points
-        .iter()
-        .zip(&inv.rest_points)
-        .map(|(a, b)| {
-            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-        })
-        .fold(0.0, f64::max)
-        / length;
+    let d = max_distance_over(&r.rest_points, &inv.rest_points, length);
     println!("adjoint vs inverse statics rest shape: {d:.1e} L");
     assert!(d < 1e-9, "{d:e}");
 }
@@ -147,15 +139,7 @@ fn mass_spring_adjoint_converges_on_the_cantilever_to_the_inverse_statics_rest_s
         &InverseSettings::default(),
     )
     .unwrap();
-    let d = r
-        .rest_points
-        .iter()
-        .zip(&inv.rest_points)
-        .map(|(a, b)| {
-            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-        })
-        .fold(0.0, f64::max)
-        / length;
+    let d = max_distance_over(&r.rest_points, &inv.rest_points, length);
     println!("adjoint vs inverse statics rest shape: {d:.1e} L");
     assert!(d < 1e-6, "{d:e}");
 }
