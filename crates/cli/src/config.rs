@@ -102,7 +102,8 @@ pub struct SettleConfig {
     pub backend: BackendKind,
     /// Converged when the force residual (inf-norm over strand weight) is below this (default 1e-9).
     pub tolerance: f64,
-    /// Newton (or SQP) iteration cap per strand and settle (default 200).
+    /// Newton (or SQP) iteration cap per strand and settle (default 100; a settle that needs more
+    /// is reported `iteration_cap`, and the optimizer treats it as a failed inner iteration).
     pub max_iterations: u32,
 }
 

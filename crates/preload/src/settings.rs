@@ -123,7 +123,8 @@ pub struct FastSettings {
     pub predictor: bool,
     /// When the accelerated loop fails at the paper's resolution (a ramp step of one paper
     /// step), try the paper's damped loop (up to `max_inner_iterations` settles) before the
-    /// fail-safe pin search. Default true.
+    /// fail-safe pin search. Default true: fewer pins. Measured on 21 Ratboy strands (10 of
+    /// them upright, pinned): true 27,523 settles and 211 pins, false 15,331 and 218.
     pub damped_fallback: bool,
 }
 
