@@ -31,55 +31,50 @@ fn verify(kind: ModelKind, material: Material, result: &Groom, load: Load) -> f6
             st.report
         );
         let goal = &result.points[range];
-        let d = st
-            .state
-            .positions
-            .iter()
-            .zip(goal)
-            .map(|(a, b)| {
-                ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2) + (a[2] - b[2]).powi(2)).sqrt()
-            })
-            .fold(0.0, f64::max);
-        worst = worst.max(d / preload_groom::polyline_length(goal));
+        let d = max_distance_over(
+            &st.state.positions,
+            goal,
+            preload_groom::polyline_length(goal),
+        );
+        worst = worst.max(d);
     }
     worst
 }
 
-#[test]
-fn adjoint_converges_on_the_cantilever_to_the_inverse_statics_rest_shape() {
+/// The adjoint on a cantilever (β = 3) of `points` vertices: converged, its rest shape verifies
+/// within `verify_tolerance` and equals inverse statics' rest positions within `rest_tolerance`
+/// (the planar cantilever needs no rest twist, so those positions are exact, and the rest shape
+/// is unique). Returns the strand's Gauss–Newton iterations and settle calls.
+fn cantilever_adjoint_matches_inverse_statics(
+    model: ModelKind,
+    points: usize,
+    verify_tolerance: f64,
+    rest_tolerance: f64,
+) -> (u32, u64) {
     let material = Material::default();
     let length = 0.05;
-    let goal = cantilever(21, length);
+    let goal = cantilever(points, length);
     let load = gravity_for(&material, length, 3.0);
-    let r = adjoint(
-        &goal,
-        ModelKind::Der,
-        material,
-        load,
-        &AdjointSettings::default(),
-    )
-    .unwrap();
+    let r = adjoint(&goal, model, material, load, &AdjointSettings::default()).unwrap();
     let s = &r.report.strands[0];
     println!("{s:?}");
     assert_eq!(s.outcome, BaselineOutcome::Converged, "{s:?}");
-    // Newton on S(X) = x_goal: a handful of steps, one settle each.
-    assert!(s.iterations <= 6 && s.settle_calls <= 8, "{s:?}");
-    let check = verify(ModelKind::Der, material, &r.to_groom(&goal), load);
+    let check = verify(model, material, &r.to_groom(&goal), load);
     println!("verify {check:.1e} L");
-    assert!(check < 1e-9, "{check:e}");
-    // The planar cantilever needs no rest twist: inverse statics' rest positions are exact too,
-    // and the rest shape is unique.
-    let inv = inverse_statics(
-        &goal,
-        ModelKind::Der,
-        material,
-        load,
-        &InverseSettings::default(),
-    )
-    .unwrap();
+    assert!(check < verify_tolerance, "{check:e}");
+    let inv = inverse_statics(&goal, model, material, load, &InverseSettings::default()).unwrap();
     let d = max_distance_over(&r.rest_points, &inv.rest_points, length);
     println!("adjoint vs inverse statics rest shape: {d:.1e} L");
-    assert!(d < 1e-9, "{d:e}");
+    assert!(d < rest_tolerance, "{d:e}");
+    (s.iterations, s.settle_calls)
+}
+
+#[test]
+fn adjoint_converges_on_the_cantilever_to_the_inverse_statics_rest_shape() {
+    let (iterations, settles) =
+        cantilever_adjoint_matches_inverse_statics(ModelKind::Der, 21, 1e-9, 1e-9);
+    // Newton on S(X) = x_goal: a handful of steps, one settle each.
+    assert!(iterations <= 6 && settles <= 8, "{iterations} {settles}");
 }
 
 #[test]
@@ -113,35 +108,7 @@ fn adjoint_converges_on_a_small_wavy_groom() {
 fn mass_spring_adjoint_converges_on_the_cantilever_to_the_inverse_statics_rest_shape() {
     // With directional bending a mass-spring rest shape holds the loaded cantilever: the
     // adjoint converges, and to the inverse statics' rest positions.
-    let material = Material::default();
-    let length = 0.05;
-    let goal = cantilever(11, length);
-    let load = gravity_for(&material, length, 3.0);
-    let r = adjoint(
-        &goal,
-        ModelKind::MassSpring,
-        material,
-        load,
-        &AdjointSettings::default(),
-    )
-    .unwrap();
-    let s = &r.report.strands[0];
-    println!("{s:?}");
-    assert_eq!(s.outcome, BaselineOutcome::Converged, "{s:?}");
-    let check = verify(ModelKind::MassSpring, material, &r.to_groom(&goal), load);
-    println!("verify {check:.1e} L");
-    assert!(check < 1e-8, "{check:e}");
-    let inv = inverse_statics(
-        &goal,
-        ModelKind::MassSpring,
-        material,
-        load,
-        &InverseSettings::default(),
-    )
-    .unwrap();
-    let d = max_distance_over(&r.rest_points, &inv.rest_points, length);
-    println!("adjoint vs inverse statics rest shape: {d:.1e} L");
-    assert!(d < 1e-6, "{d:e}");
+    cantilever_adjoint_matches_inverse_statics(ModelKind::MassSpring, 11, 1e-8, 1e-6);
 }
 
 #[test]

@@ -199,6 +199,18 @@ pub struct RootDirectionSpring {
 }
 
 impl RootDirectionSpring {
+    /// Energy and derivatives in the edge vectors at `q` (the Hessian with `want_hessian`).
+    fn derivatives(&self, q: &[f64], want_hessian: bool) -> DirectionDerivatives {
+        direction_derivatives(
+            None,
+            vertex(q, 1) - vertex(q, 0),
+            &v3(self.rest_direction),
+            &v3(self.rest_edge),
+            self.stiffness,
+            want_hessian,
+        )
+    }
+
     /// Its energy at the DOF vector `q`, J.
     pub fn energy(&self, q: &[f64]) -> f64 {
         let e = vertex(q, 1) - vertex(q, 0);
@@ -208,6 +220,21 @@ impl RootDirectionSpring {
 }
 
 impl DirectionSpring {
+    /// Energy and derivatives in the edge vectors `(e_in, e_out) = (x_i - x_{i-1},
+    /// x_{i+1} - x_i)` at `q` (the Hessian with `want_hessian`).
+    fn derivatives(&self, q: &[f64], want_hessian: bool) -> DirectionDerivatives {
+        let i = self.vertex;
+        let (xm, xi, xp) = (vertex(q, i - 1), vertex(q, i), vertex(q, i + 1));
+        direction_derivatives(
+            Some((xi - xm, v3(self.rest_incoming), v3(self.rest_turn))),
+            xp - xi,
+            &v3(self.rest_outgoing),
+            &V3::zeros(),
+            self.stiffness,
+            want_hessian,
+        )
+    }
+
     /// Its energy at the DOF vector `q`, J.
     pub fn energy(&self, q: &[f64]) -> f64 {
         let i = self.vertex;
@@ -774,30 +801,14 @@ impl RodModel for MassSpring {
         }
         for h in &rest.hinges {
             let i = h.vertex;
-            let (xm, xi, xp) = (vertex(q, i - 1), vertex(q, i), vertex(q, i + 1));
-            let d = direction_derivatives(
-                Some((xi - xm, v3(h.rest_incoming), v3(h.rest_turn))),
-                xp - xi,
-                &v3(h.rest_outgoing),
-                &V3::zeros(),
-                h.stiffness,
-                false,
-            );
+            let d = h.derivatives(q, false);
             e += d.energy;
             // e_in = x_i - x_{i-1}, e_out = x_{i+1} - x_i.
             add(i - 1, -d.grad_in);
             add(i, d.grad_in - d.grad_out);
             add(i + 1, d.grad_out);
         }
-        let r = &rest.root;
-        let d = direction_derivatives(
-            None,
-            vertex(q, 1) - vertex(q, 0),
-            &v3(r.rest_direction),
-            &v3(r.rest_edge),
-            r.stiffness,
-            false,
-        );
+        let d = rest.root.derivatives(q, false);
         e += d.energy;
         add(0, -d.grad_out);
         add(1, d.grad_out);
@@ -823,15 +834,7 @@ impl RodModel for MassSpring {
         }
         for h in &rest.hinges {
             let i = h.vertex;
-            let (xm, xi, xp) = (vertex(q, i - 1), vertex(q, i), vertex(q, i + 1));
-            let d = direction_derivatives(
-                Some((xi - xm, v3(h.rest_incoming), v3(h.rest_turn))),
-                xp - xi,
-                &v3(h.rest_outgoing),
-                &V3::zeros(),
-                h.stiffness,
-                true,
-            );
+            let d = h.derivatives(q, true);
             // Vertex blocks from the edge blocks: x_{i-1} = -e_in, x_i = e_in - e_out,
             // x_{i+1} = e_out, i.e. H9 = T H6 Tᵀ.
             let h_ii = d.hess.fixed_view::<3, 3>(0, 0).into_owned();
@@ -859,15 +862,7 @@ impl RodModel for MassSpring {
                 }
             }
         }
-        let r = &rest.root;
-        let d = direction_derivatives(
-            None,
-            vertex(q, 1) - vertex(q, 0),
-            &v3(r.rest_direction),
-            &v3(r.rest_edge),
-            r.stiffness,
-            true,
-        );
+        let d = rest.root.derivatives(q, true);
         // [[H, -H], [-H, H]] on (x_0, x_1): its eigenvalues are 2 eig(H) and 0, so projecting H
         // is the closest PSD element Hessian.
         let mut h = d.hess.fixed_view::<3, 3>(3, 3).into_owned();
