@@ -69,19 +69,16 @@ fn real_grooms_settle_with_der() {
 
 /// The mass-spring model at the default 200-iteration cap. Measured (directional bending
 /// elements): Sintel 228/228, Ratboy 2,219/2,219, Curly-Cue 98/98, Newton iterations mean
-/// 4.4 / 5.2 / 2.0 (max 6 / 54 / 2). (The former magnitude-only bending, with no stiffness about straight
-/// runs, converged 97/228, 365/2,219 and 94/98 here and needed 2,000 iterations for 95 %.)
+/// 4.4 / 5.2 / 2.0 (max 6 / 54 / 2): every strand must converge, as with DER. (The former
+/// magnitude-only bending, with no stiffness about straight runs, converged 97/228, 365/2,219
+/// and 94/98 here and needed 2,000 iterations for 95 %.)
 #[test]
 fn real_grooms_settle_with_mass_spring() {
-    let mut lines = Vec::new();
-    let mut worst: f64 = 1.0;
     for (file, upm) in GROOMS {
         let groom = load_groom(file, upm);
         let out = settle(&groom, ModelKind::MassSpring, NewtonSettings::default());
         let line = summary(file, ModelKind::MassSpring, &out);
         println!("{line}");
-        worst = worst.min(out.totals().converged as f64 / groom.strand_count() as f64);
-        lines.push(line);
+        assert_eq!(out.totals().converged, groom.strand_count(), "{line}");
     }
-    assert!(worst >= 0.99, "{lines:#?}");
 }
