@@ -82,12 +82,13 @@ use preload_settle::{
 };
 use preload_sim::der::Der;
 use preload_sim::mass_spring::MassSpring;
+use preload_sim::newton::prepare_strand_rest;
 use preload_sim::{Band, Material, ModelKind, RodModel};
 
 use crate::band_cholesky::BandFactor;
 use crate::scene::Scene;
 use crate::settings::QpSettings;
-use crate::strand::{Gap, GapCache, Strand, norm3, prepare_rest};
+use crate::strand::{Gap, GapCache, Strand, norm3};
 use crate::subproblem::{
     Counters, INITIAL_SHIFT, PIVOT_TOLERANCE, QpCache, RowKey, Rows, SDF_ROW, Step, Subproblem,
     unconstrained_step,
@@ -537,7 +538,7 @@ impl<M: RodModel> Settle for QpSettle<M> {
     }
 
     fn vertex_masses(&self, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
-        let (rest, _) = prepare_rest(&self.model, problem).ok()?;
+        let (rest, _) = prepare_strand_rest(&self.model, problem).ok()?;
         Some(self.model.vertex_masses(&rest))
     }
 }

@@ -2,8 +2,8 @@
 //! energy, and the colliders' signed distances at its vertices.
 
 use preload_settle::{SettleError, StrandProblem, StrandState};
-use preload_sim::newton::STANDARD_GRAVITY;
-use preload_sim::{Band, ClampSi, RodModel};
+use preload_sim::newton::{STANDARD_GRAVITY, prepare_strand_rest};
+use preload_sim::{Band, RodModel};
 
 use crate::scene::Scene;
 use crate::settings::QpSettings;
@@ -52,80 +52,6 @@ impl GapCache {
             exact: vec![None; pairs],
         }
     }
-}
-
-/// The rest data of a strand (SI, root on the origin) and its length in metres.
-pub(crate) fn prepare_rest<M: RodModel>(
-    model: &M,
-    problem: &StrandProblem<'_>,
-) -> Result<(M::Rest, f64), SettleError> {
-    let s = problem.strand;
-    let n = problem.rest.len();
-    if n < 2 {
-        return Err(invalid(
-            s,
-            None,
-            format!("a strand needs at least 2 vertices, got {n}"),
-        ));
-    }
-    let upm = problem.units_per_meter;
-    if !(upm.is_finite() && upm > 0.0) {
-        return Err(invalid(
-            s,
-            None,
-            format!("units_per_meter must be finite and positive, got {upm}"),
-        ));
-    }
-    if !finite3(&problem.clamp.root) || !finite3(&problem.clamp.tangent) {
-        return Err(invalid(s, Some(0), "non-finite clamp"));
-    }
-    let t = problem.clamp.tangent;
-    let tn = norm3(t);
-    if !(tn > 0.0) {
-        return Err(invalid(s, Some(0), "zero clamp tangent"));
-    }
-    for (i, p) in problem.rest.iter().enumerate() {
-        if !finite3(p) {
-            return Err(invalid(s, Some(i), "non-finite rest position"));
-        }
-    }
-    let x0 = problem.rest[0];
-    let rest_si: Vec<[f64; 3]> = problem
-        .rest
-        .iter()
-        .map(|p| {
-            [
-                (p[0] - x0[0]) / upm,
-                (p[1] - x0[1]) / upm,
-                (p[2] - x0[2]) / upm,
-            ]
-        })
-        .collect();
-    let radii_si: Option<Vec<f64>> = match problem.radii {
-        Some(r) => {
-            if r.len() != n {
-                return Err(invalid(
-                    s,
-                    None,
-                    format!("{} radii for {n} vertices", r.len()),
-                ));
-            }
-            Some(r.iter().map(|v| v / upm).collect())
-        }
-        None => None,
-    };
-    let clamp = ClampSi {
-        root: [0.0; 3],
-        tangent: [t[0] / tn, t[1] / tn, t[2] / tn],
-    };
-    let rest = model
-        .prepare(&rest_si, &clamp, radii_si.as_deref())
-        .map_err(|e| invalid(s, Some(e.vertex), e.message))?;
-    let length: f64 = rest_si
-        .windows(2)
-        .map(|w| norm3([w[1][0] - w[0][0], w[1][1] - w[0][1], w[1][2] - w[0][2]]))
-        .sum();
-    Ok((rest, length))
 }
 
 // Warm starts are re-chained exactly as the Newton backend does it.
@@ -184,7 +110,7 @@ impl<'a, M: RodModel> Strand<'a, M> {
         if !(load.gravity.iter().all(|v| v.is_finite()) && load.factor.is_finite()) {
             return Err(invalid(s, None, "non-finite load"));
         }
-        let (rest, length) = prepare_rest(model, problem)?;
+        let (rest, length) = prepare_strand_rest(model, problem)?;
         let n_vertices = model.vertex_count(&rest);
         let n_dofs = model.dof_count(&rest);
         let upm = problem.units_per_meter;

@@ -278,6 +278,85 @@ fn finite3(p: &[f64; 3]) -> bool {
     p.iter().all(|v| v.is_finite())
 }
 
+/// The rest data of a strand (SI, root on the origin) and its length in metres, with the
+/// problem's rest positions, radii, units and clamp validated (errors name the strand and
+/// vertex). Shared by every backend that settles through a [`RodModel`].
+pub fn prepare_strand_rest<M: RodModel>(
+    model: &M,
+    problem: &StrandProblem<'_>,
+) -> Result<(M::Rest, f64), SettleError> {
+    let s = problem.strand;
+    let n = problem.rest.len();
+    if n < 2 {
+        return Err(invalid(
+            s,
+            None,
+            format!("a strand needs at least 2 vertices, got {n}"),
+        ));
+    }
+    let upm = problem.units_per_meter;
+    if !(upm.is_finite() && upm > 0.0) {
+        return Err(invalid(
+            s,
+            None,
+            format!("units_per_meter must be finite and positive, got {upm}"),
+        ));
+    }
+    if !finite3(&problem.clamp.root) || !finite3(&problem.clamp.tangent) {
+        return Err(invalid(s, Some(0), "non-finite clamp"));
+    }
+    let t = problem.clamp.tangent;
+    let tn = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+    if tn.is_nan() || tn <= 0.0 {
+        return Err(invalid(s, Some(0), "zero clamp tangent"));
+    }
+    for (i, p) in problem.rest.iter().enumerate() {
+        if !finite3(p) {
+            return Err(invalid(s, Some(i), "non-finite rest position"));
+        }
+    }
+    let x0 = problem.rest[0];
+    let rest_si: Vec<[f64; 3]> = problem
+        .rest
+        .iter()
+        .map(|p| {
+            [
+                (p[0] - x0[0]) / upm,
+                (p[1] - x0[1]) / upm,
+                (p[2] - x0[2]) / upm,
+            ]
+        })
+        .collect();
+    let radii_si: Option<Vec<f64>> = match problem.radii {
+        Some(r) => {
+            if r.len() != n {
+                return Err(invalid(
+                    s,
+                    None,
+                    format!("{} radii for {n} vertices", r.len()),
+                ));
+            }
+            Some(r.iter().map(|v| v / upm).collect())
+        }
+        None => None,
+    };
+    let clamp = ClampSi {
+        root: [0.0; 3],
+        tangent: [t[0] / tn, t[1] / tn, t[2] / tn],
+    };
+    let rest = model
+        .prepare(&rest_si, &clamp, radii_si.as_deref())
+        .map_err(|e| invalid(s, Some(e.vertex), e.message))?;
+    let length: f64 = rest_si
+        .windows(2)
+        .map(|w| {
+            let d = [w[1][0] - w[0][0], w[1][1] - w[0][1], w[1][2] - w[0][2]];
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+        })
+        .sum();
+    Ok((rest, length))
+}
+
 /// A starting shape that meets the pins: every span between two held vertices (the root, the
 /// pins) is turned rigidly about its first vertex so that its chord points at its end's pin;
 /// a span that must get shorter is bowed by a half sine (towards the load, else sideways) of
@@ -571,80 +650,6 @@ impl<M: RodModel> NewtonSettle<M> {
         Some(Arc::clone(map.entry(key).or_insert(p)))
     }
 
-    fn prepare_rest(&self, problem: &StrandProblem<'_>) -> Result<(M::Rest, f64), SettleError> {
-        let s = problem.strand;
-        let n = problem.rest.len();
-        if n < 2 {
-            return Err(invalid(
-                s,
-                None,
-                format!("a strand needs at least 2 vertices, got {n}"),
-            ));
-        }
-        let upm = problem.units_per_meter;
-        if !(upm.is_finite() && upm > 0.0) {
-            return Err(invalid(
-                s,
-                None,
-                format!("units_per_meter must be finite and positive, got {upm}"),
-            ));
-        }
-        if !finite3(&problem.clamp.root) || !finite3(&problem.clamp.tangent) {
-            return Err(invalid(s, Some(0), "non-finite clamp"));
-        }
-        let t = problem.clamp.tangent;
-        let tn = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
-        if tn.is_nan() || tn <= 0.0 {
-            return Err(invalid(s, Some(0), "zero clamp tangent"));
-        }
-        for (i, p) in problem.rest.iter().enumerate() {
-            if !finite3(p) {
-                return Err(invalid(s, Some(i), "non-finite rest position"));
-            }
-        }
-        let x0 = problem.rest[0];
-        let rest_si: Vec<[f64; 3]> = problem
-            .rest
-            .iter()
-            .map(|p| {
-                [
-                    (p[0] - x0[0]) / upm,
-                    (p[1] - x0[1]) / upm,
-                    (p[2] - x0[2]) / upm,
-                ]
-            })
-            .collect();
-        let radii_si: Option<Vec<f64>> = match problem.radii {
-            Some(r) => {
-                if r.len() != n {
-                    return Err(invalid(
-                        s,
-                        None,
-                        format!("{} radii for {n} vertices", r.len()),
-                    ));
-                }
-                Some(r.iter().map(|v| v / upm).collect())
-            }
-            None => None,
-        };
-        let clamp = ClampSi {
-            root: [0.0; 3],
-            tangent: [t[0] / tn, t[1] / tn, t[2] / tn],
-        };
-        let rest = self
-            .model
-            .prepare(&rest_si, &clamp, radii_si.as_deref())
-            .map_err(|e| invalid(s, Some(e.vertex), e.message))?;
-        let length: f64 = rest_si
-            .windows(2)
-            .map(|w| {
-                let d = [w[1][0] - w[0][0], w[1][1] - w[0][1], w[1][2] - w[0][2]];
-                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-            })
-            .sum();
-        Ok((rest, length))
-    }
-
     fn solve(
         &self,
         problem: &StrandProblem<'_>,
@@ -656,7 +661,7 @@ impl<M: RodModel> NewtonSettle<M> {
         if !(load.gravity.iter().all(|v| v.is_finite()) && load.factor.is_finite()) {
             return Err(invalid(s, None, "non-finite load"));
         }
-        let (rest, length) = self.prepare_rest(problem)?;
+        let (rest, length) = prepare_strand_rest(&self.model, problem)?;
         let model = &self.model;
         let n_vertices = model.vertex_count(&rest);
         let n_dofs = model.dof_count(&rest);
@@ -1392,7 +1397,7 @@ impl<M: RodModel> Settle for NewtonSettle<M> {
     }
 
     fn vertex_masses(&self, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
-        let (rest, _) = self.prepare_rest(problem).ok()?;
+        let (rest, _) = prepare_strand_rest(&self.model, problem).ok()?;
         Some(self.model.vertex_masses(&rest))
     }
 }
