@@ -10,9 +10,9 @@
 //! - `inverse`: inverse statics. Its exact result is rest *strains*; the verify settles them
 //!   with `OverrideSettle`, the same Newton settle with the strains carried into the model
 //!   (column `verify` = `strains`). Rest positions cannot carry a DER rest twist, so
-//!   (mass-spring's rest data are positions, so both its rows verify the same positions)
 //! - `inv-pos` verifies the same run's reconstructed rest *positions* with the plain backend
 //!   (`verify` = `points`): what a file written from inverse statics gives another simulator.
+//!   Mass-spring rest data are positions, so its two rows verify the same thing.
 //! - `adjoint`: Gauss–Newton on `½|S(X) - x_goal|²` over rest positions with the model's mixed
 //!   derivatives, stopped at the closed-box methods' own tolerance
 //!   (`PreloadSettings::tolerance`) so that costs compare like for like.

@@ -47,6 +47,8 @@ struct Evaluation {
 pub(crate) struct StrandRun<'a> {
     strand: usize,
     goal: &'a [[f64; 3]],
+    /// The goal as a settle start (every full-load settle starts there, as `verify` does).
+    goal_start: StrandState,
     radii: Option<Vec<f64>>,
     length: f64,
     clamp: Clamp,
@@ -87,6 +89,10 @@ impl<'a> StrandRun<'a> {
         StrandRun {
             strand,
             goal,
+            goal_start: StrandState {
+                positions: goal.to_vec(),
+                internal: Vec::new(),
+            },
             radii,
             length: preload_groom::polyline_length(goal),
             clamp,
@@ -154,13 +160,8 @@ impl<'a> StrandRun<'a> {
         // a rest shape is accepted only if the groom settles back onto itself, not merely if
         // the chain of warm starts found an equilibrium near it (an upright strand above the
         // buckling load can have several).
-        let from_goal;
         let warm = if t >= ctx.steps() {
-            from_goal = StrandState {
-                positions: self.goal.to_vec(),
-                internal: Vec::new(),
-            };
-            Some(&from_goal)
+            Some(&self.goal_start)
         } else {
             self.warm.as_ref()
         };
@@ -343,7 +344,7 @@ impl<'a> StrandRun<'a> {
     /// Solve ramp position `t`, pinning free vertices one at a time from the root while the inner
     /// loop fails (each retry starts again from the rest shape and warm start the step began
     /// with). With `accelerated`, each pin count first tries the Anderson loop, then the paper's
-    /// damped loop.
+    /// damped loop (unless `fast.damped_fallback` is off).
     fn solve_with_failsafe(
         &mut self,
         ctx: &Context<'_>,
@@ -364,34 +365,27 @@ impl<'a> StrandRun<'a> {
                     }
                 }
             }
-            // `None`: the accelerated method goes straight to the pin search.
-            let damped = if accelerated && !ctx.settings.fast.damped_fallback {
-                None
-            } else {
-                Some(self.damped_attempt(ctx, t, tolerance)?)
-            };
-            match damped {
-                Some(Attempt::Converged) => return Ok(()),
-                Some(Attempt::Failed(_)) | None => {
-                    if let Some(Attempt::Failed(reason)) = damped {
-                        self.inner_failures.record(reason);
-                    }
-                    let held = self.held_prefix(t);
-                    if held + 1 >= self.vertex_count() {
-                        // Every free vertex is pinned and the settle still fails.
-                        self.failed = true;
-                        return Ok(());
-                    }
-                    if accelerated
-                        && self.search_failsafe_pins(ctx, t, tolerance, &saved_rest, &saved_warm)?
-                    {
-                        return Ok(());
-                    }
-                    self.failsafe = held + 1;
-                    self.rest.clone_from(&saved_rest);
-                    self.warm.clone_from(&saved_warm);
+            // With `damped_fallback` off the accelerated method goes straight to the pin search.
+            if !accelerated || ctx.settings.fast.damped_fallback {
+                match self.damped_attempt(ctx, t, tolerance)? {
+                    Attempt::Converged => return Ok(()),
+                    Attempt::Failed(reason) => self.inner_failures.record(reason),
                 }
             }
+            let held = self.held_prefix(t);
+            if held + 1 >= self.vertex_count() {
+                // Every free vertex is pinned and the settle still fails.
+                self.failed = true;
+                return Ok(());
+            }
+            if accelerated
+                && self.search_failsafe_pins(ctx, t, tolerance, &saved_rest, &saved_warm)?
+            {
+                return Ok(());
+            }
+            self.failsafe = held + 1;
+            self.rest.clone_from(&saved_rest);
+            self.warm.clone_from(&saved_warm);
         }
     }
 
