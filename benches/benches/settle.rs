@@ -106,7 +106,7 @@ fn report(name: &str, settled: &Settled) {
     let its: Vec<u32> = settled
         .strands
         .iter()
-        .map(|s| s.report.newton_iterations)
+        .map(|s| s.report.solver_iterations)
         .collect();
     let max = its.iter().copied().max().unwrap_or(0);
     eprintln!(
@@ -114,7 +114,7 @@ fn report(name: &str, settled: &Settled) {
          factorizations {}, line-search steps {}, saddle escapes {}, max residual {:.1e}",
         t.strands,
         t.converged,
-        t.newton_iterations as f64 / t.strands as f64,
+        t.solver_iterations as f64 / t.strands as f64,
         t.factorizations,
         t.line_search_steps,
         t.saddle_escapes,

@@ -167,7 +167,7 @@ pub fn quick_cases() -> Result<Vec<Case>> {
     ])
 }
 
-/// The real grooms of `shared/grooms`, with the units stated in the closing notes: Sintel in
+/// The real grooms of `fixtures/grooms`, with the units stated in the closing notes: Sintel in
 /// centimetres (a bust about 50 cm tall), Ratboy in metres (degenerate stubs dropped),
 /// Curly-Cue in millimetres (strands 61–100 mm).
 ///

@@ -30,7 +30,7 @@ enum Task {
         #[arg(long, value_name = "FILE")]
         markdown: Option<PathBuf>,
         /// Folder of the real grooms.
-        #[arg(long, default_value = "../shared/grooms")]
+        #[arg(long, default_value = "fixtures/grooms")]
         grooms: PathBuf,
         /// Strands per real groom, evenly spaced through the file (0: every strand; the paper
         /// method then takes hours).

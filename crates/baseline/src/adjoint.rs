@@ -176,7 +176,7 @@ pub fn adjoint(
 #[derive(Default)]
 struct Counts {
     settles: u64,
-    newton_iterations: u64,
+    solver_iterations: u64,
     factorizations: u64,
     back_substitutions: u64,
 }
@@ -184,7 +184,7 @@ struct Counts {
 impl Counts {
     fn settled(&mut self, s: &StrandSettled) {
         self.settles += 1;
-        self.newton_iterations += u64::from(s.report.newton_iterations);
+        self.solver_iterations += u64::from(s.report.solver_iterations);
         self.factorizations += u64::from(s.report.factorizations);
     }
 }
@@ -387,7 +387,7 @@ pub(crate) fn adjoint_strand<M: MixedDerivatives + Clone>(
             residual,
             iterations,
             settle_calls: counts.settles,
-            newton_iterations: counts.newton_iterations,
+            solver_iterations: counts.solver_iterations,
             factorizations: counts.factorizations,
             back_substitutions: counts.back_substitutions,
             positions_strain_error: 0.0,

@@ -72,8 +72,8 @@ pub struct StrandBaselineReport {
     pub iterations: u32,
     /// Settle calls (inverse statics: 0).
     pub settle_calls: u64,
-    /// Newton iterations of those settles.
-    pub newton_iterations: u64,
+    /// Solver (Newton or SQP) iterations of those settles.
+    pub solver_iterations: u64,
     /// Linear solves: numeric factorisations, those of the settles and the method's own (the
     /// adjoint's Hessian, twist re-balance and Jacobian factorisations; inverse statics'
     /// per-strand block-triangular solve (DER) or the Newton solve's factorisations
@@ -107,8 +107,8 @@ pub struct BaselineTotals {
     pub converged: usize,
     /// Settle calls.
     pub settle_calls: u64,
-    /// Newton iterations of the settles.
-    pub newton_iterations: u64,
+    /// Solver (Newton or SQP) iterations of the settles.
+    pub solver_iterations: u64,
     /// Numeric factorisations (linear solves).
     pub factorizations: u64,
     /// Right-hand sides solved with the method's own factorisations.
@@ -126,7 +126,7 @@ impl BaselineTotals {
         for s in strands {
             t.converged += usize::from(s.outcome == BaselineOutcome::Converged);
             t.settle_calls += s.settle_calls;
-            t.newton_iterations += s.newton_iterations;
+            t.solver_iterations += s.solver_iterations;
             t.factorizations += s.factorizations;
             t.back_substitutions += s.back_substitutions;
             t.max_residual = if s.residual.is_nan() || t.max_residual.is_nan() {

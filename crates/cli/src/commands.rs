@@ -85,9 +85,14 @@ pub struct GenerateArgs {
     /// Points per strand.
     #[arg(long)]
     pub points: usize,
-    /// Strand length, groom units (metres unless --units-per-meter says otherwise).
+    /// Strand length, in the groom's units (metres unless --units-per-meter says otherwise).
     #[arg(long)]
     pub length: f64,
+    /// Units of the written groom per metre (100: centimetres, 1000: millimetres). The length
+    /// is read in these units, positions and widths are written in them, and the file records
+    /// them (where its format can: `.usda` `metersPerUnit`, `.json` `units_per_meter`).
+    #[arg(long, default_value_t = 1.0, value_name = "U")]
+    pub units_per_meter: f64,
     /// Random seed (deterministic output).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -98,15 +103,26 @@ pub struct GenerateArgs {
 
 /// `preload generate`.
 pub fn generate(args: &GenerateArgs, verbosity: Verbosity) -> Result<Outcome> {
+    let units = args.units_per_meter;
+    if !(units.is_finite() && units > 0.0) {
+        bail!("--units-per-meter must be finite and positive, got {units}");
+    }
     let defaults = preload_groom::GenerateParams::for_style(args.style);
     let params = preload_groom::GenerateParams {
         strands: args.strands.unwrap_or(defaults.strands),
         points: args.points,
-        length: args.length,
+        // The generator works in metres (its scalp, waves and widths are physical sizes).
+        length: args.length / units,
         seed: args.seed,
         ..defaults
     };
-    let groom = preload_groom::generate(&params)?;
+    let mut groom = preload_groom::generate(&params)?;
+    if units != 1.0 {
+        let scale = |x: &mut f64| *x *= units;
+        groom.points.iter_mut().flatten().for_each(scale);
+        groom.widths.iter_mut().flatten().for_each(scale);
+        groom.units_per_meter = units;
+    }
     preload_groom::write(&groom, &args.output)?;
     if verbosity.normal() {
         eprintln!(
@@ -270,9 +286,9 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
             totals.strands, totals.converged
         );
         println!(
-            "  newton iterations  {} ({} per strand)",
-            totals.newton_iterations,
-            fmt_num(totals.newton_iterations as f64 / totals.strands.max(1) as f64)
+            "  solver iterations  {} ({} per strand)",
+            totals.solver_iterations,
+            fmt_num(totals.solver_iterations as f64 / totals.strands.max(1) as f64)
         );
         println!("  factorisations     {}", totals.factorizations);
         println!("  saddle escapes     {}", totals.saddle_escapes);

@@ -12,11 +12,12 @@ fn workspace() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../..")
 }
 
+/// A vendored third-party file under `fixtures/` (`grooms/...`, `reference/...`).
 fn shared(rel: &str) -> PathBuf {
-    let p = workspace().join("../shared").join(rel);
+    let p = workspace().join("fixtures").join(rel);
     assert!(
         p.exists(),
-        "{} is missing: the tests read the shared real grooms",
+        "{} is missing: the tests read the vendored real grooms",
         p.display()
     );
     p
@@ -182,6 +183,69 @@ fn generate_convert_round_trip_through_every_writable_format() {
             }
         }
     }
+}
+
+#[test]
+fn generate_writes_lengths_and_positions_in_the_given_units() {
+    let dir = tempfile::tempdir().unwrap();
+    let generate = |name: &str, length: &str, units: Option<&str>| {
+        let path = dir.path().join(name);
+        let mut args = vec![
+            "generate",
+            "--style",
+            "wavy",
+            "--strands",
+            "3",
+            "--points",
+            "12",
+            "--length",
+            length,
+            "--seed",
+            "2",
+            "-o",
+        ];
+        args.push(path.to_str().unwrap());
+        if let Some(u) = units {
+            args.extend(["--units-per-meter", u]);
+        }
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+        preload_groom::read(&path).unwrap()
+    };
+    let metres = generate("m.json", "0.25", None);
+    let centimetres = generate("cm.json", "25", Some("100"));
+    assert_eq!(metres.units_per_meter, 1.0);
+    assert_eq!(centimetres.units_per_meter, 100.0);
+    for s in 0..3 {
+        let l = centimetres.strand_length(s);
+        assert!((l - 25.0).abs() < 1e-9, "strand {s}: length {l} cm");
+    }
+    for (cm, m) in centimetres.points.iter().zip(&metres.points) {
+        for k in 0..3 {
+            assert!(
+                (cm[k] - 100.0 * m[k]).abs() <= 1e-12 * 100.0,
+                "{cm:?} vs {m:?}"
+            );
+        }
+    }
+    let (w_cm, w_m) = (centimetres.widths.unwrap(), metres.widths.unwrap());
+    assert!((w_cm[0] - 100.0 * w_m[0]).abs() < 1e-15);
+    let o = run(&[
+        "generate",
+        "--style",
+        "wavy",
+        "--points",
+        "12",
+        "--length",
+        "25",
+        "--units-per-meter",
+        "0",
+        "-o",
+        dir.path().join("bad.json").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("--units-per-meter"), "{}", stderr(&o));
+    assert!(!dir.path().join("bad.json").exists());
 }
 
 #[test]

@@ -1,4 +1,4 @@
-//! The three real grooms of `shared/grooms`: counts, the degenerate-strand policy, round trips
+//! The three real grooms of `fixtures/grooms`: counts, the degenerate-strand policy, round trips
 //! through every writable format, and snapshots of their summaries.
 
 mod common;

@@ -21,8 +21,8 @@ fn main() {
         .and_then(|a| a.parse().ok())
         .unwrap_or(5);
     let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    let mut groom = preload_groom::read(&root.join("../shared/grooms/sintel/sintel_hair.tfx"))
-        .expect("the Sintel groom in ../shared/grooms");
+    let mut groom = preload_groom::read(&root.join("fixtures/grooms/sintel/sintel_hair.tfx"))
+        .expect("the Sintel groom in fixtures/grooms");
     // Blender units: the bust is about 50 tall, so about centimetres.
     groom.units_per_meter = 100.0;
     let scene = Scene::load(&root.join("fixtures/colliders/sintel_bust.toml")).expect("bust scene");
@@ -65,7 +65,7 @@ fn main() {
             seconds * 1e3,
             t.converged,
             t.strands,
-            t.newton_iterations,
+            t.solver_iterations,
             t.factorizations,
         );
     };

@@ -19,8 +19,8 @@ use preload_sim::{Der, Material, NewtonSettings, NewtonSettle};
 
 fn main() {
     let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../.."));
-    let mut goal = preload_groom::read(&root.join("../shared/grooms/sintel/sintel_hair.tfx"))
-        .expect("the Sintel groom in ../shared/grooms");
+    let mut goal = preload_groom::read(&root.join("fixtures/grooms/sintel/sintel_hair.tfx"))
+        .expect("the Sintel groom in fixtures/grooms");
     // Blender units: the bust is about 50 tall, so about centimetres.
     goal.units_per_meter = 100.0;
     // The goal's own pinned flags (TressFX marks the roots) are not preload pins.
@@ -58,7 +58,7 @@ fn main() {
              residual {:.2e} L",
             totals.settle_calls,
             seconds * 1e3 / totals.settle_calls.max(1) as f64,
-            totals.newton_iterations,
+            totals.solver_iterations,
             totals.converged,
             totals.strands,
             totals.converged_with_pins,

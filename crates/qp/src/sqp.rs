@@ -394,7 +394,7 @@ impl<M: RodModel> QpSettle<M> {
             iterations += 1;
         };
         report.status = status;
-        report.newton_iterations = iterations;
+        report.solver_iterations = iterations;
         (it.q, report)
     }
 

@@ -86,7 +86,7 @@ fn colliders_within_the_margin_but_never_touched_change_nothing() {
     assert!(d <= 1e-8, "{d:.3e} L");
     assert_eq!(b.report.contacts, 0);
     assert!(
-        b.report.factorizations > 2 * b.report.newton_iterations,
+        b.report.factorizations > 2 * b.report.solver_iterations,
         "clarabel was not used: {:?}",
         b.report
     );

@@ -36,10 +36,10 @@ fn norm(a: [f64; 3]) -> f64 {
 }
 
 fn shared(path: &str) -> PathBuf {
-    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared"));
+    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures"));
     assert!(
         dir.is_dir(),
-        "shared folder {} is missing: these tests need the real meshes",
+        "fixtures folder {} is missing: these tests need the real meshes",
         dir.display()
     );
     dir.join(path)

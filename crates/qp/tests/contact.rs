@@ -280,7 +280,7 @@ fn a_settled_state_is_a_converged_warm_start() {
     let first = qp.settle_strand(&p, None).unwrap();
     let again = qp.settle_strand(&p, Some(&first.state)).unwrap();
     assert!(again.report.status.is_converged(), "{:?}", again.report);
-    assert!(again.report.newton_iterations <= 1, "{:?}", again.report);
+    assert!(again.report.solver_iterations <= 1, "{:?}", again.report);
     assert!(max_difference(&first, &again) <= 1e-9 * LENGTH);
 }
 

@@ -42,7 +42,7 @@ normal = [0.0, 2.0, 0.0]
 
 [[collider]]
 kind = "mesh"
-path = "../../../shared/grooms/sintel/sintel_head.obj"
+path = "../grooms/sintel/sintel_head.obj"
 orientation = "as-given"
 offset = 0.1
 "#,
@@ -143,9 +143,8 @@ fn mesh_errors_name_the_resolved_path() {
         "{e}"
     );
     // A point cloud: no faces.
-    let e = error(
-        "[[collider]]\nkind = \"mesh\"\npath = \"../../../shared/grooms/curlycue/swatch_scalp.obj\"\n",
-    );
+    let e =
+        error("[[collider]]\nkind = \"mesh\"\npath = \"../grooms/curlycue/swatch_scalp.obj\"\n");
     assert!(
         e.contains("swatch_scalp.obj") && e.contains("no faces"),
         "{e}"

@@ -171,8 +171,9 @@ impl SettleStatus {
 pub struct StrandReport {
     /// Outcome.
     pub status: SettleStatus,
-    /// Newton (or SQP) iterations taken.
-    pub newton_iterations: u32,
+    /// Iterations of the backend's nonlinear solver (Newton steps for `newton`, SQP steps for
+    /// `qp`).
+    pub solver_iterations: u32,
     /// Numeric factorisations of the system matrix (including regularised retries).
     pub factorizations: u32,
     /// Backtracking line-search step reductions.
@@ -226,7 +227,7 @@ impl Settled {
         for s in &self.strands {
             let r = &s.report;
             t.converged += usize::from(r.status.is_converged());
-            t.newton_iterations += u64::from(r.newton_iterations);
+            t.solver_iterations += u64::from(r.solver_iterations);
             t.factorizations += u64::from(r.factorizations);
             t.line_search_steps += u64::from(r.line_search_steps);
             t.regularizations += u64::from(r.regularizations);
@@ -244,8 +245,8 @@ pub struct SettleTotals {
     pub strands: usize,
     /// Strands whose status is converged.
     pub converged: usize,
-    /// Newton iterations, all strands.
-    pub newton_iterations: u64,
+    /// Solver iterations, all strands.
+    pub solver_iterations: u64,
     /// Numeric factorisations, all strands.
     pub factorizations: u64,
     /// Line-search step reductions, all strands.

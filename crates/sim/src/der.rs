@@ -9,7 +9,7 @@
 //! The clamp: a ghost edge before the root, fixed along the clamp tangent with a fixed material
 //! frame (the clamp frame: the tangent and [`clamp_normal`] of it). Its hinge with edge 0 bends
 //! and twists like any other but counts over half a segment (`l̄ = |ē_0| / 2`), which makes the
-//! clamp second order (see `shared/reference/README.md`). The root vertex is held by the solver
+//! clamp second order (see `fixtures/reference/README.md`). The root vertex is held by the solver
 //! ([`RodModel::clamped_dofs`]); θ0 stays free, held by the twist against the ghost frame.
 //! Because the ghost edge is a constant vector, it is the same as a fixed ghost vertex one rest
 //! segment behind the clamped root.

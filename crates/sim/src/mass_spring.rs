@@ -52,7 +52,7 @@
 //!   curvatures where this takes `2 tan` of the deviation angle, equal to leading order. `EI`
 //!   from the radius at vertex `i`.
 //! * **Root**: `k_0 = 2 EI / l̄₀`, the hinge counted over **half** a segment, which makes the
-//!   clamp second order (see `shared/reference/README.md`).
+//!   clamp second order (see `fixtures/reference/README.md`).
 //! * **Torsion** `(i-1, i+2)` over the middle edge `(i, i+1)` (Selle et al.'s springs, kept as
 //!   they are): for a non-planar rest shape the spring length changes with the dihedral angle
 //!   `φ` about the middle edge at the lever `Λ_φ = |ê · ((X_{i+2} - X_{i+1}) × d̂)|` (`d̂` the

@@ -29,7 +29,7 @@ pub struct ClampSi {
 ///
 /// The clamp is the model's business: it must hold the root vertex (listed in
 /// [`RodModel::clamped_dofs`]) and the root tangent (e.g. with a fixed ghost vertex one segment
-/// behind the root whose hinge counts over half a segment, see `shared/reference/README.md`).
+/// behind the root whose hinge counts over half a segment, see `fixtures/reference/README.md`).
 pub trait RodModel: Send + Sync {
     /// Precomputed rest quantities of one strand (rest lengths, curvatures, stiffnesses, masses).
     type Rest: Send + Sync;

@@ -1002,7 +1002,7 @@ impl<M: RodModel> NewtonSettle<M> {
             iterations += 1;
         };
         report.status = status;
-        report.newton_iterations = iterations;
+        report.solver_iterations = iterations;
         report.residual = st.residual_norm(&it.grad);
         (it.q, report)
     }

@@ -61,7 +61,7 @@ fn check_rest_stays_put<M: RodModel>(settle: &NewtonSettle<M>) {
             let out = settle.settle_strand(&p, None).unwrap();
             let r = &out.report;
             assert_eq!(r.status, SettleStatus::Converged, "{r:?}");
-            assert!(r.newton_iterations <= 1, "{r:?}");
+            assert!(r.solver_iterations <= 1, "{r:?}");
             let moved = max_distance(&out.state.positions, &rest);
             assert!(moved < 1e-10 * length, "moved {moved}");
         }
@@ -212,7 +212,7 @@ fn check_warm_start<M: RodModel>(settle: &NewtonSettle<M>, name: &str) {
         .unwrap();
     assert!(again.report.status.is_converged());
     assert!(
-        again.report.newton_iterations <= 1,
+        again.report.solver_iterations <= 1,
         "{name}: {:?}",
         again.report
     );
@@ -225,10 +225,10 @@ fn check_warm_start<M: RodModel>(settle: &NewtonSettle<M>, name: &str) {
         .unwrap();
     assert!(warm.report.status.is_converged());
     assert!(
-        warm.report.newton_iterations < cold.report.newton_iterations,
+        warm.report.solver_iterations < cold.report.solver_iterations,
         "{name}: warm {} vs cold {}",
-        warm.report.newton_iterations,
-        cold.report.newton_iterations
+        warm.report.solver_iterations,
+        cold.report.solver_iterations
     );
     let d = max_distance(&warm.state.positions, &cold.state.positions);
     assert!(d < 1e-7 * LENGTH, "{name}: warm and cold differ by {d}");
@@ -438,7 +438,7 @@ fn a_groom_settles_in_parallel_like_strand_by_strand() {
             .settle(&groom, &load, &Pins::none(dirs.len()), Some(&all))
             .unwrap();
         assert!(
-            warm.totals().newton_iterations <= dirs.len() as u64,
+            warm.totals().solver_iterations <= dirs.len() as u64,
             "{:?}",
             warm.totals()
         );

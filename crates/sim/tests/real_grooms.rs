@@ -1,4 +1,4 @@
-//! The three real grooms of `shared/grooms` settle under full gravity.
+//! The three real grooms of `fixtures/grooms` settle under full gravity.
 //!
 //! Units: Sintel is in Blender units of about a centimetre (a bust some 50 tall), Ratboy in
 //! metres, the Curly-Cue swatch (strands 61-100 long, 24 coil turns) taken as millimetres.
@@ -18,7 +18,7 @@ const GROOMS: [(&str, f64); 3] = [
 fn load_groom(rel: &str, units_per_meter: f64) -> Groom {
     let dir = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/grooms"
+        "/../../fixtures/grooms"
     ));
     assert!(dir.is_dir(), "grooms folder {} is missing", dir.display());
     // Ratboy has 9 stub strands shorter than 1 mm: the reader drops (and reports) them.
@@ -44,7 +44,7 @@ fn summary(name: &str, kind: ModelKind, out: &Settled) -> String {
     let max = out
         .strands
         .iter()
-        .map(|s| s.report.newton_iterations)
+        .map(|s| s.report.solver_iterations)
         .max()
         .unwrap_or(0);
     format!(
@@ -52,7 +52,7 @@ fn summary(name: &str, kind: ModelKind, out: &Settled) -> String {
         kind.label(),
         t.converged,
         t.strands,
-        t.newton_iterations as f64 / t.strands as f64
+        t.solver_iterations as f64 / t.strands as f64
     )
 }
 

@@ -1,4 +1,4 @@
-//! Statics against the elastica tables of `shared/reference` (see its README).
+//! Statics against the elastica tables of `fixtures/reference` (see its README).
 
 mod common;
 

@@ -5,15 +5,15 @@ use std::path::PathBuf;
 
 use preload_groom::Groom;
 
-/// The shared real grooms (`/work/shared/grooms`); missing is a hard failure, never a skip.
+/// The vendored real grooms (`fixtures/grooms`); missing is a hard failure, never a skip.
 pub fn shared_groom(relative: &str) -> PathBuf {
     let dir = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/grooms"
+        "/../../fixtures/grooms"
     ));
     assert!(
         dir.is_dir(),
-        "the shared grooms folder {} is missing (CI has it beside the repository)",
+        "the vendored grooms folder {} is missing",
         dir.display()
     );
     let path = dir.join(relative);

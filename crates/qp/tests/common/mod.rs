@@ -50,12 +50,13 @@ pub fn max_difference(a: &StrandSettled, b: &StrandSettled) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// Path of a file of `shared/`; panics (fails the test) if the folder is missing.
+/// Path of a vendored third-party file under `fixtures/` (`grooms/...`); panics (fails the
+/// test) if it is missing.
 pub fn shared(path: &str) -> PathBuf {
-    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared"));
+    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures"));
     assert!(
         dir.is_dir(),
-        "shared folder {} is missing: these tests need the real grooms",
+        "fixtures folder {} is missing: these tests need the real grooms",
         dir.display()
     );
     dir.join(path)

@@ -72,11 +72,11 @@ pub fn problem<'a>(rest: &'a [[f64; 3]], load: Load, pins: &'a [Pin]) -> StrandP
     }
 }
 
-/// Path of a file of `shared/reference`; panics (fails the test) if the folder is missing.
+/// Path of a file of `fixtures/reference`; panics (fails the test) if the folder is missing.
 pub fn reference(name: &str) -> PathBuf {
     let dir = PathBuf::from(concat!(
         env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/reference"
+        "/../../fixtures/reference"
     ));
     assert!(
         dir.is_dir(),

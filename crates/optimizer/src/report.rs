@@ -174,8 +174,8 @@ pub struct StrandPreloadReport {
     pub map_held: Vec<usize>,
     /// Settle calls.
     pub settle_calls: u64,
-    /// Sum of the settles' Newton iterations.
-    pub newton_iterations: u64,
+    /// Sum of the settles' solver iterations (Newton or SQP, whatever the backend iterates).
+    pub solver_iterations: u64,
     /// Sum of the settles' numeric factorisations.
     pub factorizations: u64,
     /// Settles that returned a non-converged status, by status.
@@ -209,8 +209,8 @@ pub struct PreloadTotals {
     pub map_held: usize,
     /// Settle calls, all strands.
     pub settle_calls: u64,
-    /// Newton iterations, all strands.
-    pub newton_iterations: u64,
+    /// Solver iterations, all strands.
+    pub solver_iterations: u64,
     /// Numeric factorisations, all strands.
     pub factorizations: u64,
     /// Non-converged settles by status, all strands.
@@ -241,7 +241,7 @@ impl PreloadTotals {
             t.failsafe_pins += s.failsafe_pins.len();
             t.map_held += s.map_held.len();
             t.settle_calls += s.settle_calls;
-            t.newton_iterations += s.newton_iterations;
+            t.solver_iterations += s.solver_iterations;
             t.factorizations += s.factorizations;
             t.settle_failures.add(&s.settle_failures);
             // NaN residuals (a broken strand) rank as worst.
@@ -378,8 +378,8 @@ pub struct VerifyReport {
     pub max_residual: f64,
     /// The strand with the largest residual (`None` without strands).
     pub worst_strand: Option<usize>,
-    /// Newton iterations of the verify settle, all strands.
-    pub newton_iterations: u64,
+    /// Solver iterations of the verify settle, all strands.
+    pub solver_iterations: u64,
     /// Wall time in seconds (not deterministic; summaries omit it).
     pub wall_seconds: f64,
 }

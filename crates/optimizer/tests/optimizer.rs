@@ -92,7 +92,7 @@ fn paper_and_fast_invert_the_linear_sag() {
     }
     assert_eq!(paper.report.totals.settle_calls, paper_calls);
     assert_eq!(fast.report.totals.settle_calls, fast_calls);
-    assert_eq!(paper.report.totals.newton_iterations, 2 * paper_calls);
+    assert_eq!(paper.report.totals.solver_iterations, 2 * paper_calls);
     assert_eq!(paper.report.totals.factorizations, paper_calls);
     // Every paper step takes at least one settle per strand.
     assert!(paper_calls >= 100 * 3);

@@ -57,7 +57,7 @@ fn settled(positions: Vec<V3>, status: SettleStatus) -> StrandSettled {
         },
         report: StrandReport {
             status,
-            newton_iterations: 2,
+            solver_iterations: 2,
             factorizations: 1,
             ..Default::default()
         },

@@ -314,7 +314,7 @@ pub fn verify_from(
         });
     }
     let mut strands = Vec::with_capacity(ranges.len());
-    let mut newton_iterations = 0;
+    let mut solver_iterations = 0;
     for (s, (range, result)) in ranges.iter().zip(&settled.strands).enumerate() {
         let goal = &groom.points[range.clone()];
         let x = &result.state.positions;
@@ -340,7 +340,7 @@ pub fn verify_from(
         }
         let residual = worst / length;
         let status = result.report.status;
-        newton_iterations += u64::from(result.report.newton_iterations);
+        solver_iterations += u64::from(result.report.solver_iterations);
         strands.push(StrandVerify {
             strand: s,
             residual,
@@ -371,7 +371,7 @@ pub fn verify_from(
         pinned_vertices: pins.count(),
         max_residual,
         worst_strand,
-        newton_iterations,
+        solver_iterations,
         strands,
         wall_seconds: start.elapsed().as_secs_f64(),
     })

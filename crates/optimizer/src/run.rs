@@ -65,7 +65,7 @@ pub(crate) struct StrandRun<'a> {
     residual: f64,
     final_status: SettleStatus,
     settle_calls: u64,
-    newton_iterations: u64,
+    solver_iterations: u64,
     factorizations: u64,
     settle_failures: SettleFailureCounts,
     inner_failures: InnerFailureCounts,
@@ -105,7 +105,7 @@ impl<'a> StrandRun<'a> {
             residual: 0.0,
             final_status: SettleStatus::Converged,
             settle_calls: 0,
-            newton_iterations: 0,
+            solver_iterations: 0,
             factorizations: 0,
             settle_failures: SettleFailureCounts::default(),
             inner_failures: InnerFailureCounts::default(),
@@ -167,7 +167,7 @@ impl<'a> StrandRun<'a> {
         };
         let settled = ctx.settle.settle_strand(&problem, warm)?;
         self.settle_calls += 1;
-        self.newton_iterations += u64::from(settled.report.newton_iterations);
+        self.solver_iterations += u64::from(settled.report.solver_iterations);
         self.factorizations += u64::from(settled.report.factorizations);
         self.settle_failures.record(settled.report.status);
         self.final_status = settled.report.status;
@@ -578,7 +578,7 @@ impl<'a> StrandRun<'a> {
             failsafe_pins: (1..=self.failsafe).collect(),
             map_held: (self.failsafe + 1..=held).collect(),
             settle_calls: self.settle_calls,
-            newton_iterations: self.newton_iterations,
+            solver_iterations: self.solver_iterations,
             factorizations: self.factorizations,
             settle_failures: self.settle_failures,
             inner_failures: self.inner_failures,

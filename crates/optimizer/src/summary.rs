@@ -124,9 +124,9 @@ pub fn format_summary(report: &PreloadReport, max_rows: usize) -> String {
     );
     let _ = writeln!(
         out,
-        "settles {}, newton iterations {}, factorizations {}, non-converged settles {}",
+        "settles {}, solver iterations {}, factorizations {}, non-converged settles {}",
         t.settle_calls,
-        t.newton_iterations,
+        t.solver_iterations,
         t.factorizations,
         t.settle_failures.describe()
     );
@@ -169,7 +169,7 @@ pub fn format_summary(report: &PreloadReport, max_rows: usize) -> String {
             r.outcome.label(),
             round_sci(r.residual),
             r.settle_calls,
-            r.newton_iterations,
+            r.solver_iterations,
             r.ramp_steps,
             r.inner_failures.total(),
             vertex_ranges(&r.failsafe_pins),
