@@ -1,11 +1,11 @@
 //! The subcommands.
 
 use crate::SimArgs;
-use crate::config::{BackendKind, Config};
 use crate::output::{Outcome, Progress, Verbosity, fmt_num, write_json_atomic};
 use anyhow::{Context, Result, bail};
 use preload_groom::Groom;
-use preload_settle::{Load, Pins, Settle};
+use preload_pipeline::{BackendKind, Config, PreloadOverrides, SimContext, max_residual};
+use preload_settle::Pins;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -142,17 +142,8 @@ pub fn print_config(config: Option<&Path>, overrides: &[String]) -> Result<Outco
     Ok(Outcome::Success)
 }
 
-/// What every simulating command needs: the effective config, the backend and the full load.
-pub struct SimContext {
-    /// Effective configuration.
-    pub config: Config,
-    /// The closed box.
-    pub backend: Box<dyn Settle + Send + Sync>,
-    /// Full gravity.
-    pub load: Load,
-}
-
-/// Build the backend for `groom` (whose units may be overridden by the config).
+/// The effective config (file, `--set`, then `--backend`; colliders select `qp` by default)
+/// and the simulation context for `groom` (whose units the config may override).
 pub fn sim_context(sim: &SimArgs, groom: &mut Groom) -> Result<SimContext> {
     let mut config = Config::load(sim.config.as_deref(), &sim.overrides)?;
     if let Some(backend) = sim.backend {
@@ -160,59 +151,7 @@ pub fn sim_context(sim: &SimArgs, groom: &mut Groom) -> Result<SimContext> {
     } else if sim.colliders.is_some() {
         config.settle.backend = BackendKind::Qp;
     }
-    if let Some(u) = config.scene.units_per_meter {
-        groom.units_per_meter = u;
-    }
-    let material = config.material.material();
-    let kind = config.material.model;
-    let backend: Box<dyn Settle + Send + Sync> = match config.settle.backend {
-        BackendKind::Newton => {
-            if let Some(c) = &sim.colliders {
-                bail!(
-                    "{}: colliders need the qp backend (--backend qp)",
-                    c.display()
-                );
-            }
-            let settings = preload_sim::NewtonSettings {
-                tolerance: config.settle.tolerance,
-                max_iterations: config.settle.max_iterations,
-                ..Default::default()
-            };
-            settings.validate().map_err(anyhow::Error::msg)?;
-            preload_sim::settle_backend(kind, material, settings)
-        }
-        BackendKind::Qp => {
-            let scene = match &sim.colliders {
-                Some(path) => preload_qp::Scene::load(path)?,
-                None => preload_qp::Scene::default(),
-            };
-            let settings = preload_qp::QpSettings {
-                residual_tolerance: config.settle.tolerance,
-                max_iterations: config.settle.max_iterations,
-                ..Default::default()
-            };
-            settings.validate().map_err(anyhow::Error::msg)?;
-            preload_qp::qp_backend(kind, material, settings, scene)
-        }
-    };
-    let load = Load {
-        gravity: config.gravity(groom.up_axis.vector()),
-        factor: 1.0,
-    };
-    Ok(SimContext {
-        config,
-        backend,
-        load,
-    })
-}
-
-/// The groom the backend sees: widths dropped unless the config says they are fibre diameters.
-fn physical_view(groom: &Groom, config: &Config) -> Groom {
-    let mut g = groom.clone();
-    if !config.material.use_widths {
-        g.widths = None;
-    }
-    g
+    Ok(SimContext::new(config, sim.colliders.as_deref(), groom)?)
 }
 
 /// Per-strand line of a settle report.
@@ -243,7 +182,7 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
     let started = Instant::now();
     let settled = ctx
         .backend
-        .settle(&physical_view(&groom, &ctx.config), &ctx.load, &pins, None)
+        .settle(&ctx.physical_view(&groom), &ctx.load, &pins, None)
         .with_context(|| format!("{}: cannot settle", input.display()))?;
     let wall = started.elapsed().as_secs_f64();
     let mut out = groom.clone();
@@ -350,84 +289,60 @@ struct RunReport<'a> {
     preload: &'a preload_optimizer::PreloadReport,
 }
 
-/// Compute the preload of `groom` with the context's settings; returns the result.
-fn run_preload(
-    groom: &Groom,
-    ctx: &SimContext,
+/// Run `preload` with a progress display of a preload of `strands` strands with `settings`.
+fn with_progress<T>(
     settings: &preload_optimizer::PreloadSettings,
-    map: Option<&str>,
+    strands: usize,
     verbosity: Verbosity,
-) -> Result<preload_optimizer::PreloadResult> {
-    let map_values = match map {
-        Some(name) => Some(groom.primvars.get(name).map(Vec::as_slice).ok_or_else(|| {
-            let known: Vec<&str> = groom.primvars.keys().map(String::as_str).collect();
-            anyhow::anyhow!(
-                "--map {name}: no such primvar (the groom has: {})",
-                if known.is_empty() {
-                    "none".to_string()
-                } else {
-                    known.join(", ")
-                }
-            )
-        })?),
-        None => None,
-    };
-    let physical = physical_view(groom, &ctx.config);
-    let strands = groom.strand_count() as u64;
+    preload: impl FnOnce(&(dyn Fn(&preload_optimizer::Progress) + Sync)) -> T,
+) -> T {
     let steps = match settings.method {
         preload_optimizer::Method::Paper => settings.steps as u64,
         preload_optimizer::Method::Fast => 1,
     };
-    let progress = Progress::new(settings.method.label(), steps * strands, verbosity);
-    let result = preload_optimizer::preload(
-        &physical,
-        ctx.backend.as_ref(),
-        ctx.load,
-        settings,
-        map_values,
-        &|p: &preload_optimizer::Progress| {
-            let pos = (p.step.saturating_sub(1) * p.strands + p.strands_done) as u64;
-            let message = format!(
-                "step {}/{} strands {}/{}",
-                p.step, p.steps, p.strands_done, p.strands
-            );
-            progress.update(pos, (p.steps * p.strands) as u64, &message);
-        },
-    );
+    let progress = Progress::new(settings.method.label(), steps * strands as u64, verbosity);
+    let out = preload(&|p: &preload_optimizer::Progress| {
+        let pos = (p.step.saturating_sub(1) * p.strands + p.strands_done) as u64;
+        let message = format!(
+            "step {}/{} strands {}/{}",
+            p.step, p.steps, p.strands_done, p.strands
+        );
+        progress.update(pos, (p.steps * p.strands) as u64, &message);
+    });
     progress.finish();
-    Ok(result?)
+    out
 }
 
-/// The preload settings: config, then command-line overrides.
-fn preload_settings(config: &Config, args: &RunArgs) -> Result<preload_optimizer::PreloadSettings> {
-    let mut settings = config.preload.clone();
-    if let Some(m) = &args.method {
-        settings.method = if m == "fast" {
-            preload_optimizer::Method::Fast
-        } else {
-            preload_optimizer::Method::Paper
-        };
-    }
-    if let Some(n) = args.steps {
-        settings.steps = n;
-    }
-    if let Some(a) = args.step_size {
-        settings.step_size = a;
-    }
-    if let Some(h) = args.tolerance {
-        settings.tolerance = h;
-    }
-    settings.validate()?;
-    Ok(settings)
+/// The preload settings: config, then the command line's `--method` and friends.
+fn preload_settings(
+    config: &Config,
+    method: Option<&str>,
+    args: Option<&RunArgs>,
+) -> Result<preload_optimizer::PreloadSettings> {
+    let overrides = PreloadOverrides {
+        method: method.map(|m| {
+            if m == "fast" {
+                preload_optimizer::Method::Fast
+            } else {
+                preload_optimizer::Method::Paper
+            }
+        }),
+        steps: args.and_then(|a| a.steps),
+        step_size: args.and_then(|a| a.step_size),
+        tolerance: args.and_then(|a| a.tolerance),
+    };
+    Ok(config.preload_settings(&overrides)?)
 }
 
 /// `preload run`.
 pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
     let mut groom = load_groom(&args.input, args.sim.drop_degenerate, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
-    let settings = preload_settings(&ctx.config, args)?;
-    let result = run_preload(&groom, &ctx, &settings, args.map.as_deref(), verbosity)
-        .with_context(|| format!("{}: preload failed", args.input.display()))?;
+    let settings = preload_settings(&ctx.config, args.method.as_deref(), Some(args))?;
+    let result = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
+        ctx.preload(&groom, &settings, args.map.as_deref(), progress)
+    })
+    .with_context(|| format!("{}: preload failed", args.input.display()))?;
     let out = result.to_groom(&groom);
     preload_groom::write(&out, &args.output)?;
     if let Some(path) = &args.sim.report {
@@ -489,14 +404,9 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
     } else {
         preload_optimizer::VerifyStart::Groom
     };
-    let report = preload_optimizer::verify_from(
-        &physical_view(&groom, &ctx.config),
-        ctx.backend.as_ref(),
-        ctx.load,
-        args.tolerance,
-        start,
-    )
-    .with_context(|| format!("{}: verify failed", args.file.display()))?;
+    let report = ctx
+        .verify(&groom, args.tolerance, start)
+        .with_context(|| format!("{}: verify failed", args.file.display()))?;
     if let Some(path) = &args.sim.report {
         write_json_atomic(&report, path)?;
     }
@@ -553,30 +463,26 @@ pub struct RenderArgs {
     pub drop_degenerate: bool,
 }
 
-/// Per-vertex distance of `groom.points` to `reference.points`, over each strand's reference length.
-fn residuals(groom: &Groom, reference: &Groom) -> Result<Vec<f64>> {
-    if groom.curve_vertex_counts != reference.curve_vertex_counts {
-        bail!("the reference has other strands or vertex counts than the groom");
-    }
-    let mut out = vec![0.0; groom.vertex_count()];
-    for (s, range) in reference.strand_ranges().into_iter().enumerate() {
-        let length = reference.strand_length(s);
-        for i in range {
-            let d: f64 = (0..3)
-                .map(|k| (groom.points[i][k] - reference.points[i][k]).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            out[i] = d / length;
-        }
-    }
-    Ok(out)
-}
-
-fn image_size(size: Option<&str>, panels: usize) -> Result<(u32, u32)> {
-    Ok(match size {
+/// Draw `panels` to the PNG `output`: `size` (WxH, default by panel count), the `view`, and the
+/// collider scene file `colliders` behind the strands. Returns the image size.
+fn draw(
+    panels: Vec<preload_render::Panel<'_>>,
+    size: Option<&str>,
+    view: preload_render::View,
+    colliders: Option<&Path>,
+    output: &Path,
+) -> Result<(u32, u32)> {
+    let (w, h) = match size {
         Some(s) => preload_render::parse_size(s)?,
-        None => preload_render::default_size(panels),
-    })
+        None => preload_render::default_size(panels.len()),
+    };
+    let mut figure = preload_render::Figure::new(panels, w, h);
+    figure.view = view;
+    if let Some(path) = colliders {
+        figure.colliders = preload_pipeline::collider_shapes(&preload_qp::Scene::load(path)?);
+    }
+    preload_render::render_to_file(&figure, output)?;
+    Ok((w, h))
 }
 
 /// `preload render`.
@@ -596,25 +502,21 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
     let mut all_residuals = Vec::new();
     for (groom, file) in grooms.iter().zip(&args.files) {
         let r = match &reference {
-            Some(reference) => {
-                Some(residuals(groom, reference).with_context(|| format!("{}", file.display()))?)
-            }
+            Some(reference) => Some(
+                preload_pipeline::residuals(groom, reference)
+                    .with_context(|| format!("{}", file.display()))?,
+            ),
             None => None,
         };
         if let Some(r) = &r {
-            scale = scale.max(r.iter().copied().fold(0.0, f64::max));
+            scale = scale.max(max_residual(r));
         }
         all_residuals.push(r);
     }
     for ((groom, file), r) in grooms.iter().zip(&args.files).zip(all_residuals) {
-        let name = file
-            .file_name()
-            .map(|n| n.to_string_lossy().to_string())
-            .unwrap_or_default();
-        let mut panel = preload_render::Panel::new(name, groom);
+        let mut panel = preload_render::Panel::new(file_name(file), groom);
         if let Some(r) = r {
-            let max = r.iter().copied().fold(0.0, f64::max);
-            panel = panel.with_caption(format!("max residual {} L", fmt_num(max)));
+            panel = panel.with_caption(format!("max residual {} L", fmt_num(max_residual(&r))));
             if args.colour == ColourBy::Residual {
                 panel = panel.with_colouring(preload_render::Colouring::ByResidual {
                     values: r,
@@ -634,22 +536,29 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
         }
         panels.push(panel);
     }
-    let (w, h) = image_size(args.size.as_deref(), panels.len())?;
-    let mut figure = preload_render::Figure::new(panels, w, h);
-    figure.view = args.view;
-    if let Some(path) = &args.colliders {
-        figure.colliders = collider_shapes(path)?;
-    }
-    preload_render::render_to_file(&figure, &args.output)?;
+    let count = panels.len();
+    let (w, h) = draw(
+        panels,
+        args.size.as_deref(),
+        args.view,
+        args.colliders.as_deref(),
+        &args.output,
+    )?;
     if verbosity.normal() {
         println!(
-            "render  {} panel(s)  ->  {} ({w}x{h}, {} view)",
-            figure.panels.len(),
+            "render  {count} panel(s)  ->  {} ({w}x{h}, {} view)",
             args.output.display(),
             args.view.name()
         );
     }
     Ok(Outcome::Success)
+}
+
+/// The file name of `path` (empty when it has none), as a panel title.
+fn file_name(path: &Path) -> String {
+    path.file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default()
 }
 
 /// Arguments of `preload figure`.
@@ -683,79 +592,21 @@ pub struct FigureArgs {
 pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
     let mut groom = load_groom(&args.input, args.sim.drop_degenerate, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
-    let run_args = RunArgs {
-        input: args.input.clone(),
-        output: args.output.clone(),
-        method: Some(args.method.clone().unwrap_or_else(|| "fast".into())),
-        map: args.map.clone(),
-        steps: None,
-        step_size: None,
-        tolerance: None,
-        sim: args.sim.clone(),
-    };
-    let settings = preload_settings(&ctx.config, &run_args)?;
-    let result = run_preload(&groom, &ctx, &settings, args.map.as_deref(), verbosity)?;
-    let preloaded = result.to_groom(&groom);
-    let physical = physical_view(&preloaded, &ctx.config);
-    let with = ctx.backend.settle(
-        &physical,
-        &ctx.load,
-        &Pins::from_groom_flags(&preloaded),
-        None,
+    let method = args.method.as_deref().unwrap_or("fast");
+    let settings = preload_settings(&ctx.config, Some(method), None)?;
+    let triptych = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
+        ctx.triptych(&groom, &settings, args.map.as_deref(), progress)
+    })?;
+    let panels = triptych.panels(&file_name(&args.input), args.credit.as_deref());
+    let (w, h) = draw(
+        panels,
+        args.size.as_deref(),
+        args.view,
+        args.sim.colliders.as_deref(),
+        &args.output,
     )?;
-    let mut plain = physical_view(&groom, &ctx.config);
-    plain.rest_points = None;
-    plain.pinned = None;
-    let without = ctx
-        .backend
-        .settle(&plain, &ctx.load, &Pins::none(groom.strand_count()), None)?;
-    let mut with_groom = groom.clone();
-    with_groom.points = with.positions();
-    with_groom.pinned = preloaded.pinned.clone();
-    let mut without_groom = groom.clone();
-    without_groom.points = without.positions();
-    let r_with = residuals(&with_groom, &groom)?;
-    let r_without = residuals(&without_groom, &groom)?;
-    let max_with = r_with.iter().copied().fold(0.0, f64::max);
-    let max_without = r_without.iter().copied().fold(0.0, f64::max);
-    let name = args
-        .input
-        .file_name()
-        .map(|n| n.to_string_lossy().to_string())
-        .unwrap_or_default();
-    let unconverged = |s: &preload_settle::Settled| {
-        s.strands
-            .iter()
-            .filter(|s| !s.report.status.is_converged())
-            .count()
-    };
-    let mut panels = vec![
-        preload_render::Panel::new(format!("{name}: groom"), &groom).with_caption("the goal shape"),
-        preload_render::Panel::new("settled, preloaded rest", &with_groom)
-            .with_caption(format!("max residual {} L", fmt_num(max_with)))
-            .with_caption(format!(
-                "{} fail-safe/map pins, {} settles",
-                result.report.totals.failsafe_pins + result.report.totals.map_held,
-                result.report.totals.settle_calls
-            )),
-        preload_render::Panel::new("settled, groom as rest", &without_groom)
-            .with_caption(format!("max residual {} L", fmt_num(max_without)))
-            .with_caption(format!("{} strands not converged", unconverged(&without))),
-    ];
-    if let Some(credit) = &args.credit {
-        panels = panels
-            .into_iter()
-            .map(|p| p.with_caption(credit.clone()))
-            .collect();
-    }
-    let (w, h) = image_size(args.size.as_deref(), 3)?;
-    let mut figure = preload_render::Figure::new(panels, w, h);
-    figure.view = args.view;
-    if let Some(path) = &args.sim.colliders {
-        figure.colliders = collider_shapes(path)?;
-    }
-    preload_render::render_to_file(&figure, &args.output)?;
     if verbosity.normal() {
+        let report = &triptych.preload.report;
         println!(
             "figure  {}  ->  {} ({w}x{h})",
             args.input.display(),
@@ -763,45 +614,14 @@ pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
         );
         println!(
             "  with preload     max residual {} L ({} settle calls, {} s)",
-            fmt_num(max_with),
-            result.report.totals.settle_calls,
-            fmt_num(result.report.wall_seconds)
+            fmt_num(triptych.max_with()),
+            report.totals.settle_calls,
+            fmt_num(report.wall_seconds)
         );
-        println!("  without preload  max residual {} L", fmt_num(max_without));
+        println!(
+            "  without preload  max residual {} L",
+            fmt_num(triptych.max_without())
+        );
     }
-    Ok(Outcome::from_ok(!result.any_failed()))
-}
-
-/// The shapes of a collider scene, for drawing.
-fn collider_shapes(path: &Path) -> Result<Vec<preload_render::ColliderShape>> {
-    let scene = preload_qp::Scene::load(path)?;
-    Ok(scene
-        .colliders
-        .iter()
-        .map(|c| match c.shape_data() {
-            preload_qp::ColliderShapeData::Sphere { center, radius } => {
-                preload_render::ColliderShape::Sphere {
-                    center,
-                    radius: radius + c.offset(),
-                }
-            }
-            preload_qp::ColliderShapeData::Capsule { a, b, radius } => {
-                preload_render::ColliderShape::Capsule {
-                    a,
-                    b,
-                    radius: radius + c.offset(),
-                }
-            }
-            preload_qp::ColliderShapeData::Plane { point, normal } => {
-                preload_render::ColliderShape::Plane { point, normal }
-            }
-            preload_qp::ColliderShapeData::Mesh {
-                vertices,
-                triangles,
-            } => preload_render::ColliderShape::Mesh {
-                vertices,
-                triangles,
-            },
-        })
-        .collect())
+    Ok(Outcome::from_ok(!triptych.preload.any_failed()))
 }

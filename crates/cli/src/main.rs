@@ -6,7 +6,6 @@
 //! file and renamed, so a failure never leaves a partial output.
 
 mod commands;
-mod config;
 mod output;
 
 use clap::{Args, Parser, Subcommand};
@@ -38,7 +37,7 @@ pub struct SimArgs {
     pub overrides: Vec<String>,
     /// Settle backend (overrides `settle.backend`).
     #[arg(long, value_enum)]
-    pub backend: Option<config::BackendKind>,
+    pub backend: Option<preload_pipeline::BackendKind>,
     /// Collider scene (TOML, groom units); requires the `qp` backend, which it selects by default.
     #[arg(long, value_name = "FILE")]
     pub colliders: Option<PathBuf>,

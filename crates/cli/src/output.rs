@@ -136,16 +136,5 @@ impl Progress {
     }
 }
 
-/// Format a number for summary tables: fixed for moderate values, scientific otherwise.
-pub fn fmt_num(v: f64) -> String {
-    if v == 0.0 {
-        "0".into()
-    } else if !v.is_finite() {
-        format!("{v}")
-    } else if (1e-3..1e6).contains(&v.abs()) {
-        let s = format!("{v:.4}");
-        s.trim_end_matches('0').trim_end_matches('.').to_string()
-    } else {
-        format!("{v:.3e}")
-    }
-}
+/// Format a number for summary tables (the pipeline's captions use the same function).
+pub use preload_pipeline::fmt_num;

@@ -3,23 +3,16 @@
 //! Every field has a documented default (real hair, SI units), so an empty file is a valid config.
 //! `preload config` prints the effective configuration as TOML.
 
-use anyhow::{Context, Result, bail};
+use crate::error::ConfigError;
+use preload_groom::Groom;
 use preload_optimizer::PreloadSettings;
+use preload_settle::Load;
 use preload_sim::{Material, ModelKind};
 use std::path::Path;
 
 /// Which settle backend answers `S(X, f)`.
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Default,
-    serde::Serialize,
-    serde::Deserialize,
-    clap::ValueEnum,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "clap", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum BackendKind {
     /// Unconstrained Newton on faer's sparse LDLT (no colliders).
@@ -135,56 +128,95 @@ pub struct Config {
 impl Config {
     /// Load `file` (when given), apply `overrides` (`key.path=value`, value parsed as TOML, else as a
     /// string), and validate.
-    pub fn load(file: Option<&Path>, overrides: &[String]) -> Result<Config> {
+    pub fn load(file: Option<&Path>, overrides: &[String]) -> Result<Config, ConfigError> {
         let mut table: toml::Table = match file {
             Some(path) => {
-                let text = std::fs::read_to_string(path)
-                    .with_context(|| format!("{}: cannot read config", path.display()))?;
-                toml::from_str(&text)
-                    .with_context(|| format!("{}: invalid TOML", path.display()))?
+                let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
+                    path: path.to_path_buf(),
+                    source,
+                })?;
+                toml::from_str(&text).map_err(|source| ConfigError::Toml {
+                    path: path.to_path_buf(),
+                    source,
+                })?
             }
             None => toml::Table::new(),
         };
         for item in overrides {
             apply_override(&mut table, item)?;
         }
-        let source = file
+        let origin = file
             .map(|p| p.display().to_string())
             .unwrap_or_else(|| "--set".into());
         let config: Config = toml::Value::Table(table)
             .try_into()
-            .with_context(|| format!("{source}: invalid configuration"))?;
+            .map_err(|source| ConfigError::Invalid { origin, source })?;
         config.validate()?;
         Ok(config)
     }
 
     /// Check every value is usable; the error names the key.
-    pub fn validate(&self) -> Result<()> {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        // `to_string`: the material's own message already names its `material.*` key.
         self.material
             .material()
             .validate()
-            .map_err(anyhow::Error::msg)?;
+            .map_err(|e| ConfigError::Material(e.to_string()))?;
         if let Some(g) = self.scene.gravity
             && !g.iter().all(|v| v.is_finite())
         {
-            bail!("scene.gravity must be finite, got {g:?}");
+            return Err(ConfigError::value(
+                "scene.gravity",
+                format!("must be finite, got {g:?}"),
+            ));
         }
         if let Some(u) = self.scene.units_per_meter
             && !(u.is_finite() && u > 0.0)
         {
-            bail!("scene.units_per_meter must be finite and positive, got {u}");
+            return Err(ConfigError::value(
+                "scene.units_per_meter",
+                format!("must be finite and positive, got {u}"),
+            ));
         }
         if !(self.settle.tolerance.is_finite() && self.settle.tolerance > 0.0) {
-            bail!(
-                "settle.tolerance must be finite and positive, got {}",
-                self.settle.tolerance
-            );
+            return Err(ConfigError::value(
+                "settle.tolerance",
+                format!("must be finite and positive, got {}", self.settle.tolerance),
+            ));
         }
         if self.settle.max_iterations == 0 {
-            bail!("settle.max_iterations must be at least 1");
+            return Err(ConfigError::value(
+                "settle.max_iterations",
+                "must be at least 1",
+            ));
         }
         self.preload.validate()?;
         Ok(())
+    }
+
+    /// Apply `scene.units_per_meter` (when set) to `groom`, whose file may carry no units.
+    pub fn apply_units(&self, groom: &mut Groom) {
+        if let Some(u) = self.scene.units_per_meter {
+            groom.units_per_meter = u;
+        }
+    }
+
+    /// The full load for a groom whose up axis is `up`: [`Config::gravity`] at factor 1.
+    pub fn load_for(&self, up: [f64; 3]) -> Load {
+        Load {
+            gravity: self.gravity(up),
+            factor: 1.0,
+        }
+    }
+
+    /// The groom the backend sees: widths dropped unless `material.use_widths` says they are
+    /// fibre diameters (real grooms store display widths).
+    pub fn physical_view(&self, groom: &Groom) -> Groom {
+        let mut g = groom.clone();
+        if !self.material.use_widths {
+            g.widths = None;
+        }
+        g
     }
 
     /// Gravity in m/s² for a groom whose up axis is `up`.
@@ -200,9 +232,11 @@ impl Config {
     }
 }
 
-fn apply_override(table: &mut toml::Table, item: &str) -> Result<()> {
+/// Set `key.path=value` in `table`; the value is TOML when it parses as TOML, else a string (so
+/// that `material.model=mass-spring` needs no quotes).
+fn apply_override(table: &mut toml::Table, item: &str) -> Result<(), ConfigError> {
     let Some((key, raw)) = item.split_once('=') else {
-        bail!("--set {item}: expected key=value, e.g. material.model=mass-spring");
+        return Err(ConfigError::OverrideSyntax { item: item.into() });
     };
     let key = key.trim();
     let raw = raw.trim();
@@ -212,7 +246,7 @@ fn apply_override(table: &mut toml::Table, item: &str) -> Result<()> {
         .unwrap_or_else(|| toml::Value::String(raw.to_string()));
     let parts: Vec<&str> = key.split('.').collect();
     if parts.iter().any(|p| p.is_empty()) {
-        bail!("--set {item}: empty key segment");
+        return Err(ConfigError::EmptyKeySegment { item: item.into() });
     }
     let mut node = table;
     for part in &parts[..parts.len() - 1] {
@@ -221,7 +255,12 @@ fn apply_override(table: &mut toml::Table, item: &str) -> Result<()> {
             .or_insert_with(|| toml::Value::Table(toml::Table::new()));
         node = match entry {
             toml::Value::Table(t) => t,
-            _ => bail!("--set {item}: `{part}` is not a table"),
+            _ => {
+                return Err(ConfigError::NotATable {
+                    item: item.into(),
+                    part: part.to_string(),
+                });
+            }
         };
     }
     node.insert(parts[parts.len() - 1].to_string(), value);

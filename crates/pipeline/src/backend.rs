@@ -1,0 +1,192 @@
+//! The one place that maps (rod model, backend, material, colliders) to a closed box, and the
+//! simulation context every simulating command starts from.
+
+use crate::config::{BackendKind, Config};
+use crate::error::PipelineError;
+use preload_groom::Groom;
+use preload_optimizer::{PreloadResult, PreloadSettings, Progress, VerifyReport, VerifyStart};
+use preload_qp::{QpSettings, Scene};
+use preload_settle::{Load, Settle};
+use preload_sim::{Material, ModelKind, NewtonSettings};
+use std::path::Path;
+
+/// The closed box as the pipeline hands it out: shareable between threads, behind one pointer.
+pub type Backend = Box<dyn Settle + Send + Sync>;
+
+/// Which solver answers `S(X, f)`, with its settings.
+#[derive(Debug, Clone)]
+pub enum Solver {
+    /// Unconstrained Newton on faer's sparse LDLᵀ (`preload-sim`); no colliders.
+    Newton(NewtonSettings),
+    /// Sequential QP through clarabel (`preload-qp`), with the scene's colliders as constraints.
+    Qp {
+        /// The SQP settings.
+        settings: QpSettings,
+        /// The colliders (an empty scene: none).
+        scene: Scene,
+    },
+}
+
+/// Everything that decides a backend: rod model, material and solver.
+#[derive(Debug, Clone)]
+pub struct BackendSpec {
+    /// Rod model: DER or mass-spring.
+    pub model: ModelKind,
+    /// The fibre's physical parameters (SI).
+    pub material: Material,
+    /// The solver and its settings.
+    pub solver: Solver,
+}
+
+impl BackendSpec {
+    /// The Newton backend with default Newton settings (what the studies and benches use).
+    pub fn newton(model: ModelKind, material: Material) -> BackendSpec {
+        BackendSpec {
+            model,
+            material,
+            solver: Solver::Newton(NewtonSettings::default()),
+        }
+    }
+
+    /// The backend a configuration asks for; `scene` holds the colliders of the `qp` backend
+    /// (ignored by `newton`, see [`SimContext::new`] for the check).
+    pub fn from_config(config: &Config, scene: Scene) -> BackendSpec {
+        let settle = &config.settle;
+        let solver = match settle.backend {
+            BackendKind::Newton => Solver::Newton(NewtonSettings {
+                tolerance: settle.tolerance,
+                max_iterations: settle.max_iterations,
+                ..Default::default()
+            }),
+            BackendKind::Qp => Solver::Qp {
+                settings: QpSettings {
+                    residual_tolerance: settle.tolerance,
+                    max_iterations: settle.max_iterations,
+                    ..Default::default()
+                },
+                scene,
+            },
+        };
+        BackendSpec {
+            model: config.material.model,
+            material: config.material.material(),
+            solver,
+        }
+    }
+
+    /// Validate the material and the solver settings, and build the backend.
+    pub fn build(self) -> Result<Backend, PipelineError> {
+        // `to_string`: the settings' messages name their keys (`newton.tolerance`, ...).
+        let invalid = |e: &dyn std::fmt::Display| PipelineError::BackendSettings(e.to_string());
+        self.material.validate().map_err(|e| invalid(&e))?;
+        Ok(match self.solver {
+            Solver::Newton(settings) => {
+                settings.validate().map_err(|e| invalid(&e))?;
+                preload_sim::settle_backend(self.model, self.material, settings)
+            }
+            Solver::Qp { settings, scene } => {
+                settings.validate().map_err(|e| invalid(&e))?;
+                preload_qp::qp_backend(self.model, self.material, settings, scene)
+            }
+        })
+    }
+}
+
+/// What every simulating command needs: the effective configuration, the backend and the full
+/// load.
+pub struct SimContext {
+    /// The effective configuration.
+    pub config: Config,
+    /// The closed box.
+    pub backend: Backend,
+    /// Full gravity for the groom the context was made for.
+    pub load: Load,
+}
+
+impl SimContext {
+    /// The context for `groom`: applies `scene.units_per_meter` to it, reads the collider scene
+    /// (`qp` only: `newton` with colliders is an error), builds the backend and the full load.
+    pub fn new(
+        config: Config,
+        colliders: Option<&Path>,
+        groom: &mut Groom,
+    ) -> Result<SimContext, PipelineError> {
+        config.apply_units(groom);
+        let scene = match (config.settle.backend, colliders) {
+            (BackendKind::Newton, Some(path)) => {
+                return Err(PipelineError::CollidersNeedQp {
+                    path: path.to_path_buf(),
+                });
+            }
+            (BackendKind::Qp, Some(path)) => Scene::load(path)?,
+            (_, None) => Scene::default(),
+        };
+        let backend = BackendSpec::from_config(&config, scene).build()?;
+        let load = config.load_for(groom.up_axis.vector());
+        Ok(SimContext {
+            config,
+            backend,
+            load,
+        })
+    }
+
+    /// The groom the backend sees (see [`Config::physical_view`]).
+    pub fn physical_view(&self, groom: &Groom) -> Groom {
+        self.config.physical_view(groom)
+    }
+
+    /// Preload `groom` with `settings` and the artist map primvar `map` (if any); `progress` is
+    /// called from worker threads (see [`preload_optimizer::preload`]).
+    pub fn preload(
+        &self,
+        groom: &Groom,
+        settings: &PreloadSettings,
+        map: Option<&str>,
+        progress: &(dyn Fn(&Progress) + Sync),
+    ) -> Result<PreloadResult, PipelineError> {
+        let map_values = match map {
+            Some(name) => Some(primvar(groom, name)?),
+            None => None,
+        };
+        Ok(preload_optimizer::preload(
+            &self.physical_view(groom),
+            self.backend.as_ref(),
+            self.load,
+            settings,
+            map_values,
+            progress,
+        )?)
+    }
+
+    /// Settle the rest shape of `groom` under full gravity with its pins and measure the residual
+    /// (see [`preload_optimizer::verify_from`]).
+    pub fn verify(
+        &self,
+        groom: &Groom,
+        tolerance: f64,
+        start: VerifyStart,
+    ) -> Result<VerifyReport, PipelineError> {
+        Ok(preload_optimizer::verify_from(
+            &self.physical_view(groom),
+            self.backend.as_ref(),
+            self.load,
+            tolerance,
+            start,
+        )?)
+    }
+}
+
+/// The per-vertex primvar `name` of `groom`; the error lists the primvars it has.
+fn primvar<'g>(groom: &'g Groom, name: &str) -> Result<&'g [f64], PipelineError> {
+    groom.primvars.get(name).map(Vec::as_slice).ok_or_else(|| {
+        let known: Vec<&str> = groom.primvars.keys().map(String::as_str).collect();
+        PipelineError::NoSuchPrimvar {
+            name: name.into(),
+            known: if known.is_empty() {
+                "none".to_string()
+            } else {
+                known.join(", ")
+            },
+        }
+    })
+}

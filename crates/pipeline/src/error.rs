@@ -1,0 +1,116 @@
+//! The errors of the pipeline. Their texts are the CLI's messages (it prints them behind
+//! `error: `, with the sources joined by `: `), so they name the file and the key.
+
+use std::path::PathBuf;
+
+/// A configuration that cannot be read or is not valid.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    /// The configuration file cannot be read.
+    #[error("{}: cannot read config", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+    /// The configuration file is not TOML.
+    #[error("{}: invalid TOML", path.display())]
+    Toml {
+        /// The file.
+        path: PathBuf,
+        /// The parser's message (with line and column).
+        source: toml::de::Error,
+    },
+    /// The TOML does not describe a configuration (unknown key, wrong type); the source names
+    /// the key.
+    #[error("{origin}: invalid configuration")]
+    Invalid {
+        /// The file, or `--set` when there is none.
+        origin: String,
+        /// The deserialiser's message.
+        source: toml::de::Error,
+    },
+    /// A `--set` item without `=`.
+    #[error("--set {item}: expected key=value, e.g. material.model=mass-spring")]
+    OverrideSyntax {
+        /// The item as given.
+        item: String,
+    },
+    /// A `--set` key with an empty segment (`a..b`, `.a`).
+    #[error("--set {item}: empty key segment")]
+    EmptyKeySegment {
+        /// The item as given.
+        item: String,
+    },
+    /// A `--set` key that goes through a value that is not a table.
+    #[error("--set {item}: `{part}` is not a table")]
+    NotATable {
+        /// The item as given.
+        item: String,
+        /// The segment that is not a table.
+        part: String,
+    },
+    /// A material parameter is out of range (the message names the `material.*` key).
+    #[error("{0}")]
+    Material(String),
+    /// A value is out of range.
+    #[error("{key} {message}")]
+    Value {
+        /// The key, e.g. `scene.gravity`.
+        key: &'static str,
+        /// What is wrong, e.g. `must be finite, got [...]`.
+        message: String,
+    },
+    /// A `preload.*` setting is out of range (the message names the field).
+    #[error(transparent)]
+    Preload(#[from] preload_optimizer::PreloadError),
+}
+
+impl ConfigError {
+    /// A [`ConfigError::Value`].
+    pub(crate) fn value(key: &'static str, message: impl Into<String>) -> ConfigError {
+        ConfigError::Value {
+            key,
+            message: message.into(),
+        }
+    }
+}
+
+/// Anything the pipeline cannot do: bad configuration or input, or a computation that failed.
+#[derive(Debug, thiserror::Error)]
+pub enum PipelineError {
+    /// The configuration is not valid.
+    #[error(transparent)]
+    Config(#[from] ConfigError),
+    /// Colliders were given with a backend that cannot use them.
+    #[error("{}: colliders need the qp backend (--backend qp)", path.display())]
+    CollidersNeedQp {
+        /// The collider scene.
+        path: PathBuf,
+    },
+    /// The collider scene cannot be read or is not valid.
+    #[error(transparent)]
+    Scene(#[from] preload_qp::SceneError),
+    /// Backend settings are out of range (the message names the setting, e.g.
+    /// `newton.tolerance`).
+    #[error("{0}")]
+    BackendSettings(String),
+    /// `--map NAME` names no primvar of the groom.
+    #[error("--map {name}: no such primvar (the groom has: {known})")]
+    NoSuchPrimvar {
+        /// The requested primvar.
+        name: String,
+        /// The groom's primvars, comma separated, or `none`.
+        known: String,
+    },
+    /// A residual was asked against a reference with other strands or vertex counts.
+    #[error("the reference has other strands or vertex counts than the groom")]
+    ReferenceMismatch,
+    /// The optimizer or verify refused its input or settings.
+    #[error(transparent)]
+    Preload(#[from] preload_optimizer::PreloadError),
+    /// A settle refused its input.
+    #[error(transparent)]
+    Settle(#[from] preload_settle::SettleError),
+}

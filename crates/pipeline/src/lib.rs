@@ -1,0 +1,24 @@
+//! From a configuration and a groom to the objects that compute: the backend (closed box), the
+//! full load, the preload settings, the figure.
+//!
+//! The `preload` CLI, `cargo xtask compare` and the benches share this crate, so that one place
+//! maps (rod model, backend, material, colliders) to a [`Backend`], and one function measures
+//! the per-vertex residual ([`residuals`]).
+//!
+//! - [`Config`]: the TOML configuration (`[material]`, `[scene]`, `[settle]`, `[preload]`), its
+//!   `key=value` overrides and validation; errors are [`ConfigError`]s naming file and key.
+//! - [`BackendSpec`]: model + material + [`Solver`] → [`Backend`]; [`SimContext`]: config +
+//!   groom → backend and full load, with `preload`, `verify` and the [`Triptych`] of a figure.
+//! - [`PreloadOverrides`]: per-run changes to `[preload]` ([`Config::preload_settings`]).
+
+mod backend;
+mod config;
+mod error;
+mod figure;
+mod settings;
+
+pub use backend::{Backend, BackendSpec, SimContext, Solver};
+pub use config::{BackendKind, Config, MaterialConfig, SceneConfig, SettleConfig};
+pub use error::{ConfigError, PipelineError};
+pub use figure::{Triptych, collider_shapes, fmt_num, max_residual, residuals};
+pub use settings::PreloadOverrides;
