@@ -10,8 +10,9 @@
 use criterion::{Criterion, criterion_group, criterion_main};
 use preload_groom::{GenerateParams, Groom, Style, generate};
 use preload_optimizer::{PreloadSettings, preload};
+use preload_pipeline::BackendSpec;
 use preload_settle::Load;
-use preload_sim::{Material, ModelKind, NewtonSettings, settle_backend};
+use preload_sim::{Material, ModelKind};
 use std::hint::black_box;
 
 fn groom() -> Groom {
@@ -30,39 +31,21 @@ fn groom() -> Groom {
 fn bench_preload(c: &mut Criterion) {
     let goal = groom();
     let load = Load::gravity_down([0.0, 1.0, 0.0], 9.81);
-    let backend = settle_backend(
-        ModelKind::Der,
-        Material::default(),
-        NewtonSettings::default(),
-    );
+    let backend = BackendSpec::newton(ModelKind::Der, Material::default())
+        .build()
+        .expect("valid default backend");
     let mut group = c.benchmark_group("preload_400x25");
     group.sample_size(10);
-    group.bench_function("fast", |b| {
-        b.iter(|| {
-            let r = preload(
-                &goal,
-                backend.as_ref(),
-                load,
-                &PreloadSettings::fast(),
-                None,
-                &|_| {},
-            )
-            .expect("preload runs");
-            black_box(r.report.totals.settle_calls)
-        })
-    });
+    let mut methods = vec![("fast", PreloadSettings::fast())];
+    // Minutes per preload: only on request (see the module docs).
     if std::env::var_os("PRELOAD_BENCH_PAPER").is_some() {
-        group.bench_function("paper", |b| {
+        methods.push(("paper", PreloadSettings::paper()));
+    }
+    for (name, settings) in methods {
+        group.bench_function(name, |b| {
             b.iter(|| {
-                let r = preload(
-                    &goal,
-                    backend.as_ref(),
-                    load,
-                    &PreloadSettings::paper(),
-                    None,
-                    &|_| {},
-                )
-                .expect("preload runs");
+                let r = preload(&goal, backend.as_ref(), load, &settings, None, &|_| {})
+                    .expect("preload runs");
                 black_box(r.report.totals.settle_calls)
             })
         });

@@ -25,11 +25,10 @@ use faer::sparse::linalg::cholesky::{
 use faer::sparse::{SparseColMatRef, SymbolicSparseColMatRef};
 use faer::{Conj, MatMut, Par, Side};
 use preload_groom::{GenerateParams, Groom, Style, generate};
-use preload_settle::{Clamp, Load, Pins, Settle, Settled};
+use preload_pipeline::BackendSpec;
+use preload_settle::{Clamp, Load, Pins, Settled};
 use preload_sim::linsolve::{LdltWorkspace, ReducedPattern};
-use preload_sim::{
-    Band, ClampSi, Der, MassSpring, Material, NewtonSettings, NewtonSettle, RodModel,
-};
+use preload_sim::{Band, ClampSi, Der, MassSpring, Material, ModelKind, RodModel};
 use rayon::prelude::*;
 
 const STRANDS: usize = 400;
@@ -205,11 +204,16 @@ impl BlockDiagonal {
     }
 }
 
-fn bench_model<M: RodModel + Clone + 'static>(c: &mut Criterion, name: &str, model: M) {
+/// The benches of one model: `kind` names the backend the pipeline builds (for the settles),
+/// `model` is the same model for the Hessian and factorisation benches.
+fn bench_model<M: RodModel>(c: &mut Criterion, kind: ModelKind, model: M) {
+    let name = kind.label();
     let groom = groom();
     let load = Load::gravity_down(groom.up_axis.vector(), 9.81);
     let pins = Pins::none(groom.strand_count());
-    let settle = NewtonSettle::new(model.clone(), NewtonSettings::default());
+    let settle = BackendSpec::newton(kind, Material::default())
+        .build()
+        .expect("valid default backend");
     let settled = settle
         .settle(&groom, &load, &pins, None)
         .expect("valid groom");
@@ -316,8 +320,12 @@ fn bench_model<M: RodModel + Clone + 'static>(c: &mut Criterion, name: &str, mod
 }
 
 fn benches(c: &mut Criterion) {
-    bench_model(c, "der", Der::new(Material::default()));
-    bench_model(c, "mass-spring", MassSpring::new(Material::default()));
+    bench_model(c, ModelKind::Der, Der::new(Material::default()));
+    bench_model(
+        c,
+        ModelKind::MassSpring,
+        MassSpring::new(Material::default()),
+    );
 }
 
 criterion_group! {

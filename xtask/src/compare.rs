@@ -23,8 +23,9 @@ use anyhow::{Context, Result};
 use preload_baseline::{AdjointSettings, InverseSettings, OverrideSettle};
 use preload_groom::{GenerateParams, Groom, ReadOptions, Style};
 use preload_optimizer::{Method, PreloadSettings};
+use preload_pipeline::{Backend, BackendSpec};
 use preload_settle::{Load, Settle};
-use preload_sim::{Material, ModelKind, NewtonSettings, settle_backend};
+use preload_sim::{Material, ModelKind, NewtonSettings};
 use std::fmt::Write as _;
 use std::path::Path;
 use std::time::Instant;
@@ -367,9 +368,15 @@ fn judge(
     })
 }
 
+/// The backend every row of `model` is produced and verified with: Newton, default material
+/// and settings.
+fn backend(model: ModelKind) -> Result<Backend> {
+    Ok(BackendSpec::newton(model, Material::default()).build()?)
+}
+
 /// Run one method with one model on one case.
 pub fn run(case: &Case, model: ModelKind, method: MethodKind) -> Result<Row> {
-    let backend = settle_backend(model, Material::default(), NewtonSettings::default());
+    let backend = backend(model)?;
     let produced = produce(
         case,
         model,
@@ -399,7 +406,7 @@ pub fn run_all_with(
     let mut rows = Vec::new();
     for case in cases {
         for &model in models {
-            let backend = settle_backend(model, Material::default(), NewtonSettings::default());
+            let backend = backend(model)?;
             let mut inverse: Option<Produced> = None;
             for method in MethodKind::ALL {
                 let context = || format!("{} / {} / {}", case.name, model.label(), method.label());
@@ -429,45 +436,66 @@ fn sci(x: f64) -> String {
     }
 }
 
+/// The text table's columns: header, width, right-aligned.
+const COLUMNS: [(&str, usize, bool); 11] = [
+    ("groom", 14, false),
+    ("model", 12, false),
+    ("method", 8, false),
+    ("strands", 7, true),
+    ("max r/L", 9, true),
+    ("median", 9, true),
+    ("failed", 6, true),
+    ("pinned", 7, true),
+    ("settles", 9, true),
+    ("solves", 9, true),
+    ("verify", 8, true),
+];
+
+/// One line of the text table: `cells` padded to [`COLUMNS`], separated by a space.
+fn aligned<S: AsRef<str>>(cells: impl IntoIterator<Item = S>) -> String {
+    COLUMNS
+        .iter()
+        .zip(cells)
+        .map(|(&(_, width, right), cell)| {
+            if right {
+                format!("{:>width$}", cell.as_ref())
+            } else {
+                format!("{:<width$}", cell.as_ref())
+            }
+        })
+        .collect::<Vec<_>>()
+        .join(" ")
+}
+
+impl Row {
+    /// The row's cells in [`COLUMNS`] order, shared by the text and the markdown table.
+    fn cells(&self) -> [String; 11] {
+        [
+            self.groom.clone(),
+            self.model.clone(),
+            self.method.label().into(),
+            self.strands.to_string(),
+            sci(self.max_residual),
+            sci(self.median_residual),
+            self.failed_strands.to_string(),
+            self.pinned_strands.to_string(),
+            self.settles.to_string(),
+            self.linear_solves.to_string(),
+            self.verified_by.clone(),
+        ]
+    }
+}
+
 /// The table as aligned text; `with_time` adds the wall-time column (left out of snapshots,
 /// since it is the one measure that varies between runs).
 pub fn format_table(rows: &[Row], with_time: bool) -> String {
-    let mut out = String::new();
-    let _ = write!(
-        out,
-        "{:<14} {:<12} {:<8} {:>7} {:>9} {:>9} {:>6} {:>7} {:>9} {:>9} {:>8}",
-        "groom",
-        "model",
-        "method",
-        "strands",
-        "max r/L",
-        "median",
-        "failed",
-        "pinned",
-        "settles",
-        "solves",
-        "verify"
-    );
+    let mut out = aligned(COLUMNS.map(|(header, _, _)| header));
     if with_time {
         let _ = write!(out, " {:>9}", "wall s");
     }
     out.push('\n');
     for r in rows {
-        let _ = write!(
-            out,
-            "{:<14} {:<12} {:<8} {:>7} {:>9} {:>9} {:>6} {:>7} {:>9} {:>9} {:>8}",
-            r.groom,
-            r.model,
-            r.method.label(),
-            r.strands,
-            sci(r.max_residual),
-            sci(r.median_residual),
-            r.failed_strands,
-            r.pinned_strands,
-            r.settles,
-            r.linear_solves,
-            r.verified_by
-        );
+        out.push_str(&aligned(r.cells()));
         if with_time {
             let _ = write!(out, " {:>9.3}", r.wall_seconds);
         }
@@ -482,23 +510,10 @@ pub fn format_markdown(rows: &[Row]) -> String {
         "| groom | model | method | closed-box | strands | max residual / L | median | failed | pinned strands | settles | linear solves | verify | wall s |\n|---|---|---|---|---:|---:|---:|---:|---:|---:|---:|---|---:|\n",
     );
     for r in rows {
-        let _ = writeln!(
-            out,
-            "| {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {:.3} |",
-            r.groom,
-            r.model,
-            r.method.label(),
-            if r.closed_box { "yes" } else { "no" },
-            r.strands,
-            sci(r.max_residual),
-            sci(r.median_residual),
-            r.failed_strands,
-            r.pinned_strands,
-            r.settles,
-            r.linear_solves,
-            r.verified_by,
-            r.wall_seconds
-        );
+        let mut cells = r.cells().to_vec();
+        cells.insert(3, if r.closed_box { "yes" } else { "no" }.into());
+        cells.push(format!("{:.3}", r.wall_seconds));
+        let _ = writeln!(out, "| {} |", cells.join(" | "));
     }
     out
 }
