@@ -249,6 +249,19 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
     Ok(Outcome::from_ok(failed.is_empty()))
 }
 
+/// The preload method and artist map, shared by `preload run` and `preload figure`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct PreloadArgs {
+    /// Method (overrides `preload.method`; `figure` defaults to `fast`): `paper` (Algorithm 1)
+    /// or `fast` (accelerated).
+    #[arg(long, value_parser = ["paper", "fast"])]
+    pub method: Option<String>,
+    /// Per-vertex primvar in [0, 1], non-decreasing root to tip: how much gravity each vertex
+    /// compensates.
+    #[arg(long, value_name = "NAME")]
+    pub map: Option<String>,
+}
+
 /// Arguments of `preload run`.
 #[derive(Debug, clap::Args)]
 pub struct RunArgs {
@@ -257,13 +270,8 @@ pub struct RunArgs {
     /// Output groom: points untouched, rest points and fail-safe pins added.
     #[arg(short, long)]
     pub output: PathBuf,
-    /// Method (overrides `preload.method`): `paper` (Algorithm 1) or `fast` (accelerated).
-    #[arg(long, value_parser = ["paper", "fast"])]
-    pub method: Option<String>,
-    /// Per-vertex primvar in [0, 1], non-decreasing root to tip: how much gravity each vertex
-    /// compensates.
-    #[arg(long, value_name = "NAME")]
-    pub map: Option<String>,
+    #[command(flatten)]
+    pub preload: PreloadArgs,
     /// Gravity ramp steps n (overrides `preload.steps`).
     #[arg(long)]
     pub steps: Option<usize>,
@@ -338,9 +346,9 @@ fn preload_settings(
 pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
     let mut groom = load_groom(&args.input, args.sim.drop_degenerate, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
-    let settings = preload_settings(&ctx.config, args.method.as_deref(), Some(args))?;
+    let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), Some(args))?;
     let result = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
-        ctx.preload(&groom, &settings, args.map.as_deref(), progress)
+        ctx.preload(&groom, &settings, args.preload.map.as_deref(), progress)
     })
     .with_context(|| format!("{}: preload failed", args.input.display()))?;
     let out = result.to_groom(&groom);
@@ -350,7 +358,7 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
             command: "run",
             input: args.input.display().to_string(),
             output: args.output.display().to_string(),
-            map: args.map.as_deref(),
+            map: args.preload.map.as_deref(),
             config: &ctx.config,
             preload: &result.report,
         };
@@ -575,12 +583,8 @@ pub struct FigureArgs {
     /// Whole image size, WxH pixels (default 1800x720).
     #[arg(long)]
     pub size: Option<String>,
-    /// Method (overrides `preload.method`; default here `fast`).
-    #[arg(long, value_parser = ["paper", "fast"])]
-    pub method: Option<String>,
-    /// Artist map primvar.
-    #[arg(long, value_name = "NAME")]
-    pub map: Option<String>,
+    #[command(flatten)]
+    pub preload: PreloadArgs,
     /// Extra caption line under every panel (e.g. a model credit).
     #[arg(long)]
     pub credit: Option<String>,
@@ -592,10 +596,10 @@ pub struct FigureArgs {
 pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
     let mut groom = load_groom(&args.input, args.sim.drop_degenerate, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
-    let method = args.method.as_deref().unwrap_or("fast");
+    let method = args.preload.method.as_deref().unwrap_or("fast");
     let settings = preload_settings(&ctx.config, Some(method), None)?;
     let triptych = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
-        ctx.triptych(&groom, &settings, args.map.as_deref(), progress)
+        ctx.triptych(&groom, &settings, args.preload.map.as_deref(), progress)
     })?;
     let panels = triptych.panels(&file_name(&args.input), args.credit.as_deref());
     let (w, h) = draw(

@@ -27,6 +27,24 @@ fn run(args: &[&str]) -> Output {
     bin().args(args).output().expect("the binary runs")
 }
 
+/// The bundled example groom (24 wavy strands).
+fn example() -> PathBuf {
+    workspace().join("fixtures/examples/wavy.usda")
+}
+
+/// `preload COMMAND <the example> -o OUTPUT EXTRA...`.
+fn run_on_example(command: &str, output: &Path, extra: &[&str]) -> Output {
+    let example = example();
+    let mut args = vec![
+        command,
+        example.to_str().unwrap(),
+        "-o",
+        output.to_str().unwrap(),
+    ];
+    args.extend(extra);
+    run(&args)
+}
+
 fn stdout(o: &Output) -> String {
     String::from_utf8_lossy(&o.stdout).into_owned()
 }
@@ -251,20 +269,15 @@ fn generate_writes_lengths_and_positions_in_the_given_units() {
 #[test]
 fn run_then_verify_on_the_bundled_example_with_both_methods() {
     let dir = tempfile::tempdir().unwrap();
-    let example = workspace().join("fixtures/examples/wavy.usda");
+    let example = example();
     for method in ["fast", "paper"] {
         let out = dir.path().join(format!("pre_{method}.usda"));
         let report = dir.path().join(format!("report_{method}.json"));
-        let o = run(&[
+        let o = run_on_example(
             "run",
-            example.to_str().unwrap(),
-            "-o",
-            out.to_str().unwrap(),
-            "--method",
-            method,
-            "--report",
-            report.to_str().unwrap(),
-        ]);
+            &out,
+            &["--method", method, "--report", report.to_str().unwrap()],
+        );
         assert_eq!(
             o.status.code(),
             Some(0),
@@ -297,7 +310,7 @@ fn run_then_verify_on_the_bundled_example_with_both_methods() {
 
 #[test]
 fn verify_of_an_unpreloaded_groom_fails_with_exit_1() {
-    let example = workspace().join("fixtures/examples/wavy.usda");
+    let example = example();
     let o = run(&["verify", example.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(1), "{}{}", stdout(&o), stderr(&o));
     assert!(stdout(&o).contains("FAIL"));
@@ -306,17 +319,10 @@ fn verify_of_an_unpreloaded_groom_fails_with_exit_1() {
 #[test]
 fn settle_writes_settled_points_and_keeps_the_rest_shape() {
     let dir = tempfile::tempdir().unwrap();
-    let example = workspace().join("fixtures/examples/wavy.usda");
+    let example = example();
     let out = dir.path().join("settled.json");
     let report = dir.path().join("settle.json");
-    let o = run(&[
-        "settle",
-        example.to_str().unwrap(),
-        "-o",
-        out.to_str().unwrap(),
-        "--report",
-        report.to_str().unwrap(),
-    ]);
+    let o = run_on_example("settle", &out, &["--report", report.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let goal = preload_groom::read(&example).unwrap();
     let settled = preload_groom::read(&out).unwrap();
@@ -338,18 +344,8 @@ fn settle_writes_settled_points_and_keeps_the_rest_shape() {
 #[test]
 fn figure_panels_agree_and_differ_where_they_must() {
     let dir = tempfile::tempdir().unwrap();
-    let example = workspace().join("fixtures/examples/wavy.usda");
     let png = dir.path().join("figure.png");
-    let o = run(&[
-        "figure",
-        example.to_str().unwrap(),
-        "-o",
-        png.to_str().unwrap(),
-        "--size",
-        "1200x480",
-        "--view",
-        "side",
-    ]);
+    let o = run_on_example("figure", &png, &["--size", "1200x480", "--view", "side"]);
     assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
     let image = preload_render::load_png(&png).unwrap();
     assert_eq!((image.width(), image.height()), (1200, 480));
@@ -378,7 +374,7 @@ fn figure_panels_agree_and_differ_where_they_must() {
 #[test]
 fn render_draws_one_panel_per_input() {
     let dir = tempfile::tempdir().unwrap();
-    let example = workspace().join("fixtures/examples/wavy.usda");
+    let example = example();
     let png = dir.path().join("r.png");
     let e = example.to_str().unwrap();
     let o = run(&[
