@@ -442,21 +442,28 @@ pub enum ColourBy {
     Pinned,
 }
 
-/// Arguments of `preload render`.
+/// The image of `preload render` and `preload figure`.
 #[derive(Debug, clap::Args)]
-pub struct RenderArgs {
-    /// Grooms to draw, one panel each.
-    #[arg(required = true)]
-    pub files: Vec<PathBuf>,
+pub struct ImageArgs {
     /// Output PNG.
     #[arg(short, long)]
     pub output: PathBuf,
     /// Camera.
     #[arg(long, default_value = "front")]
     pub view: preload_render::View,
-    /// Whole image size, WxH pixels (default 600 per panel by 720).
+    /// Whole image size, WxH pixels (default 600 per panel by 720: 1800x720 for `figure`).
     #[arg(long)]
     pub size: Option<String>,
+}
+
+/// Arguments of `preload render`.
+#[derive(Debug, clap::Args)]
+pub struct RenderArgs {
+    /// Grooms to draw, one panel each.
+    #[arg(required = true)]
+    pub files: Vec<PathBuf>,
+    #[command(flatten)]
+    pub image: ImageArgs,
     /// Colouring.
     #[arg(long, value_enum, default_value_t = ColourBy::Uniform)]
     pub colour: ColourBy,
@@ -471,25 +478,23 @@ pub struct RenderArgs {
     pub drop_degenerate: bool,
 }
 
-/// Draw `panels` to the PNG `output`: `size` (WxH, default by panel count), the `view`, and the
-/// collider scene file `colliders` behind the strands. Returns the image size.
+/// Draw `panels` as `image` says (size by panel count unless given), with the collider scene
+/// file `colliders` behind the strands. Returns the image size.
 fn draw(
     panels: Vec<preload_render::Panel<'_>>,
-    size: Option<&str>,
-    view: preload_render::View,
+    image: &ImageArgs,
     colliders: Option<&Path>,
-    output: &Path,
 ) -> Result<(u32, u32)> {
-    let (w, h) = match size {
+    let (w, h) = match image.size.as_deref() {
         Some(s) => preload_render::parse_size(s)?,
         None => preload_render::default_size(panels.len()),
     };
     let mut figure = preload_render::Figure::new(panels, w, h);
-    figure.view = view;
+    figure.view = image.view;
     if let Some(path) = colliders {
         figure.colliders = preload_pipeline::collider_shapes(&preload_qp::Scene::load(path)?);
     }
-    preload_render::render_to_file(&figure, output)?;
+    preload_render::render_to_file(&figure, &image.output)?;
     Ok((w, h))
 }
 
@@ -545,18 +550,12 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
         panels.push(panel);
     }
     let count = panels.len();
-    let (w, h) = draw(
-        panels,
-        args.size.as_deref(),
-        args.view,
-        args.colliders.as_deref(),
-        &args.output,
-    )?;
+    let (w, h) = draw(panels, &args.image, args.colliders.as_deref())?;
     if verbosity.normal() {
         println!(
             "render  {count} panel(s)  ->  {} ({w}x{h}, {} view)",
-            args.output.display(),
-            args.view.name()
+            args.image.output.display(),
+            args.image.view.name()
         );
     }
     Ok(Outcome::Success)
@@ -574,15 +573,8 @@ fn file_name(path: &Path) -> String {
 pub struct FigureArgs {
     /// The groom.
     pub input: PathBuf,
-    /// Output PNG.
-    #[arg(short, long)]
-    pub output: PathBuf,
-    /// Camera.
-    #[arg(long, default_value = "front")]
-    pub view: preload_render::View,
-    /// Whole image size, WxH pixels (default 1800x720).
-    #[arg(long)]
-    pub size: Option<String>,
+    #[command(flatten)]
+    pub image: ImageArgs,
     #[command(flatten)]
     pub preload: PreloadArgs,
     /// Extra caption line under every panel (e.g. a model credit).
@@ -598,33 +590,28 @@ pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
     let ctx = sim_context(&args.sim, &mut groom)?;
     let method = args.preload.method.as_deref().unwrap_or("fast");
     let settings = preload_settings(&ctx.config, Some(method), None)?;
-    let triptych = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
-        ctx.triptych(&groom, &settings, args.preload.map.as_deref(), progress)
+    let preload = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
+        ctx.preload(&groom, &settings, args.preload.map.as_deref(), progress)
     })?;
+    let triptych = ctx.triptych(&groom, preload)?;
     let panels = triptych.panels(&file_name(&args.input), args.credit.as_deref());
-    let (w, h) = draw(
-        panels,
-        args.size.as_deref(),
-        args.view,
-        args.sim.colliders.as_deref(),
-        &args.output,
-    )?;
+    let (w, h) = draw(panels, &args.image, args.sim.colliders.as_deref())?;
     if verbosity.normal() {
         let report = &triptych.preload.report;
         println!(
             "figure  {}  ->  {} ({w}x{h})",
             args.input.display(),
-            args.output.display()
+            args.image.output.display()
         );
         println!(
             "  with preload     max residual {} L ({} settle calls, {} s)",
-            fmt_num(triptych.max_with()),
+            fmt_num(triptych.with_preload.max_residual()),
             report.totals.settle_calls,
             fmt_num(report.wall_seconds)
         );
         println!(
             "  without preload  max residual {} L",
-            fmt_num(triptych.max_without())
+            fmt_num(triptych.without_preload.max_residual())
         );
     }
     Ok(Outcome::from_ok(!triptych.preload.any_failed()))

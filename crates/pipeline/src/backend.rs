@@ -148,14 +148,11 @@ impl SimContext {
             Some(name) => Some(primvar(groom, name)?),
             None => None,
         };
-        Ok(preload_optimizer::preload(
-            &self.physical_view(groom),
-            self.backend.as_ref(),
-            self.load,
-            settings,
-            map_values,
-            progress,
-        )?)
+        let (physical, backend) = (self.physical_view(groom), self.backend.as_ref());
+        let result = preload_optimizer::preload(
+            &physical, backend, self.load, settings, map_values, progress,
+        );
+        Ok(result?)
     }
 
     /// Settle the rest shape of `groom` under full gravity with its pins and measure the residual
@@ -166,12 +163,9 @@ impl SimContext {
         tolerance: f64,
         start: VerifyStart,
     ) -> Result<VerifyReport, PipelineError> {
+        let (physical, backend) = (self.physical_view(groom), self.backend.as_ref());
         Ok(preload_optimizer::verify_from(
-            &self.physical_view(groom),
-            self.backend.as_ref(),
-            self.load,
-            tolerance,
-            start,
+            &physical, backend, self.load, tolerance, start,
         )?)
     }
 }

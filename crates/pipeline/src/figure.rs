@@ -5,7 +5,7 @@
 use crate::backend::SimContext;
 use crate::error::PipelineError;
 use preload_groom::Groom;
-use preload_optimizer::{PreloadResult, PreloadSettings, Progress};
+use preload_optimizer::PreloadResult;
 use preload_render::{ColliderShape, Panel};
 use preload_settle::{Pins, Settled};
 
@@ -77,62 +77,74 @@ pub fn collider_shapes(scene: &preload_qp::Scene) -> Vec<ColliderShape> {
         .collect()
 }
 
+/// A groom settled under full gravity, and how far each vertex ended from the goal.
+#[derive(Debug, Clone)]
+pub struct SettledView {
+    /// The goal with the settled positions as `points` (and the pins the settle held).
+    pub groom: Groom,
+    /// Per-vertex residual against the goal, over strand length (see [`residuals`]).
+    pub residuals: Vec<f64>,
+}
+
+impl SettledView {
+    /// `goal` with the positions of `settled` and the `pinned` flags, measured against `goal`.
+    fn new(
+        goal: &Groom,
+        settled: &Settled,
+        pinned: Option<Vec<bool>>,
+    ) -> Result<SettledView, PipelineError> {
+        let mut groom = goal.clone();
+        groom.points = settled.positions();
+        groom.pinned = pinned;
+        let residuals = residuals(&groom, goal)?;
+        Ok(SettledView { groom, residuals })
+    }
+
+    /// The largest residual, over strand length.
+    pub fn max_residual(&self) -> f64 {
+        max_residual(&self.residuals)
+    }
+}
+
 /// The three grooms of the Figure 1 triptych and what their captions say.
 #[derive(Debug, Clone)]
 pub struct Triptych {
     /// The groom (the goal shape).
     pub goal: Groom,
-    /// The preload of the goal.
+    /// The preload of the goal (see [`SimContext::preload`]).
     pub preload: PreloadResult,
-    /// Settled under full gravity from the preloaded rest shape, with its pins.
-    pub with_preload: Groom,
-    /// Settled under full gravity from the groom as rest shape, without pins.
-    pub without_preload: Groom,
-    /// Per-vertex residual of `with_preload` against the goal (see [`residuals`]).
-    pub residuals_with: Vec<f64>,
-    /// Per-vertex residual of `without_preload` against the goal.
-    pub residuals_without: Vec<f64>,
+    /// Settled from the preloaded rest shape, with its pins.
+    pub with_preload: SettledView,
+    /// Settled from the groom as rest shape, without pins.
+    pub without_preload: SettledView,
     /// Strands of the settle without preload that did not converge.
     pub unconverged_without: usize,
 }
 
 impl SimContext {
-    /// Preload `goal` and settle both rest shapes (preloaded, and the groom itself) under full
-    /// gravity: the triptych's content.
+    /// Settle both rest shapes of the triptych under full gravity: the one `preload` found for
+    /// `goal` (with its pins), and the groom itself.
     pub fn triptych(
         &self,
         goal: &Groom,
-        settings: &PreloadSettings,
-        map: Option<&str>,
-        progress: &(dyn Fn(&Progress) + Sync),
+        preload: PreloadResult,
     ) -> Result<Triptych, PipelineError> {
-        let preload = self.preload(goal, settings, map, progress)?;
         let preloaded = preload.to_groom(goal);
-        let with = self.backend.settle(
-            &self.physical_view(&preloaded),
-            &self.load,
-            &Pins::from_groom_flags(&preloaded),
-            None,
-        )?;
+        let pins = Pins::from_groom_flags(&preloaded);
+        let with = self
+            .backend
+            .settle(&self.physical_view(&preloaded), &self.load, &pins, None)?;
         let mut plain = self.physical_view(goal);
         plain.rest_points = None;
         plain.pinned = None;
-        let without =
-            self.backend
-                .settle(&plain, &self.load, &Pins::none(goal.strand_count()), None)?;
-        let mut with_preload = goal.clone();
-        with_preload.points = with.positions();
-        with_preload.pinned = preloaded.pinned.clone();
-        let mut without_preload = goal.clone();
-        without_preload.points = without.positions();
+        let pins = Pins::none(goal.strand_count());
+        let without = self.backend.settle(&plain, &self.load, &pins, None)?;
         Ok(Triptych {
-            residuals_with: residuals(&with_preload, goal)?,
-            residuals_without: residuals(&without_preload, goal)?,
+            with_preload: SettledView::new(goal, &with, preloaded.pinned)?,
+            without_preload: SettledView::new(goal, &without, goal.pinned.clone())?,
             unconverged_without: unconverged(&without),
             goal: goal.clone(),
             preload,
-            with_preload,
-            without_preload,
         })
     }
 }
@@ -146,31 +158,23 @@ fn unconverged(settled: &Settled) -> usize {
 }
 
 impl Triptych {
-    /// Largest residual with preload, over strand length.
-    pub fn max_with(&self) -> f64 {
-        max_residual(&self.residuals_with)
-    }
-
-    /// Largest residual without preload, over strand length.
-    pub fn max_without(&self) -> f64 {
-        max_residual(&self.residuals_without)
-    }
-
     /// The three panels, titled after the groom's `name`, with `credit` as an extra caption
     /// line under each.
     pub fn panels(&self, name: &str, credit: Option<&str>) -> Vec<Panel<'_>> {
         let totals = &self.preload.report.totals;
+        let caption =
+            |view: &SettledView| format!("max residual {} L", fmt_num(view.max_residual()));
         let panels = vec![
             Panel::new(format!("{name}: groom"), &self.goal).with_caption("the goal shape"),
-            Panel::new("settled, preloaded rest", &self.with_preload)
-                .with_caption(format!("max residual {} L", fmt_num(self.max_with())))
+            Panel::new("settled, preloaded rest", &self.with_preload.groom)
+                .with_caption(caption(&self.with_preload))
                 .with_caption(format!(
                     "{} fail-safe/map pins, {} settles",
                     totals.failsafe_pins + totals.map_held,
                     totals.settle_calls
                 )),
-            Panel::new("settled, groom as rest", &self.without_preload)
-                .with_caption(format!("max residual {} L", fmt_num(self.max_without())))
+            Panel::new("settled, groom as rest", &self.without_preload.groom)
+                .with_caption(caption(&self.without_preload))
                 .with_caption(format!(
                     "{} strands not converged",
                     self.unconverged_without
