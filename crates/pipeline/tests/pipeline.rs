@@ -74,8 +74,10 @@ fn the_context_applies_units_and_settles_with_either_backend() {
 
 #[test]
 fn backend_settings_are_validated() {
-    let mut material = Material::default();
-    material.radius = -1.0;
+    let material = Material {
+        radius: -1.0,
+        ..Default::default()
+    };
     let err = BackendSpec::newton(ModelKind::Der, material)
         .build()
         .err()
