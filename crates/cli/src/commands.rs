@@ -321,20 +321,16 @@ fn with_progress<T>(
     out
 }
 
-/// The preload settings: config, then the command line's `--method` and friends.
+/// The preload settings: config, then `--method` and (for `run`) `--steps`, `--step-size`,
+/// `--tolerance`.
 fn preload_settings(
     config: &Config,
     method: Option<&str>,
     args: Option<&RunArgs>,
 ) -> Result<preload_optimizer::PreloadSettings> {
     let overrides = PreloadOverrides {
-        method: method.map(|m| {
-            if m == "fast" {
-                preload_optimizer::Method::Fast
-            } else {
-                preload_optimizer::Method::Paper
-            }
-        }),
+        // clap accepts only `paper` and `fast`, which `Method` parses.
+        method: method.map(str::parse).transpose()?,
         steps: args.and_then(|a| a.steps),
         step_size: args.and_then(|a| a.step_size),
         tolerance: args.and_then(|a| a.tolerance),
