@@ -9,10 +9,18 @@ use preload_settle::Pins;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-/// Read a groom, applying the degenerate-strand policy.
-fn load_groom(path: &Path, drop_degenerate: bool, verbosity: Verbosity) -> Result<Groom> {
+/// How every command reads its grooms.
+#[derive(Debug, Clone, Copy, clap::Args)]
+pub struct ReadArgs {
+    /// Drop degenerate strands (shorter than the reader's threshold) instead of failing.
+    #[arg(long)]
+    pub drop_degenerate: bool,
+}
+
+/// Read a groom, applying the degenerate-strand policy (and saying what it dropped).
+fn load_groom(path: &Path, read: ReadArgs, verbosity: Verbosity) -> Result<Groom> {
     let options = preload_groom::ReadOptions {
-        drop_degenerate,
+        drop_degenerate: read.drop_degenerate,
         ..Default::default()
     };
     let (groom, read) = preload_groom::read_with(path, &options)?;
@@ -40,8 +48,8 @@ fn warn_unstorable(groom: &Groom, output: &Path, verbosity: Verbosity) {
 }
 
 /// `preload info`.
-pub fn info(file: &Path, json: bool, drop_degenerate: bool) -> Result<Outcome> {
-    let groom = load_groom(file, drop_degenerate, Verbosity::Normal)?;
+pub fn info(file: &Path, json: bool, read: ReadArgs) -> Result<Outcome> {
+    let groom = load_groom(file, read, Verbosity::Normal)?;
     let summary = groom.summary();
     if json {
         println!("{}", serde_json::to_string_pretty(&summary)?);
@@ -56,10 +64,10 @@ pub fn info(file: &Path, json: bool, drop_degenerate: bool) -> Result<Outcome> {
 pub fn convert(
     input: &Path,
     output: &Path,
-    drop_degenerate: bool,
+    read: ReadArgs,
     verbosity: Verbosity,
 ) -> Result<Outcome> {
-    let groom = load_groom(input, drop_degenerate, verbosity)?;
+    let groom = load_groom(input, read, verbosity)?;
     warn_unstorable(&groom, output, verbosity);
     preload_groom::write(&groom, output)?;
     if verbosity.normal() {
@@ -176,7 +184,7 @@ struct SettleReport<'a> {
 
 /// `preload settle`.
 pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) -> Result<Outcome> {
-    let mut groom = load_groom(input, sim.drop_degenerate, verbosity)?;
+    let mut groom = load_groom(input, sim.read, verbosity)?;
     let ctx = sim_context(sim, &mut groom)?;
     let pins = Pins::from_groom_flags(&groom);
     let started = Instant::now();
@@ -340,7 +348,7 @@ fn preload_settings(
 
 /// `preload run`.
 pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
-    let mut groom = load_groom(&args.input, args.sim.drop_degenerate, verbosity)?;
+    let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), Some(args))?;
     let result = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
@@ -395,7 +403,7 @@ pub struct VerifyArgs {
 
 /// `preload verify`.
 pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
-    let mut groom = load_groom(&args.file, args.sim.drop_degenerate, verbosity)?;
+    let mut groom = load_groom(&args.file, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     if groom.rest_points.is_none() && verbosity.normal() {
         eprintln!(
@@ -469,9 +477,8 @@ pub struct RenderArgs {
     /// Collider scene to draw (TOML, groom units).
     #[arg(long, value_name = "FILE")]
     pub colliders: Option<PathBuf>,
-    /// Drop degenerate strands instead of failing.
-    #[arg(long)]
-    pub drop_degenerate: bool,
+    #[command(flatten)]
+    pub read: ReadArgs,
 }
 
 /// Draw `panels` as `image` says (size by panel count unless given), with the collider scene
@@ -499,10 +506,10 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
     let grooms: Vec<Groom> = args
         .files
         .iter()
-        .map(|f| load_groom(f, args.drop_degenerate, verbosity))
+        .map(|f| load_groom(f, args.read, verbosity))
         .collect::<Result<_>>()?;
     let reference = match (&args.reference, args.colour) {
-        (Some(path), _) => Some(load_groom(path, args.drop_degenerate, verbosity)?),
+        (Some(path), _) => Some(load_groom(path, args.read, verbosity)?),
         (None, ColourBy::Residual) => bail!("--colour residual needs --reference GOAL"),
         (None, _) => None,
     };
@@ -582,7 +589,7 @@ pub struct FigureArgs {
 
 /// `preload figure`: groom, settled with preload, settled without, with residuals.
 pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
-    let mut groom = load_groom(&args.input, args.sim.drop_degenerate, verbosity)?;
+    let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     let method = args.preload.method.as_deref().unwrap_or("fast");
     let settings = preload_settings(&ctx.config, Some(method), None)?;

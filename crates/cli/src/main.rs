@@ -44,9 +44,9 @@ pub struct SimArgs {
     /// Write a JSON report here.
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
-    /// Drop degenerate strands (shorter than the reader's threshold) instead of failing.
-    #[arg(long)]
-    pub drop_degenerate: bool,
+    /// How the input groom is read.
+    #[command(flatten)]
+    pub read: commands::ReadArgs,
 }
 
 #[derive(Debug, Subcommand)]
@@ -58,9 +58,8 @@ enum Command {
         /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
-        /// Drop degenerate strands instead of failing.
-        #[arg(long)]
-        drop_degenerate: bool,
+        #[command(flatten)]
+        read: commands::ReadArgs,
     },
     /// Convert a groom between formats (chosen by extension).
     Convert {
@@ -68,9 +67,8 @@ enum Command {
         input: PathBuf,
         /// Output groom (.usda, .hair, .obj, .json).
         output: PathBuf,
-        /// Drop degenerate strands instead of failing.
-        #[arg(long)]
-        drop_degenerate: bool,
+        #[command(flatten)]
+        read: commands::ReadArgs,
     },
     /// Generate a synthetic groom.
     Generate(commands::GenerateArgs),
@@ -107,16 +105,12 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let verbosity = output::Verbosity::from_flags(cli.quiet, cli.verbose);
     let result = match cli.command {
-        Command::Info {
-            file,
-            json,
-            drop_degenerate,
-        } => commands::info(&file, json, drop_degenerate),
+        Command::Info { file, json, read } => commands::info(&file, json, read),
         Command::Convert {
             input,
             output,
-            drop_degenerate,
-        } => commands::convert(&input, &output, drop_degenerate, verbosity),
+            read,
+        } => commands::convert(&input, &output, read, verbosity),
         Command::Generate(args) => commands::generate(&args, verbosity),
         Command::Config { config, overrides } => {
             commands::print_config(config.as_deref(), &overrides)
