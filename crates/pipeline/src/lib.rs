@@ -8,7 +8,8 @@
 //! - [`Config`]: the TOML configuration (`[material]`, `[scene]`, `[settle]`, `[preload]`), its
 //!   `key=value` overrides and validation; errors are [`ConfigError`]s naming file and key.
 //! - [`BackendSpec`]: model + material + [`Solver`] → [`Backend`]; [`SimContext`]: config +
-//!   groom → backend and full load, with `preload`, `verify` and the [`Triptych`] of a figure.
+//!   groom → backend and full load, with `preload`, `verify` and the [`Triptych`] of a figure
+//!   (its settled panels are [`SettledView`]s).
 //! - [`PreloadOverrides`]: per-run changes to `[preload]` ([`Config::preload_settings`]).
 
 mod backend;
@@ -20,5 +21,5 @@ mod settings;
 pub use backend::{Backend, BackendSpec, SimContext, Solver};
 pub use config::{BackendKind, Config, MaterialConfig, SceneConfig, SettleConfig};
 pub use error::{ConfigError, PipelineError};
-pub use figure::{Triptych, collider_shapes, fmt_num, max_residual, residuals};
+pub use figure::{SettledView, Triptych, collider_shapes, fmt_num, max_residual, residuals};
 pub use settings::PreloadOverrides;
