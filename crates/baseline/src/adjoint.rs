@@ -99,7 +99,7 @@ impl AdjointSettings {
         }
         self.newton
             .validate()
-            .map_err(BaselineError::InvalidSettings)
+            .map_err(|e| BaselineError::InvalidSettings(e.to_string()))
     }
 }
 
@@ -135,7 +135,7 @@ pub fn adjoint(
     settings.validate()?;
     material
         .validate()
-        .map_err(BaselineError::InvalidSettings)?;
+        .map_err(|e| BaselineError::InvalidSettings(e.to_string()))?;
     let strands = goal_strands(goal, &load)?;
     let results: Vec<(Vec<[f64; 3]>, StrandBaselineReport)> = match kind {
         ModelKind::Der => {

@@ -162,7 +162,7 @@ pub fn inverse_statics(
     settings.validate()?;
     material
         .validate()
-        .map_err(BaselineError::InvalidSettings)?;
+        .map_err(|e| BaselineError::InvalidSettings(e.to_string()))?;
     let strands = goal_strands(goal, &load)?;
     let results: Vec<StrandInverse> = strands
         .par_iter()

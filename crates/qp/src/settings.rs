@@ -1,5 +1,7 @@
 //! Settings of the sequential-QP settle.
 
+use preload_sim::{Requirement, SettingsError};
+
 /// Settings of [`crate::QpSettle`]. Lengths are fractions of the strand's rest length `L`;
 /// forces are fractions of the strand's weight `W` (see [`preload_settle::StrandReport::residual`]).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -85,17 +87,11 @@ impl Default for QpSettings {
 }
 
 impl QpSettings {
-    /// Check every field is in range; the message names the field.
-    pub fn validate(&self) -> Result<(), String> {
-        if self.max_iterations == 0 {
-            return Err("qp.max_iterations must be at least 1".into());
-        }
-        if self.max_line_search_steps == 0 {
-            return Err("qp.max_line_search_steps must be at least 1".into());
-        }
-        if self.qp_max_iterations == 0 {
-            return Err("qp.qp_max_iterations must be at least 1".into());
-        }
+    /// Check every field is in range; the error names the field.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        SettingsError::check_count("qp.max_iterations", self.max_iterations)?;
+        SettingsError::check_count("qp.max_line_search_steps", self.max_line_search_steps)?;
+        SettingsError::check_count("qp.qp_max_iterations", self.qp_max_iterations)?;
         for (name, v) in [
             ("qp.residual_tolerance", self.residual_tolerance),
             ("qp.penetration_tolerance", self.penetration_tolerance),
@@ -105,26 +101,19 @@ impl QpSettings {
             ("qp.step_tolerance", self.step_tolerance),
             ("qp.max_step", self.max_step),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} must be finite and positive, got {}", v));
-            }
+            SettingsError::check_positive(name, v)?;
         }
-        if !(self.armijo > 0.0 && self.armijo < 0.5) {
-            return Err(format!(
-                "qp.armijo must be in (0, 0.5), got {}",
-                self.armijo
-            ));
-        }
-        if !(self.backtrack > 0.0 && self.backtrack < 1.0) {
-            return Err(format!(
-                "qp.backtrack must be in (0, 1), got {}",
-                self.backtrack
-            ));
-        }
+        // Below 1/2 so that a full Newton step near the solution passes the merit's test.
+        SettingsError::check_open("qp.armijo", self.armijo, 0.0, 0.5)?;
+        SettingsError::check_open("qp.backtrack", self.backtrack, 0.0, 1.0)?;
         if self.penetration_tolerance >= self.contact_margin {
-            return Err(format!(
-                "qp.penetration_tolerance ({}) must be below qp.contact_margin ({})",
-                self.penetration_tolerance, self.contact_margin
+            return Err(SettingsError::new(
+                "qp.penetration_tolerance",
+                self.penetration_tolerance,
+                Requirement::Below {
+                    setting: "qp.contact_margin",
+                    value: self.contact_margin.to_string(),
+                },
             ));
         }
         Ok(())

@@ -82,7 +82,7 @@ use preload_settle::{
 };
 use preload_sim::der::Der;
 use preload_sim::mass_spring::MassSpring;
-use preload_sim::newton::prepare_strand_rest;
+use preload_sim::strand::{self, prepare_strand_rest};
 use preload_sim::{Band, Material, ModelKind, RodModel};
 
 use crate::band_cholesky::BandFactor;
@@ -124,12 +124,9 @@ pub fn qp_backend(
     }
 }
 
-/// Mutable iteration state of one strand.
+/// Mutable iteration state of one strand: the shared iterate and the colliders' gaps there.
 struct Iterate<F> {
-    q: Vec<f64>,
-    frames: F,
-    energy: f64,
-    grad: Vec<f64>,
+    at: strand::Iterate<F>,
     /// `gaps[i · colliders + c]`.
     gaps: Vec<Gap>,
     gap_cache: GapCache,
@@ -184,7 +181,9 @@ impl<M: RodModel> QpSettle<M> {
         problem: &StrandProblem<'_>,
         warm: Option<&StrandState>,
     ) -> Result<StrandSettled, SettleError> {
-        self.settings.validate().map_err(SettleError::Unsupported)?;
+        self.settings
+            .validate()
+            .map_err(|e| SettleError::Unsupported(e.to_string()))?;
         let (strand, q) = Strand::new(&self.model, &self.settings, &self.scene, problem, warm)?;
         let (q, report) = self.iterate(&strand, q);
         Ok(StrandSettled {
@@ -202,17 +201,11 @@ impl<M: RodModel> QpSettle<M> {
         let mut report = StrandReport::default();
         let mut exact_band = Band::zeros(n_dofs, model.bandwidth());
         let mut projected_band = Band::zeros(n_dofs, model.bandwidth());
-        let frames = model.initial_frames(&st.rest, &q);
-        let mut grad = vec![0.0; n_dofs];
-        let energy = st.gradient(&frames, &q, &mut grad);
         let mut gaps = Vec::with_capacity(st.n_vertices * nc);
         let mut gap_cache = GapCache::new(st.n_vertices * nc);
         st.gaps(&q, &mut gaps, Some(&mut gap_cache));
         let mut it = Iterate {
-            q,
-            frames,
-            energy,
-            grad,
+            at: st.iterate_at(q),
             gaps,
             gap_cache,
         };
@@ -229,11 +222,11 @@ impl<M: RodModel> QpSettle<M> {
         let floor = st.weight * set.contact_force_floor;
         let gap_tolerance = set.penetration_tolerance * st.length;
         let status = loop {
-            if !it.energy.is_finite() || !it.grad.iter().all(|g| g.is_finite()) {
+            if !it.at.energy.is_finite() || !it.at.grad.iter().all(|g| g.is_finite()) {
                 break SettleStatus::NonFinite;
             }
             exact_band.clear();
-            model.hessian(&st.rest, &it.frames, &it.q, false, &mut exact_band);
+            model.hessian(&st.rest, &it.at.frames, &it.at.q, false, &mut exact_band);
             if !exact_band.raw().iter().all(|v| v.is_finite()) {
                 break SettleStatus::NonFinite;
             }
@@ -248,7 +241,7 @@ impl<M: RodModel> QpSettle<M> {
                 Some(f) if set.exact_hessian_first => (exact_band.clone(), f),
                 _ => {
                     projected_band.clear();
-                    model.hessian(&st.rest, &it.frames, &it.q, true, &mut projected_band);
+                    model.hessian(&st.rest, &it.at.frames, &it.at.q, true, &mut projected_band);
                     if !projected_band.raw().iter().all(|v| v.is_finite()) {
                         break SettleStatus::NonFinite;
                     }
@@ -259,9 +252,9 @@ impl<M: RodModel> QpSettle<M> {
                 }
             };
 
-            let rows = Rows::build(st, &it.q, &it.gaps, margin);
+            let rows = Rows::build(st, &it.at.q, &it.gaps, margin);
             let step = if rows.is_empty() {
-                match unconstrained_step(st, &it.grad, &hessian, &free_factor) {
+                match unconstrained_step(st, &it.at.grad, &hessian, &free_factor) {
                     Some(step) => step,
                     None => break SettleStatus::NonFinite,
                 }
@@ -275,7 +268,7 @@ impl<M: RodModel> QpSettle<M> {
                 }
                 let subproblem = Subproblem {
                     st,
-                    grad: &it.grad,
+                    grad: &it.at.grad,
                     hessian: &hessian,
                     polish_hessians: &polish_hessians,
                     rho,
@@ -301,7 +294,7 @@ impl<M: RodModel> QpSettle<M> {
             }
 
             // KKT test at the current iterate with the QP's multipliers.
-            step.net_force(st, &it.grad, &mut net);
+            step.net_force(st, &it.at.grad, &mut net);
             contact_magnitude.iter_mut().for_each(|v| *v = 0.0);
             for ((key, n), &lambda) in step
                 .rows
@@ -317,8 +310,14 @@ impl<M: RodModel> QpSettle<M> {
             }
             report.residual = st.residual_norm(&net);
             fill_contacts(&mut report, &step, floor);
-            let (within_tolerance, within_floor) =
-                st.residual_check(&net, &exact_band, &it.q, &contact_magnitude);
+            let check = st.residual_check(
+                &net,
+                &exact_band,
+                &it.at.q,
+                set.residual_tolerance,
+                Some(&contact_magnitude),
+            );
+            let (within_tolerance, within_floor) = (check.within_tolerance, check.within_floor);
             let max_move = st.max_displacement(&step.dq);
             let (violation, deepest) = Strand::<M>::violation(&it.gaps);
             let complementary = (0..step.rows.len()).all(|r| {
@@ -333,7 +332,7 @@ impl<M: RodModel> QpSettle<M> {
                     "qp it {iterations} res {:.3e} E {:.9e} move {:.3e} deepest {:.3e} rows {} \
                      contacts {} exact {exact_pd}",
                     report.residual,
-                    it.energy,
+                    it.at.energy,
                     max_move / st.length,
                     deepest / st.length,
                     step.rows.len(),
@@ -395,7 +394,7 @@ impl<M: RodModel> QpSettle<M> {
         };
         report.status = status;
         report.solver_iterations = iterations;
-        (it.q, report)
+        (it.at.q, report)
     }
 
     /// Backtracking (Armijo) line search on the merit along `step.dq` from `alpha_max`;
@@ -414,23 +413,20 @@ impl<M: RodModel> QpSettle<M> {
         report: &mut StrandReport,
     ) -> bool {
         let set = st.settings;
-        let model = st.model;
         let wl = st.weight * st.length;
         let merit = |energy: f64, violation: f64| energy / wl + rho * violation / st.length;
         let violation0 = Strand::<M>::violation(&it.gaps).0;
-        let merit0 = merit(it.energy, violation0);
-        let noise = st.energy_noise(&it.frames, &it.q) / wl;
-        let mut net = vec![0.0; it.q.len()];
-        step.net_force(st, &it.grad, &mut net);
+        let merit0 = merit(it.at.energy, violation0);
+        let noise = st.energy_noise(&it.at.frames, &it.at.q) / wl;
+        let mut net = vec![0.0; it.at.q.len()];
+        step.net_force(st, &it.at.grad, &mut net);
         let residual0 = st.residual_norm(&net);
         let mut alpha = alpha_max;
-        let mut trial = vec![0.0; it.q.len()];
-        let mut trial_grad = vec![0.0; it.q.len()];
+        let mut trial = vec![0.0; it.at.q.len()];
+        let mut trial_grad = vec![0.0; it.at.q.len()];
         let mut trial_gaps = Vec::with_capacity(it.gaps.len());
         for _ in 0..=set.max_line_search_steps {
-            st.trial_point(&it.q, &step.dq, alpha, &mut trial);
-            let frames = model.transport_frames(&st.rest, &it.frames, &it.q, &trial);
-            let e = st.energy(&frames, &trial);
+            let (frames, e) = st.trial(&it.at, &step.dq, alpha, &mut trial);
             st.gaps(&trial, &mut trial_gaps, Some(&mut it.gap_cache));
             let violation = Strand::<M>::violation(&trial_gaps).0;
             let m = merit(e, violation);
@@ -449,12 +445,8 @@ impl<M: RodModel> QpSettle<M> {
                 false
             };
             if accepted {
-                let e = st.gradient(&frames, &trial, &mut trial_grad);
-                std::mem::swap(&mut it.q, &mut trial);
-                std::mem::swap(&mut it.grad, &mut trial_grad);
+                st.accept(&mut it.at, &mut trial, &mut trial_grad, frames);
                 std::mem::swap(&mut it.gaps, &mut trial_gaps);
-                it.frames = frames;
-                it.energy = e;
                 return true;
             }
             alpha *= set.backtrack;

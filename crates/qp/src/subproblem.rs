@@ -72,10 +72,10 @@ impl Rows {
                     // Planes nearly as near as the closest feature: those of the faces of a
                     // valley the vertex sits in (farther ones would only cost rows).
                     let x = st.groom_position(q, i);
-                    let lower = (gap.phi - rounding) * st.upm;
-                    let upper = (gap.phi + 0.25 * margin).min(margin) * st.upm;
+                    let lower = (gap.phi - rounding) * st.frame.units_per_meter;
+                    let upper = (gap.phi + 0.25 * margin).min(margin) * st.frame.units_per_meter;
                     for plane in collider.supporting_planes(x, lower, upper) {
-                        let phi = plane.distance / st.upm;
+                        let phi = plane.distance / st.frame.units_per_meter;
                         let n = plane.normal;
                         let alignment =
                             n[0] * gap.grad[0] + n[1] * gap.grad[1] + n[2] * gap.grad[2];

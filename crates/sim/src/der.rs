@@ -198,7 +198,9 @@ impl RodModel for Der {
         clamp: &ClampSi,
         radii: Option<&[f64]>,
     ) -> Result<DerRest, ModelError> {
-        self.material.validate().map_err(|m| bad(0, m))?;
+        self.material
+            .validate()
+            .map_err(|e| bad(0, e.to_string()))?;
         let n = rest.len();
         if n < 2 {
             return Err(bad(

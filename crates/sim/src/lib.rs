@@ -1,4 +1,5 @@
-//! Rod material models (DER, mass-spring) and the Newton settle on faer's sparse LDLT.
+//! Rod material models (DER, mass-spring), the strand problem every backend shares
+//! ([`strand`]), and the Newton settle on faer's sparse LDLT.
 
 pub mod band;
 pub mod model;
@@ -12,5 +13,9 @@ pub use der::Der;
 pub mod linsolve;
 pub mod mass_spring;
 pub mod newton;
+pub mod settings_error;
+pub mod strand;
 pub use mass_spring::MassSpring;
 pub use newton::{NewtonSettings, NewtonSettle, settle_backend};
+pub use settings_error::{Requirement, SettingsError};
+pub use strand::StrandSystem;

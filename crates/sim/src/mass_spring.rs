@@ -585,7 +585,9 @@ impl RodModel for MassSpring {
                 ),
             ));
         }
-        self.material.validate().map_err(|m| err(0, m))?;
+        self.material
+            .validate()
+            .map_err(|e| err(0, e.to_string()))?;
         for (i, p) in rest.iter().enumerate() {
             if !p.iter().all(|v| v.is_finite()) {
                 return Err(err(i, "non-finite rest position".into()));

@@ -2,6 +2,8 @@
 
 use std::f64::consts::PI;
 
+use crate::settings_error::SettingsError;
+
 /// Which discrete rod model a settle uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -62,17 +64,15 @@ pub struct Section {
 }
 
 impl Material {
-    /// Check every field is finite and positive.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Check every field is finite and positive; the error names the field.
+    pub fn validate(&self) -> Result<(), SettingsError> {
         for (name, v) in [
             ("material.density", self.density),
             ("material.radius", self.radius),
             ("material.youngs_modulus", self.youngs_modulus),
             ("material.shear_modulus", self.shear_modulus),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} must be finite and positive, got {v}"));
-            }
+            SettingsError::check_positive(name, v)?;
         }
         Ok(())
     }

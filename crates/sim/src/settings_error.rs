@@ -1,0 +1,101 @@
+//! The error of a settings check: which setting, its value, and what it must satisfy.
+
+use std::fmt;
+
+/// What a setting must satisfy.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Requirement {
+    /// A finite number above zero.
+    FinitePositive,
+    /// A count of at least one.
+    AtLeastOne,
+    /// Strictly between `low` and `high`.
+    OpenInterval {
+        /// Lower bound (excluded).
+        low: f64,
+        /// Upper bound (excluded).
+        high: f64,
+    },
+    /// Strictly below another setting.
+    Below {
+        /// The other setting's name.
+        setting: &'static str,
+        /// The other setting's value.
+        value: String,
+    },
+}
+
+/// A setting out of its range. The message names the setting as the configuration spells it
+/// (`newton.tolerance`), so the CLI can print it as it is.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub struct SettingsError {
+    /// The setting, as the configuration spells it (`section.field`).
+    pub setting: &'static str,
+    /// Its value, formatted.
+    pub value: String,
+    /// What it must satisfy.
+    pub requirement: Requirement,
+}
+
+impl SettingsError {
+    /// `setting` (of value `value`) does not satisfy `requirement`.
+    pub fn new(setting: &'static str, value: impl fmt::Display, requirement: Requirement) -> Self {
+        SettingsError {
+            setting,
+            value: value.to_string(),
+            requirement,
+        }
+    }
+
+    /// `Err` unless `value` is finite and positive.
+    pub fn check_positive(setting: &'static str, value: f64) -> Result<(), SettingsError> {
+        if value.is_finite() && value > 0.0 {
+            Ok(())
+        } else {
+            Err(Self::new(setting, value, Requirement::FinitePositive))
+        }
+    }
+
+    /// `Err` unless `value` lies in the open interval `(low, high)`.
+    pub fn check_open(
+        setting: &'static str,
+        value: f64,
+        low: f64,
+        high: f64,
+    ) -> Result<(), SettingsError> {
+        if value > low && value < high {
+            Ok(())
+        } else {
+            Err(Self::new(
+                setting,
+                value,
+                Requirement::OpenInterval { low, high },
+            ))
+        }
+    }
+
+    /// `Err` unless the count `value` is at least 1.
+    pub fn check_count(setting: &'static str, value: u32) -> Result<(), SettingsError> {
+        if value >= 1 {
+            Ok(())
+        } else {
+            Err(Self::new(setting, value, Requirement::AtLeastOne))
+        }
+    }
+}
+
+impl fmt::Display for SettingsError {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let (s, v) = (self.setting, &self.value);
+        match &self.requirement {
+            Requirement::FinitePositive => write!(f, "{s} must be finite and positive, got {v}"),
+            Requirement::AtLeastOne => write!(f, "{s} must be at least 1"),
+            Requirement::OpenInterval { low, high } => {
+                write!(f, "{s} must lie in ({low}, {high}), got {v}")
+            }
+            Requirement::Below { setting, value } => {
+                write!(f, "{s} ({v}) must be below {setting} ({value})")
+            }
+        }
+    }
+}
