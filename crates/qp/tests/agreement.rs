@@ -160,3 +160,55 @@ fn sintel_agrees_with_newton_without_colliders() {
     }
     assert!(worst <= 1e-8, "{worst:.3e} L");
 }
+
+#[test]
+fn a_pin_far_from_the_start_is_met_as_the_newton_backend_meets_it() {
+    // Both backends start from the shared strand problem's start (free vertices moved with the
+    // pins, `preload_sim::strand`). The tip pinned where the unpinned strand settles under a
+    // large load (far from the straight rest shape) carries no force: both reach the unpinned
+    // equilibrium.
+    let rest = straight(31);
+    let beta = 50.0;
+    let free = NewtonSettle::new(Der::new(Material::default()), NewtonSettings::default())
+        .settle_strand(&problem(&rest, beta, &[]), None)
+        .unwrap();
+    let tip = free.state.positions[30];
+    assert!(tip[1] < -0.3 * LENGTH, "not far from the start: {tip:?}");
+    let pins = [Pin {
+        vertex: 30,
+        position: tip,
+    }];
+    let (a, b) = both(
+        Der::new(Material::default()),
+        QpSettings::default(),
+        Scene::empty(),
+        &rest,
+        beta,
+        &pins,
+    );
+    assert!(max_difference(&a, &b) / LENGTH <= 1e-8);
+    assert!(max_difference(&free, &b) / LENGTH <= 1e-8);
+    assert_eq!(b.state.positions[30], tip);
+}
+
+#[test]
+fn a_strand_without_a_finite_positive_weight_is_rejected_by_both_backends() {
+    let rest = straight(6);
+    let radii = vec![1e160; rest.len()];
+    let mut p = problem(&rest, 1.0, &[]);
+    p.radii = Some(&radii);
+    let newton = NewtonSettle::new(Der::new(Material::default()), NewtonSettings::default());
+    let qp = QpSettle::new(
+        Der::new(Material::default()),
+        QpSettings::default(),
+        Scene::empty(),
+    );
+    for result in [newton.settle_strand(&p, None), qp.settle_strand(&p, None)] {
+        match result {
+            Err(preload_settle::SettleError::InvalidInput { message, .. }) => {
+                assert!(message.contains("weight"), "{message}")
+            }
+            other => panic!("{other:?}"),
+        }
+    }
+}

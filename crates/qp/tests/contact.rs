@@ -368,7 +368,18 @@ fn bad_input_and_settings_are_errors() {
         contact_margin: 0.0,
         ..QpSettings::default()
     };
-    assert!(bad.validate().is_err());
+    assert_eq!(
+        bad.validate().unwrap_err().to_string(),
+        "qp.contact_margin must be finite and positive, got 0"
+    );
+    let crossed = QpSettings {
+        penetration_tolerance: 0.2,
+        ..QpSettings::default()
+    };
+    assert_eq!(
+        crossed.validate().unwrap_err().to_string(),
+        "qp.penetration_tolerance (0.2) must be below qp.contact_margin (0.1)"
+    );
     let qp = QpSettle::new(Der::new(Material::default()), bad, Scene::empty());
     assert!(matches!(
         qp.settle_strand(&problem(&rest, 1.0, &[]), None),
