@@ -92,17 +92,9 @@ impl QpSettings {
         SettingsError::check_count("qp.max_iterations", self.max_iterations)?;
         SettingsError::check_count("qp.max_line_search_steps", self.max_line_search_steps)?;
         SettingsError::check_count("qp.qp_max_iterations", self.qp_max_iterations)?;
-        for (name, v) in [
-            ("qp.residual_tolerance", self.residual_tolerance),
-            ("qp.penetration_tolerance", self.penetration_tolerance),
-            ("qp.contact_margin", self.contact_margin),
-            ("qp.contact_force_floor", self.contact_force_floor),
-            ("qp.qp_tolerance", self.qp_tolerance),
-            ("qp.step_tolerance", self.step_tolerance),
-            ("qp.max_step", self.max_step),
-        ] {
-            SettingsError::check_positive(name, v)?;
-        }
+        preload_sim::check_positive_fields!("qp", self;
+            residual_tolerance, penetration_tolerance, contact_margin, contact_force_floor,
+            qp_tolerance, step_tolerance, max_step)?;
         // Below 1/2 so that a full Newton step near the solution passes the merit's test.
         SettingsError::check_open("qp.armijo", self.armijo, 0.0, 0.5)?;
         SettingsError::check_open("qp.backtrack", self.backtrack, 0.0, 1.0)?;

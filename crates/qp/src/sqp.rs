@@ -82,7 +82,7 @@ use preload_settle::{
 };
 use preload_sim::der::Der;
 use preload_sim::mass_spring::MassSpring;
-use preload_sim::strand::{self, prepare_strand_rest};
+use preload_sim::strand;
 use preload_sim::{Band, Material, ModelKind, RodModel};
 
 use crate::band_cholesky::BandFactor;
@@ -174,22 +174,6 @@ impl<M: RodModel> QpSettle<M> {
     /// without clarabel.
     pub fn qp_warm_solves(&self) -> u64 {
         self.counters.warm.load(Ordering::Relaxed)
-    }
-
-    fn solve(
-        &self,
-        problem: &StrandProblem<'_>,
-        warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        self.settings
-            .validate()
-            .map_err(|e| SettleError::Unsupported(e.to_string()))?;
-        let (strand, q) = Strand::new(&self.model, &self.settings, &self.scene, problem, warm)?;
-        let (q, report) = self.iterate(&strand, q);
-        Ok(StrandSettled {
-            state: strand.state(&q),
-            report,
-        })
     }
 
     /// The SQP loop from `q`; returns the last iterate and the report.
@@ -296,16 +280,9 @@ impl<M: RodModel> QpSettle<M> {
             // KKT test at the current iterate with the QP's multipliers.
             step.net_force(st, &it.at.grad, &mut net);
             contact_magnitude.iter_mut().for_each(|v| *v = 0.0);
-            for ((key, n), &lambda) in step
-                .rows
-                .keys
-                .iter()
-                .zip(&step.rows.normal)
-                .zip(&step.forces)
-            {
-                let k = model.vertex_dof(key.vertex as usize);
+            for (k, force) in step.row_forces(model) {
                 for a in 0..3 {
-                    contact_magnitude[k + a] += (lambda * n[a]).abs();
+                    contact_magnitude[k + a] += force[a].abs();
                 }
             }
             report.residual = st.residual_norm(&net);
@@ -521,16 +498,21 @@ impl<M: RodModel> Settle for QpSettle<M> {
         format!("qp/{}", self.model.name())
     }
 
+    fn vertex_masses(&self, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
+        strand::vertex_masses(&self.model, problem)
+    }
+
     fn settle_strand(
         &self,
         problem: &StrandProblem<'_>,
         warm: Option<&StrandState>,
     ) -> Result<StrandSettled, SettleError> {
-        self.solve(problem, warm)
-    }
-
-    fn vertex_masses(&self, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
-        let (rest, _) = prepare_strand_rest(&self.model, problem).ok()?;
-        Some(self.model.vertex_masses(&rest))
+        self.settings.validate()?;
+        let (strand, q) = Strand::new(&self.model, &self.settings, &self.scene, problem, warm)?;
+        let (q, report) = self.iterate(&strand, q);
+        Ok(StrandSettled {
+            state: strand.state(&q),
+            report,
+        })
     }
 }

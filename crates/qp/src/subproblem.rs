@@ -147,20 +147,29 @@ impl Step {
         for (j, r) in net.iter_mut().enumerate() {
             *r = if st.fixed[j] { 0.0 } else { -grad[j] };
         }
-        for ((key, n), &lambda) in self
-            .rows
-            .keys
-            .iter()
-            .zip(&self.rows.normal)
-            .zip(&self.forces)
-        {
-            let k = st.model.vertex_dof(key.vertex as usize);
+        for (k, force) in self.row_forces(st.model) {
             for a in 0..3 {
                 if !st.fixed[k + a] {
-                    net[k + a] += lambda * n[a];
+                    net[k + a] += force[a];
                 }
             }
         }
+    }
+
+    /// Every row's force `λ_k n_k` (N), with the DOF of its vertex's x coordinate.
+    pub(crate) fn row_forces<'s, M: RodModel>(
+        &'s self,
+        model: &'s M,
+    ) -> impl Iterator<Item = (usize, [f64; 3])> + 's {
+        let rows = &self.rows;
+        rows.keys
+            .iter()
+            .zip(&rows.normal)
+            .zip(&self.forces)
+            .map(move |((key, n), &lambda)| {
+                let k = model.vertex_dof(key.vertex as usize);
+                (k, [lambda * n[0], lambda * n[1], lambda * n[2]])
+            })
     }
 
     /// The active rows with a multiplier above `floor`, as equalities.
@@ -227,9 +236,7 @@ impl<M: RodModel> Subproblem<'_, '_, M> {
         counters: &Counters,
         report: &mut StrandReport,
     ) -> Result<Step, SettleStatus> {
-        let st = self.st;
-        let set = st.settings;
-        if set.warm_active_set {
+        if self.st.settings.warm_active_set {
             let guess: Vec<usize> = (0..rows.len())
                 .filter(|&r| warm.binary_search(&rows.keys[r]).is_ok())
                 .collect();

@@ -58,6 +58,18 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
     a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
+/// `v` less its projections on the orthonormal `columns` (one Gram–Schmidt step), and the
+/// length of what is left.
+fn orthogonal_part(mut v: [f64; 3], columns: &[[f64; 3]]) -> ([f64; 3], f64) {
+    for q in columns {
+        let p = dot(v, *q);
+        for a in 0..3 {
+            v[a] -= p * q[a];
+        }
+    }
+    (v, dot(v, v).sqrt())
+}
+
 impl TangentSpace {
     /// The reduced coordinates for `free` DOFs (sorted) and the active rows, with vertex `i`'s
     /// coordinates at `vertex_dof(i)..+3`. `None` when a vertex's normals are (nearly)
@@ -91,14 +103,7 @@ impl TangentSpace {
             let mut columns: Vec<[f64; 3]> = Vec::with_capacity(3);
             for &r in &block.rows {
                 let n = rows[r].normal;
-                let mut v = n;
-                for q in &columns {
-                    let p = dot(v, *q);
-                    for a in 0..3 {
-                        v[a] -= p * q[a];
-                    }
-                }
-                let len = dot(v, v).sqrt();
+                let (v, len) = orthogonal_part(n, &columns);
                 if !(len > 1e-6 * dot(n, n).sqrt()) {
                     return None;
                 }
@@ -109,14 +114,7 @@ impl TangentSpace {
                 if columns.len() == 3 {
                     break;
                 }
-                let mut v = e;
-                for q in &columns {
-                    let p = dot(v, *q);
-                    for a in 0..3 {
-                        v[a] -= p * q[a];
-                    }
-                }
-                let len = dot(v, v).sqrt();
+                let (v, len) = orthogonal_part(e, &columns);
                 if len > 0.5 {
                     columns.push([v[0] / len, v[1] / len, v[2] / len]);
                 }

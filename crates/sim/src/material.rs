@@ -2,7 +2,7 @@
 
 use std::f64::consts::PI;
 
-use crate::settings_error::SettingsError;
+use crate::SettingsError;
 
 /// Which discrete rod model a settle uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
@@ -66,15 +66,8 @@ pub struct Section {
 impl Material {
     /// Check every field is finite and positive; the error names the field.
     pub fn validate(&self) -> Result<(), SettingsError> {
-        for (name, v) in [
-            ("material.density", self.density),
-            ("material.radius", self.radius),
-            ("material.youngs_modulus", self.youngs_modulus),
-            ("material.shear_modulus", self.shear_modulus),
-        ] {
-            SettingsError::check_positive(name, v)?;
-        }
-        Ok(())
+        crate::check_positive_fields!("material", self;
+            density, radius, youngs_modulus, shear_modulus)
     }
 
     /// The section constants for radius `radius` (m).

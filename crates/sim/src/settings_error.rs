@@ -56,6 +56,14 @@ impl SettingsError {
         }
     }
 
+    /// `Err` for the first `(setting, value)` of `fields` that is not finite and positive (see
+    /// [`crate::check_positive_fields`], which names the fields as the configuration does).
+    pub fn check_all_positive(fields: &[(&'static str, f64)]) -> Result<(), SettingsError> {
+        fields
+            .iter()
+            .try_for_each(|&(setting, v)| Self::check_positive(setting, v))
+    }
+
     /// `Err` unless `value` lies in the open interval `(low, high)`.
     pub fn check_open(
         setting: &'static str,
@@ -84,6 +92,13 @@ impl SettingsError {
     }
 }
 
+// A settle reports invalid settings as unsupported, with the same message.
+impl From<SettingsError> for preload_settle::SettleError {
+    fn from(e: SettingsError) -> Self {
+        preload_settle::SettleError::Unsupported(e.to_string())
+    }
+}
+
 impl fmt::Display for SettingsError {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         let (s, v) = (self.setting, &self.value);
@@ -98,4 +113,16 @@ impl fmt::Display for SettingsError {
             }
         }
     }
+}
+
+/// [`SettingsError::check_all_positive`] over fields of a settings struct, each named
+/// `section.field` as the configuration spells it (the field name is the key, so the two cannot
+/// drift apart): `check_positive_fields!("newton", self; tolerance, max_step)`.
+#[macro_export]
+macro_rules! check_positive_fields {
+    ($section:literal, $settings:expr; $($field:ident),+ $(,)?) => {
+        $crate::SettingsError::check_all_positive(&[
+            $((concat!($section, ".", stringify!($field)), $settings.$field)),+
+        ])
+    };
 }

@@ -6,10 +6,10 @@ mod common;
 use common::{Rng, Table, curly, problem, straight};
 use preload_groom::Groom;
 use preload_settle::{
-    Clamp, Load, Pin, Pins, Settle, SettleError, SettleStatus, StrandProblem, StrandState,
+    Load, Pin, Pins, Settle, SettleError, SettleStatus, StrandProblem, StrandState,
 };
 use preload_sim::{
-    Der, MassSpring, Material, ModelKind, NewtonSettings, NewtonSettle, RodModel, settle_backend,
+    Der, MassSpring, Material, ModelKind, NewtonSettings, NewtonSettle, settle_backend,
 };
 
 const LENGTH: f64 = 0.1;
@@ -31,6 +31,12 @@ fn mass_spring() -> NewtonSettle<MassSpring> {
     )
 }
 
+/// The Newton backend over DER and over mass-spring, with `settings`.
+fn both_models(settings: NewtonSettings) -> [Box<dyn Settle + Send + Sync>; 2] {
+    [ModelKind::Der, ModelKind::MassSpring]
+        .map(|k| settle_backend(k, Material::default(), settings))
+}
+
 fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
     a.iter()
         .zip(b)
@@ -40,7 +46,7 @@ fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn check_rest_stays_put<M: RodModel>(settle: &NewtonSettle<M>) {
+fn check_rest_stays_put(settle: &dyn Settle) {
     let mut rng = Rng::new(21);
     // A curl in centimetres with the root far from the origin, and a straight strand.
     let curl: Vec<[f64; 3]> = curly(30, 0.4, 0.6, 2.0, 0.1, &mut rng)
@@ -70,14 +76,12 @@ fn check_rest_stays_put<M: RodModel>(settle: &NewtonSettle<M>) {
 
 #[test]
 fn a_strand_at_rest_without_load_stays_put() {
-    check_rest_stays_put(&der());
-    check_rest_stays_put(&mass_spring());
+    for settle in both_models(NewtonSettings::default()) {
+        check_rest_stays_put(settle.as_ref());
+    }
 }
 
-fn settle_column<M: RodModel>(
-    settle: &NewtonSettle<M>,
-    beta: f64,
-) -> preload_settle::StrandSettled {
+fn settle_column(settle: &dyn Settle, beta: f64) -> preload_settle::StrandSettled {
     let rest = straight(101, LENGTH, [0.0; 3], [0.0, 1.0, 0.0]);
     let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(beta, LENGTH));
     settle
@@ -85,7 +89,8 @@ fn settle_column<M: RodModel>(
         .unwrap()
 }
 
-fn check_column<M: RodModel>(settle: &NewtonSettle<M>, name: &str) {
+fn check_column(settle: &dyn Settle) {
+    let name = settle.name();
     // Greenhill: qL³/EI = 7.837 (the discrete half-clamp rods at N = 100 buckle at 7.837 too).
     for beta in [5.0, 7.7] {
         let out = settle_column(settle, beta);
@@ -137,8 +142,9 @@ fn check_column<M: RodModel>(settle: &NewtonSettle<M>, name: &str) {
 
 #[test]
 fn upright_column_stays_straight_below_greenhill_and_buckles_above() {
-    check_column(&der(), "der");
-    check_column(&mass_spring(), "mass-spring");
+    for settle in both_models(NewtonSettings::default()) {
+        check_column(settle.as_ref());
+    }
 }
 
 #[test]
@@ -149,13 +155,7 @@ fn the_pivot_direction_escapes_a_saddle_too() {
         dense_eigen_limit: 0,
         ..NewtonSettings::default()
     };
-    for settle in [
-        Box::new(NewtonSettle::new(Der::new(Material::default()), settings)) as Box<dyn Settle>,
-        Box::new(NewtonSettle::new(
-            MassSpring::new(Material::default()),
-            settings,
-        )),
-    ] {
+    for settle in both_models(settings) {
         let rest = straight(101, LENGTH, [0.0; 3], [0.0, 1.0, 0.0]);
         let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(10.0, LENGTH));
         let out = settle
@@ -199,7 +199,8 @@ fn cantilever(n: usize) -> Vec<[f64; 3]> {
     straight(n, LENGTH, [0.0; 3], [1.0, 0.0, 0.0])
 }
 
-fn check_warm_start<M: RodModel>(settle: &NewtonSettle<M>, name: &str) {
+fn check_warm_start(settle: &dyn Settle) {
+    let name = settle.name();
     let rest = cantilever(51);
     let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(5.0, LENGTH));
     let cold = settle
@@ -236,8 +237,9 @@ fn check_warm_start<M: RodModel>(settle: &NewtonSettle<M>, name: &str) {
 
 #[test]
 fn warm_starts_reduce_iterations() {
-    check_warm_start(&der(), "der");
-    check_warm_start(&mass_spring(), "mass-spring");
+    for settle in both_models(NewtonSettings::default()) {
+        check_warm_start(settle.as_ref());
+    }
 }
 
 #[test]
@@ -273,18 +275,7 @@ fn symbolic_analysis_is_shared_by_strands_of_one_pattern_and_by_settles() {
 
 #[test]
 fn pins_hold_their_vertices() {
-    for settle in [
-        settle_backend(
-            ModelKind::Der,
-            Material::default(),
-            NewtonSettings::default(),
-        ),
-        settle_backend(
-            ModelKind::MassSpring,
-            Material::default(),
-            NewtonSettings::default(),
-        ),
-    ] {
+    for settle in both_models(NewtonSettings::default()) {
         let rest = cantilever(41);
         let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(5.0, LENGTH));
         // Held at rest at the middle and the tip: both spans sag between their supports.
@@ -478,80 +469,38 @@ fn bad_input_is_an_error_naming_strand_and_vertex() {
     };
     let go = |p: &StrandProblem<'_>, w: Option<&StrandState>| settle.settle_strand(p, w);
 
-    let pins = [Pin {
-        vertex: 10,
-        position: [0.0; 3],
-    }];
-    expect_invalid(
-        go(
-            &StrandProblem {
-                pins: &pins,
-                ..base
-            },
-            None,
-        ),
-        Some(10),
-        "pin out of range",
-    );
-    let pins = [Pin {
-        vertex: 0,
-        position: [0.0; 3],
-    }];
-    expect_invalid(
-        go(
-            &StrandProblem {
-                pins: &pins,
-                ..base
-            },
-            None,
-        ),
-        Some(0),
-        "pin on the root",
-    );
-    let pins = [
-        Pin {
-            vertex: 3,
-            position: rest[3],
-        },
-        Pin {
-            vertex: 3,
-            position: rest[3],
-        },
+    let pin = |vertex: usize, position: [f64; 3]| Pin { vertex, position };
+    let (out_of_range, on_root) = ([pin(10, [0.0; 3])], [pin(0, [0.0; 3])]);
+    let twice = [pin(3, rest[3]), pin(3, rest[3])];
+    let nan_pin = [pin(4, [f64::NAN, 0.0, 0.0])];
+    let mut infinite = rest.clone();
+    infinite[3][1] = f64::INFINITY;
+    let with_pins = |pins| StrandProblem { pins, ..base };
+    let with_rest = |rest| StrandProblem { rest, ..base };
+    let radii = [1e-5; 9];
+    let mut radii_count = base;
+    radii_count.radii = Some(&radii);
+    let mut units = base;
+    units.units_per_meter = 0.0;
+    let mut nan_load = base;
+    nan_load.load.gravity[1] = f64::NAN;
+    let mut zero_tangent = base;
+    zero_tangent.clamp.tangent = [0.0; 3];
+    let cases = [
+        (with_pins(&out_of_range), Some(10), "pin out of range"),
+        (with_pins(&on_root), Some(0), "pin on the root"),
+        (with_pins(&twice), Some(3), "duplicate pin"),
+        (with_pins(&nan_pin), Some(4), "NaN pin"),
+        (with_rest(&infinite), Some(3), "non-finite rest"),
+        (radii_count, None, "radii count"),
+        (units, None, "units"),
+        (nan_load, None, "load"),
+        (with_rest(&rest[..1]), None, "one vertex"),
+        (zero_tangent, Some(0), "zero tangent"),
     ];
-    expect_invalid(
-        go(
-            &StrandProblem {
-                pins: &pins,
-                ..base
-            },
-            None,
-        ),
-        Some(3),
-        "duplicate pin",
-    );
-    let pins = [Pin {
-        vertex: 4,
-        position: [f64::NAN, 0.0, 0.0],
-    }];
-    expect_invalid(
-        go(
-            &StrandProblem {
-                pins: &pins,
-                ..base
-            },
-            None,
-        ),
-        Some(4),
-        "NaN pin",
-    );
-
-    let mut bad = rest.clone();
-    bad[3][1] = f64::INFINITY;
-    expect_invalid(
-        go(&StrandProblem { rest: &bad, ..base }, None),
-        Some(3),
-        "non-finite rest",
-    );
+    for (p, vertex, what) in &cases {
+        expect_invalid(go(p, None), *vertex, what);
+    }
     let mut bad = rest.clone();
     bad[6] = bad[5];
     let r = go(&StrandProblem { rest: &bad, ..base }, None);
@@ -565,63 +514,6 @@ fn bad_input_is_an_error_naming_strand_and_vertex() {
             })
         ),
         "zero-length segment: {r:?}"
-    );
-    let radii = [1e-5; 9];
-    expect_invalid(
-        go(
-            &StrandProblem {
-                radii: Some(&radii),
-                ..base
-            },
-            None,
-        ),
-        None,
-        "radii count",
-    );
-    expect_invalid(
-        go(
-            &StrandProblem {
-                units_per_meter: 0.0,
-                ..base
-            },
-            None,
-        ),
-        None,
-        "units",
-    );
-    expect_invalid(
-        go(
-            &StrandProblem {
-                load: Load {
-                    gravity: [0.0, f64::NAN, 0.0],
-                    factor: 1.0,
-                },
-                ..base
-            },
-            None,
-        ),
-        None,
-        "load",
-    );
-    expect_invalid(
-        go(
-            &StrandProblem {
-                rest: &rest[..1],
-                ..base
-            },
-            None,
-        ),
-        None,
-        "one vertex",
-    );
-    let clamp = Clamp {
-        root: rest[0],
-        tangent: [0.0; 3],
-    };
-    expect_invalid(
-        go(&StrandProblem { clamp, ..base }, None),
-        Some(0),
-        "zero tangent",
     );
 
     let warm = StrandState {
@@ -650,16 +542,7 @@ fn bad_input_is_an_error_naming_strand_and_vertex() {
 
 #[test]
 fn backend_names_and_state_layout() {
-    let der = settle_backend(
-        ModelKind::Der,
-        Material::default(),
-        NewtonSettings::default(),
-    );
-    let ms = settle_backend(
-        ModelKind::MassSpring,
-        Material::default(),
-        NewtonSettings::default(),
-    );
+    let [der, ms] = both_models(NewtonSettings::default());
     assert_eq!(der.name(), "newton/der");
     assert_eq!(ms.name(), "newton/mass-spring");
     let rest = cantilever(12);

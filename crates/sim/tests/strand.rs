@@ -116,7 +116,7 @@ fn a_strand_without_a_finite_positive_weight_is_rejected_by_every_backend() {
     };
     expect_weight_error(StrandSystem::new(&model, &p, true).err().expect("rejected"));
     let newton = NewtonSettle::new(model, NewtonSettings::default());
-    expect_weight_error(newton.settle_strand(&p, None).err().expect("rejected"));
+    expect_weight_error(newton.settle_strand(&p, None).expect_err("rejected"));
 }
 
 #[test]

@@ -131,15 +131,19 @@ impl<M: RodModel> NewtonSettle<M> {
     pub fn symbolic_analyses(&self) -> u64 {
         self.patterns.analyses()
     }
+}
 
-    fn solve(
+impl<M: RodModel> Settle for NewtonSettle<M> {
+    fn name(&self) -> String {
+        format!("newton/{}", self.model.name())
+    }
+
+    fn settle_strand(
         &self,
         problem: &StrandProblem<'_>,
         warm: Option<&StrandState>,
     ) -> Result<StrandSettled, SettleError> {
-        self.settings
-            .validate()
-            .map_err(|e| SettleError::Unsupported(e.to_string()))?;
+        self.settings.validate()?;
         let model = &self.model;
         let sys = StrandSystem::new(model, problem, self.settings.arc_length_steps)?;
         let q = sys.start(warm, |_, _| true)?;
@@ -158,23 +162,8 @@ impl<M: RodModel> NewtonSettle<M> {
             report,
         })
     }
-}
-
-impl<M: RodModel> Settle for NewtonSettle<M> {
-    fn name(&self) -> String {
-        format!("newton/{}", self.model.name())
-    }
-
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        self.solve(problem, warm)
-    }
 
     fn vertex_masses(&self, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
-        let (rest, _) = prepare_strand_rest(&self.model, problem).ok()?;
-        Some(self.model.vertex_masses(&rest))
+        crate::strand::vertex_masses(&self.model, problem)
     }
 }

@@ -109,18 +109,9 @@ impl Default for NewtonSettings {
 impl NewtonSettings {
     /// Check every field's range; the error names the field.
     pub fn validate(&self) -> Result<(), SettingsError> {
-        for (name, v) in [
-            ("newton.tolerance", self.tolerance),
-            ("newton.step_tolerance", self.step_tolerance),
-            ("newton.max_step", self.max_step),
-            ("newton.initial_regularization", self.initial_regularization),
-            ("newton.pivot_tolerance", self.pivot_tolerance),
-            ("newton.pivot_floor", self.pivot_floor),
-            ("newton.initial_damping", self.initial_damping),
-            ("newton.escape_step", self.escape_step),
-        ] {
-            SettingsError::check_positive(name, v)?;
-        }
+        crate::check_positive_fields!("newton", self;
+            tolerance, step_tolerance, max_step, initial_regularization, pivot_tolerance,
+            pivot_floor, initial_damping, escape_step)?;
         SettingsError::check_open("newton.armijo", self.armijo, 0.0, 1.0)?;
         SettingsError::check_open("newton.backtrack", self.backtrack, 0.0, 1.0)?;
         SettingsError::check_count("newton.max_iterations", self.max_iterations)?;

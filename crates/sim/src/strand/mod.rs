@@ -26,7 +26,7 @@ mod warm;
 
 pub use energy::ResidualCheck;
 pub use frame::SiFrame;
-pub use rest::{invalid, prepare_strand_rest};
+pub use rest::{invalid, prepare_strand_rest, vertex_masses};
 pub use trial::Iterate;
 pub use warm::{held_prefix, load_warm_start, rebuild_with_rest_lengths};
 

@@ -91,3 +91,11 @@ pub fn prepare_strand_rest<M: RodModel>(
         .sum();
     Ok((rest, length))
 }
+
+/// The lumped vertex masses (kg) of `problem`'s strand for `model`; `None` when its rest data
+/// is invalid (the settle reports why). What every backend answers to
+/// [`preload_settle::Settle::vertex_masses`].
+pub fn vertex_masses<M: RodModel>(model: &M, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
+    let (rest, _) = prepare_strand_rest(model, problem).ok()?;
+    Some(model.vertex_masses(&rest))
+}
