@@ -507,7 +507,6 @@ impl<M: RodModel> Settle for QpSettle<M> {
         problem: &StrandProblem<'_>,
         warm: Option<&StrandState>,
     ) -> Result<StrandSettled, SettleError> {
-        self.settings.validate()?;
         let (strand, q) = Strand::new(&self.model, &self.settings, &self.scene, problem, warm)?;
         let (q, report) = self.iterate(&strand, q);
         Ok(StrandSettled {

@@ -62,7 +62,8 @@ impl<'a, M: RodModel> Deref for Strand<'a, M> {
 }
 
 impl<'a, M: RodModel> Strand<'a, M> {
-    /// The strand of `problem` and its starting DOF vector ([`StrandSystem::start`]: the rest
+    /// The strand of `problem` (settings checked first) and its starting DOF vector
+    /// ([`StrandSystem::start`]: the rest
     /// shape or `warm`, re-chained with the rest edge lengths when that lowers the energy
     /// without going deeper into a collider, clamped, and placed on the pins).
     pub(crate) fn new(
@@ -72,6 +73,7 @@ impl<'a, M: RodModel> Strand<'a, M> {
         problem: &StrandProblem<'_>,
         warm: Option<&StrandState>,
     ) -> Result<(Strand<'a, M>, Vec<f64>), SettleError> {
+        settings.validate()?;
         let sys = StrandSystem::new(model, problem, true)?;
         let vertex_held: Vec<bool> = (0..sys.n_vertices)
             .map(|i| {

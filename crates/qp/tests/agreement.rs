@@ -26,12 +26,11 @@ fn both<M: RodModel + Clone>(
     (a, b)
 }
 
-#[test]
-fn der_cantilever_agrees_with_newton() {
+fn cantilever_agrees_with_newton<M: RodModel + Clone>(model: M) {
     let rest = straight(51);
     for beta in [1.0, 10.0, 50.0] {
         let (a, b) = both(
-            Der::new(Material::default()),
+            model.clone(),
             QpSettings::default(),
             Scene::empty(),
             &rest,
@@ -39,7 +38,7 @@ fn der_cantilever_agrees_with_newton() {
             &[],
         );
         let d = max_difference(&a, &b) / LENGTH;
-        assert!(d <= 1e-8, "beta {beta}: {d:.3e} L");
+        assert!(d <= 1e-8, "{} beta {beta}: {d:.3e} L", model.name());
         assert_eq!(b.report.contacts, 0);
         // Visibly deflected (so agreement is not trivial).
         assert!(b.state.positions[50][1] < -0.01 * LENGTH * beta.min(10.0));
@@ -47,20 +46,13 @@ fn der_cantilever_agrees_with_newton() {
 }
 
 #[test]
+fn der_cantilever_agrees_with_newton() {
+    cantilever_agrees_with_newton(Der::new(Material::default()));
+}
+
+#[test]
 fn mass_spring_cantilever_agrees_with_newton() {
-    let rest = straight(51);
-    for beta in [1.0, 10.0, 50.0] {
-        let (a, b) = both(
-            MassSpring::new(Material::default()),
-            QpSettings::default(),
-            Scene::empty(),
-            &rest,
-            beta,
-            &[],
-        );
-        let d = max_difference(&a, &b) / LENGTH;
-        assert!(d <= 1e-8, "beta {beta}: {d:.3e} L");
-    }
+    cantilever_agrees_with_newton(MassSpring::new(Material::default()));
 }
 
 #[test]
@@ -107,35 +99,24 @@ fn pinned_cantilever_agrees_with_newton_and_holds_its_pins() {
         }
     };
     let pins = [lifted(15), lifted(30)];
-    for (name, a, b) in [
-        {
-            let (a, b) = both(
-                Der::new(Material::default()),
-                QpSettings::default(),
-                Scene::empty(),
-                &rest,
-                10.0,
-                &pins,
-            );
-            ("der", a, b)
-        },
-        {
-            let (a, b) = both(
-                MassSpring::new(Material::default()),
-                QpSettings::default(),
-                Scene::empty(),
-                &rest,
-                10.0,
-                &pins,
-            );
-            ("mass-spring", a, b)
-        },
-    ] {
-        let d = max_difference(&a, &b) / LENGTH;
-        assert!(d <= 1e-8, "{name}: {d:.3e} L");
-        for pin in &pins {
-            assert_eq!(b.state.positions[pin.vertex], pin.position, "{name}");
-        }
+    pinned_agrees_with_newton(Der::new(Material::default()), &rest, &pins);
+    pinned_agrees_with_newton(MassSpring::new(Material::default()), &rest, &pins);
+}
+
+fn pinned_agrees_with_newton<M: RodModel + Clone>(model: M, rest: &[[f64; 3]], pins: &[Pin]) {
+    let name = model.name();
+    let (a, b) = both(
+        model,
+        QpSettings::default(),
+        Scene::empty(),
+        rest,
+        10.0,
+        pins,
+    );
+    let d = max_difference(&a, &b) / LENGTH;
+    assert!(d <= 1e-8, "{name}: {d:.3e} L");
+    for pin in pins {
+        assert_eq!(b.state.positions[pin.vertex], pin.position, "{name}");
     }
 }
 

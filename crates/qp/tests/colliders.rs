@@ -1,7 +1,11 @@
 //! Collider signed distances, gradients and Hessians against analytic values and central
 //! finite differences; the mesh sign rule on closed, reversed, open and real meshes.
 
-use std::path::{Path, PathBuf};
+mod common;
+
+use std::path::Path;
+
+use common::shared;
 
 use preload_qp::{
     Collider, ColliderError, MeshOrientation, parse_obj_triangles, read_obj_triangles,
@@ -33,16 +37,6 @@ fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
 
 fn norm(a: [f64; 3]) -> f64 {
     (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-
-fn shared(path: &str) -> PathBuf {
-    let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures"));
-    assert!(
-        dir.is_dir(),
-        "fixtures folder {} is missing: these tests need the real meshes",
-        dir.display()
-    );
-    dir.join(path)
 }
 
 /// Central differences of φ (against ∇φ) and of ∇φ (against ∇²φ) at `x`, step `h`.
@@ -205,23 +199,26 @@ fn bad_parameters_name_their_key() {
     );
 }
 
+/// The eight corners of the unit cube [0, 1]³ (OBJ vertices 1 to 8), shared by the cube
+/// meshes below.
+macro_rules! cube_vertices {
+    () => {
+        "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 0 0 1\nv 1 0 1\nv 1 1 1\nv 0 1 1\n"
+    };
+}
+
 /// The unit cube [0, 1]³ as six quads, counter-clockwise seen from outside.
-const CUBE: &str = "\
-v 0 0 0
-v 1 0 0
-v 1 1 0
-v 0 1 0
-v 0 0 1
-v 1 0 1
-v 1 1 1
-v 0 1 1
+const CUBE: &str = concat!(
+    cube_vertices!(),
+    "\
 f 1 4 3 2
 f 5 6 7 8
 f 1 2 6 5
 f 4 8 7 3
 f 1 5 8 4
 f 2 3 7 6
-";
+"
+);
 
 /// The exact signed distance of the unit cube.
 fn cube_distance(x: [f64; 3]) -> f64 {
@@ -338,15 +335,9 @@ fn open_mesh_counts_its_boundary_and_keeps_its_sign_away_from_the_hole() {
 
 /// The unit cube with a square hole (0.3..0.7)² in its top and a lip hanging from the hole's
 /// edge down to z = 0.9, open at its bottom: the lip's outward normals face the hole's axis.
-const LIPPED: &str = "\
-v 0 0 0
-v 1 0 0
-v 1 1 0
-v 0 1 0
-v 0 0 1
-v 1 0 1
-v 1 1 1
-v 0 1 1
+const LIPPED: &str = concat!(
+    cube_vertices!(),
+    "\
 v 0.3 0.3 1
 v 0.7 0.3 1
 v 0.7 0.7 1
@@ -368,7 +359,8 @@ f 9 10 14 13
 f 10 11 15 14
 f 11 12 16 15
 f 12 9 13 16
-";
+"
+);
 
 #[test]
 fn open_mesh_uses_the_winding_number_at_a_hole_rim() {

@@ -12,6 +12,11 @@ use preload_sim::{Der, MassSpring, Material, NewtonSettings, NewtonSettle, RodMo
 
 /// A sphere under the drooping cantilever, big enough (λ/R below the strand's sideways
 /// stiffness) for the contact to be stable.
+/// The QP settle over DER with default settings and the colliders of `scene`.
+fn der_qp(scene: Scene) -> QpSettle<Der> {
+    QpSettle::new(Der::new(Material::default()), QpSettings::default(), scene)
+}
+
 fn sphere() -> Collider {
     Collider::sphere([0.07, -0.21, 0.0], 0.2).unwrap()
 }
@@ -271,11 +276,7 @@ fn options_change_the_work_not_the_answer() {
 #[test]
 fn a_settled_state_is_a_converged_warm_start() {
     let rest = straight(41);
-    let qp = QpSettle::new(
-        Der::new(Material::default()),
-        QpSettings::default(),
-        Scene::new(vec![sphere()]),
-    );
+    let qp = der_qp(Scene::new(vec![sphere()]));
     let p = problem(&rest, 10.0, &[]);
     let first = qp.settle_strand(&p, None).unwrap();
     let again = qp.settle_strand(&p, Some(&first.state)).unwrap();
@@ -290,11 +291,7 @@ fn a_warm_start_from_another_rest_shape_reaches_the_cold_result() {
     // from the equilibrium of the shorter one (its edges are re-chained to the new lengths).
     let short = straight(41);
     let long: Vec<[f64; 3]> = short.iter().map(|p| [1.03 * p[0], p[1], p[2]]).collect();
-    let qp = QpSettle::new(
-        Der::new(Material::default()),
-        QpSettings::default(),
-        Scene::new(vec![sphere()]),
-    );
+    let qp = der_qp(Scene::new(vec![sphere()]));
     let first = qp.settle_strand(&problem(&short, 10.0, &[]), None).unwrap();
     let warm = qp
         .settle_strand(&problem(&long, 10.0, &[]), Some(&first.state))
@@ -336,11 +333,7 @@ fn clarabel_failures_are_statuses_never_ignored() {
     // each other; the relaxed retry is counted and the strand cannot converge.
     let up = Collider::plane([0.0, 0.0, 0.0], [0.0, 1.0, 0.0]).unwrap();
     let down = Collider::plane([0.0, -0.001, 0.0], [0.0, -1.0, 0.0]).unwrap();
-    let qp = QpSettle::new(
-        Der::new(Material::default()),
-        QpSettings::default(),
-        Scene::new(vec![up, down]),
-    );
+    let qp = der_qp(Scene::new(vec![up, down]));
     let out = qp.settle_strand(&problem(&rest, 10.0, &[]), None).unwrap();
     assert!(!out.report.status.is_converged(), "{:?}", out.report);
     assert!(out.report.regularizations >= 1, "{:?}", out.report);
@@ -349,11 +342,7 @@ fn clarabel_failures_are_statuses_never_ignored() {
 #[test]
 fn bad_input_and_settings_are_errors() {
     let rest = straight(11);
-    let qp = QpSettle::new(
-        Der::new(Material::default()),
-        QpSettings::default(),
-        Scene::empty(),
-    );
+    let qp = der_qp(Scene::empty());
     let pins = [preload_settle::Pin {
         vertex: 11,
         position: [0.0; 3],
@@ -368,18 +357,19 @@ fn bad_input_and_settings_are_errors() {
         contact_margin: 0.0,
         ..QpSettings::default()
     };
-    assert_eq!(
-        bad.validate().unwrap_err().to_string(),
-        "qp.contact_margin must be finite and positive, got 0"
-    );
     let crossed = QpSettings {
         penetration_tolerance: 0.2,
         ..QpSettings::default()
     };
-    assert_eq!(
-        crossed.validate().unwrap_err().to_string(),
-        "qp.penetration_tolerance (0.2) must be below qp.contact_margin (0.1)"
-    );
+    for (settings, message) in [
+        (bad, "qp.contact_margin must be finite and positive, got 0"),
+        (
+            crossed,
+            "qp.penetration_tolerance (0.2) must be below qp.contact_margin (0.1)",
+        ),
+    ] {
+        assert_eq!(settings.validate().unwrap_err().to_string(), message);
+    }
     let qp = QpSettle::new(Der::new(Material::default()), bad, Scene::empty());
     assert!(matches!(
         qp.settle_strand(&problem(&rest, 1.0, &[]), None),
@@ -408,11 +398,7 @@ fn sintel_strands_rest_on_the_bust() {
     let scene = Scene::load(&fixture("sintel_bust.toml")).unwrap();
     let load = preload_settle::Load::gravity_down([0.0, 1.0, 0.0], 9.81);
     let pins = Pins::from_groom_flags(&groom);
-    let qp = QpSettle::new(
-        Der::new(Material::default()),
-        QpSettings::default(),
-        scene.clone(),
-    );
+    let qp = der_qp(scene.clone());
     let settled = qp.settle(&groom, &load, &pins, None).unwrap();
     let mut touching = 0;
     for (s, strand) in settled.strands.iter().enumerate() {

@@ -19,6 +19,14 @@ fn error(text: &str) -> String {
     parse(text).expect_err("should be rejected").to_string()
 }
 
+/// The error of `text`, which must mention every one of `parts`.
+fn error_mentions(text: &str, parts: &[&str]) {
+    let e = error(text);
+    for part in parts {
+        assert!(e.contains(part), "{part:?} not in: {e}");
+    }
+}
+
 #[test]
 fn every_kind_parses_with_its_keys_and_default_offset() {
     let scene = parse(
@@ -96,61 +104,56 @@ fn errors_name_the_table_and_the_key() {
         e.starts_with("scene.toml: [[collider]] #2, key `radius`:"),
         "{e}"
     );
-    let e = error(&one(
-        "kind = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\nradiu = 2",
-    ));
-    assert!(
-        e.contains("[[collider]] #2") && e.contains("unknown field `radiu`"),
-        "{e}"
+    error_mentions(
+        &one("kind = \"sphere\"\ncenter = [0, 0, 0]\nradius = 1\nradiu = 2"),
+        &["[[collider]] #2", "unknown field `radiu`"],
     );
-    let e = error(&one("kind = \"sphere\"\ncenter = [0, 0, 0]"));
-    assert!(e.contains("[[collider]] #2, key `radius`: missing"), "{e}");
-    let e = error(&one(
-        "kind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]\nradius = 1",
-    ));
-    assert!(
-        e.contains("[[collider]] #2, key `radius`: not a key of kind = \"plane\""),
-        "{e}"
+    error_mentions(
+        &one("kind = \"sphere\"\ncenter = [0, 0, 0]"),
+        &["[[collider]] #2, key `radius`: missing"],
     );
-    let e = error(&one("kind = \"cube\"\ncenter = [0, 0, 0]"));
-    assert!(e.contains("[[collider]] #2") && e.contains("cube"), "{e}");
-    let e = error(&one("center = [0, 0, 0]\nradius = 1"));
-    assert!(
-        e.contains("[[collider]] #2") && e.contains("missing field `kind`"),
-        "{e}"
+    error_mentions(
+        &one("kind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]\nradius = 1"),
+        &["[[collider]] #2, key `radius`: not a key of kind = \"plane\""],
     );
-    let e = error(&one(
-        "kind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 0]",
-    ));
-    assert!(e.contains("#2, key `normal`: must be nonzero"), "{e}");
-    let e = error(&one(
-        "kind = \"capsule\"\na = [0, 0, 0]\nb = [0, 1, 0]\nradius = 1\noffset = -1",
-    ));
-    assert!(e.contains("#2, key `offset`"), "{e}");
+    error_mentions(
+        &one("kind = \"cube\"\ncenter = [0, 0, 0]"),
+        &["[[collider]] #2", "cube"],
+    );
+    error_mentions(
+        &one("center = [0, 0, 0]\nradius = 1"),
+        &["[[collider]] #2", "missing field `kind`"],
+    );
+    error_mentions(
+        &one("kind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 0, 0]"),
+        &["#2, key `normal`: must be nonzero"],
+    );
+    error_mentions(
+        &one("kind = \"capsule\"\na = [0, 0, 0]\nb = [0, 1, 0]\nradius = 1\noffset = -1"),
+        &["#2, key `offset`"],
+    );
     // A shape error names the line (9 of the file) and shows the key.
-    let e = error(&one("kind = \"sphere\"\ncenter = [0, 0]\nradius = 1"));
-    assert!(
-        e.contains("[[collider]] #2") && e.contains("line 8") && e.contains("center = [0, 0]"),
-        "{e}"
+    error_mentions(
+        &one("kind = \"sphere\"\ncenter = [0, 0]\nradius = 1"),
+        &["[[collider]] #2", "line 8", "center = [0, 0]"],
     );
 }
 
 #[test]
 fn mesh_errors_name_the_resolved_path() {
-    let e = error("[[collider]]\nkind = \"mesh\"\npath = \"missing.obj\"\n");
-    assert!(
-        e.contains("[[collider]] #1, key `path`") && e.contains("missing.obj"),
-        "{e}"
+    error_mentions(
+        "[[collider]]\nkind = \"mesh\"\npath = \"missing.obj\"\n",
+        &["[[collider]] #1, key `path`", "missing.obj"],
     );
     // A point cloud: no faces.
-    let e =
-        error("[[collider]]\nkind = \"mesh\"\npath = \"../grooms/curlycue/swatch_scalp.obj\"\n");
-    assert!(
-        e.contains("swatch_scalp.obj") && e.contains("no faces"),
-        "{e}"
+    error_mentions(
+        "[[collider]]\nkind = \"mesh\"\npath = \"../grooms/curlycue/swatch_scalp.obj\"\n",
+        &["swatch_scalp.obj", "no faces"],
     );
-    let e = error("[[collider]]\nkind = \"mesh\"\npath = \"x.obj\"\norientation = \"sideways\"\n");
-    assert!(e.contains("sideways"), "{e}");
+    error_mentions(
+        "[[collider]]\nkind = \"mesh\"\npath = \"x.obj\"\norientation = \"sideways\"\n",
+        &["sideways"],
+    );
 }
 
 #[test]

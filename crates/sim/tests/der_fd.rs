@@ -8,6 +8,7 @@
 mod der_util;
 
 use der_util::*;
+use preload_sim::der::DerFrames;
 use preload_sim::{ClampSi, RodModel};
 
 /// Central-difference step: positions by `H_REL` of the segment scale, twists by `H_REL` rad.
@@ -37,6 +38,17 @@ fn shapes() -> Vec<(&'static str, Vec<[f64; 3]>, ClampSi)> {
     ]
 }
 
+/// Segment length scale of the test shapes.
+const SEG: f64 = 0.1;
+
+/// The test shapes as strands of the balanced material.
+fn shape_strands() -> Vec<(&'static str, Strand)> {
+    shapes()
+        .into_iter()
+        .map(|(name, points, clamp)| (name, strand(balanced_material(), &points, &clamp)))
+        .collect()
+}
+
 fn step(s: &Strand, k: usize, seg: f64) -> f64 {
     if s.is_twist(k) { H_REL } else { H_REL * seg }
 }
@@ -47,25 +59,29 @@ fn displaced(q: &[f64], k: usize, h: f64) -> Vec<f64> {
     p
 }
 
+/// Central differences of the energy at `q` (frames transported to every displaced point).
+fn fd_gradient(s: &Strand, frames: &DerFrames, q: &[f64], seg: f64) -> Vec<f64> {
+    (0..q.len())
+        .map(|k| {
+            let h = step(s, k, seg);
+            let qp = displaced(q, k, h);
+            let qm = displaced(q, k, -h);
+            let ep = s.energy(&s.transport(frames, q, &qp), &qp);
+            let em = s.energy(&s.transport(frames, q, &qm), &qm);
+            (ep - em) / (2.0 * h)
+        })
+        .collect()
+}
+
 #[test]
 fn gradient_matches_central_differences_of_the_energy() {
-    let seg = 0.1;
     let mut rng = Rng::new(7);
     let mut worst: f64 = 0.0;
-    for (name, points, clamp) in shapes() {
-        let s = strand(balanced_material(), &points, &clamp);
+    for (name, s) in shape_strands() {
         for trial in 0..3 {
-            let (q, frames) = s.deformed(&mut rng, 0.4, seg);
+            let (q, frames) = s.deformed(&mut rng, 0.4, SEG);
             let g = s.gradient(&frames, &q);
-            let mut fd = vec![0.0; q.len()];
-            for (k, v) in fd.iter_mut().enumerate() {
-                let h = step(&s, k, seg);
-                let qp = displaced(&q, k, h);
-                let qm = displaced(&q, k, -h);
-                let ep = s.energy(&s.transport(&frames, &q, &qp), &qp);
-                let em = s.energy(&s.transport(&frames, &q, &qm), &qm);
-                *v = (ep - em) / (2.0 * h);
-            }
+            let fd = fd_gradient(&s, &frames, &q, SEG);
             let pos = relative_error(&g, &fd, |k| !s.is_twist(k));
             let twist = relative_error(&g, &fd, |k| s.is_twist(k));
             println!(
@@ -83,18 +99,16 @@ fn gradient_matches_central_differences_of_the_energy() {
 
 #[test]
 fn hessian_matches_central_differences_of_the_gradient() {
-    let seg = 0.1;
     let mut rng = Rng::new(11);
-    for (name, points, clamp) in shapes() {
-        let s = strand(balanced_material(), &points, &clamp);
+    for (name, s) in shape_strands() {
         for trial in 0..2 {
-            let (q, frames) = s.deformed(&mut rng, 0.4, seg);
+            let (q, frames) = s.deformed(&mut rng, 0.4, SEG);
             let h = s.hessian(&frames, &q, false);
             let n = q.len();
             // Column k of the Jacobian of the gradient field along transported frames.
             let mut jac = vec![vec![0.0; n]; n];
             for k in 0..n {
-                let hk = step(&s, k, seg);
+                let hk = step(&s, k, SEG);
                 let qp = displaced(&q, k, hk);
                 let qm = displaced(&q, k, -hk);
                 let gp = s.gradient(&s.transport(&frames, &q, &qp), &qp);
@@ -148,17 +162,15 @@ fn hessian_matches_central_differences_of_the_gradient() {
 #[test]
 fn hessian_quadratic_form_matches_second_differences_of_the_energy() {
     // Independent of the gradient: vᵀ H v = d²/dα² E(q + α v, frames transported from q).
-    let seg = 0.1;
     let mut rng = Rng::new(5);
-    for (name, points, clamp) in shapes() {
-        let s = strand(balanced_material(), &points, &clamp);
-        let (q, frames) = s.deformed(&mut rng, 0.4, seg);
+    for (name, s) in shape_strands() {
+        let (q, frames) = s.deformed(&mut rng, 0.4, SEG);
         let h = s.hessian(&frames, &q, false);
         let n = q.len();
         for trial in 0..6 {
             let mut v = vec![0.0; n];
             for (k, x) in v.iter_mut().enumerate().skip(3) {
-                *x = rng.symmetric() * if s.is_twist(k) { 1.0 } else { seg };
+                *x = rng.symmetric() * if s.is_twist(k) { 1.0 } else { SEG };
             }
             let quad: f64 = (0..n)
                 .map(|i| (0..n).map(|j| v[i] * h[i][j] * v[j]).sum::<f64>())
@@ -192,15 +204,7 @@ fn real_hair_material_gradient_matches_central_differences() {
     let mut rng = Rng::new(3);
     let (q, frames) = s.deformed(&mut rng, 0.05, seg);
     let g = s.gradient(&frames, &q);
-    let mut fd = vec![0.0; q.len()];
-    for (k, v) in fd.iter_mut().enumerate() {
-        let h = step(&s, k, seg);
-        let qp = displaced(&q, k, h);
-        let qm = displaced(&q, k, -h);
-        let ep = s.energy(&s.transport(&frames, &q, &qp), &qp);
-        let em = s.energy(&s.transport(&frames, &q, &qm), &qm);
-        *v = (ep - em) / (2.0 * h);
-    }
+    let fd = fd_gradient(&s, &frames, &q, seg);
     let pos = relative_error(&g, &fd, |k| !s.is_twist(k));
     let twist = relative_error(&g, &fd, |k| s.is_twist(k));
     println!("hair: gradient rel. error positions {pos:.2e}, twists {twist:.2e}");

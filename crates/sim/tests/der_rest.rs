@@ -2,10 +2,20 @@
 //! helical rest shapes of both handednesses; a mirrored helix is not at rest; twist-only and
 //! planar-bend energies; masses, stiffness averaging, the DOF layout and bad input.
 
+mod common;
 mod der_util;
 
+use common::assert_relative;
 use der_util::*;
 use preload_sim::{ClampSi, Der, Material, RodModel};
+
+/// A straight strand of `n` vertices and segment `seg` along +x, of the balanced material,
+/// and its bending stiffness EI.
+fn straight_balanced(n: usize, seg: f64) -> (Strand, f64) {
+    let m = balanced_material();
+    let pts = straight(n, seg, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]);
+    (strand(m, &pts, &clamp_of(&pts)), m.section(m.radius).bend)
+}
 
 /// Largest |gradient| at rest relative to the bending force scale EI / l̄².
 fn rest_force(s: &Strand, material: &Material, seg: f64) -> f64 {
@@ -118,10 +128,7 @@ fn twist_only_deformation_energy_is_half_gj_dtheta_squared_over_voronoi_length()
             assert!((s.rest.voronoi_length(k) - lbar).abs() < 1e-15);
             let expected = 0.5 * gj * dtheta * dtheta / lbar;
             let e = s.energy(&frames, &q);
-            assert!(
-                (e - expected).abs() < 1e-12 * expected,
-                "hinge {k}: {e} vs {expected}"
-            );
+            assert_relative(e, expected, 1e-12, &format!("hinge {k}"));
         }
         // Uniform twist rate: every hinge, the root one over half a segment.
         let mut q = q0.clone();
@@ -130,7 +137,7 @@ fn twist_only_deformation_energy_is_half_gj_dtheta_squared_over_voronoi_length()
         }
         let expected = 0.5 * gj * dtheta * dtheta * (2.0 / seg + (s.n() - 2) as f64 / seg);
         let e = s.energy(&frames, &q);
-        assert!((e - expected).abs() < 1e-12 * expected, "{e} vs {expected}");
+        assert_relative(e, expected, 1e-12, "energy");
     }
 }
 
@@ -158,19 +165,15 @@ fn per_vertex_radii_average_onto_edges_and_hinges() {
     let gj = 0.5 * (m.section(edge_radius(1)).twist + m.section(edge_radius(2)).twist);
     let expected = 0.5 * gj * 0.01 / seg;
     let e = s.energy(&frames, &q);
-    assert!((e - expected).abs() < 1e-12 * expected, "{e} vs {expected}");
+    assert_relative(e, expected, 1e-12, "energy");
 }
 
 #[test]
 fn planar_bend_energy_matches_the_discrete_formula() {
     // Straight rest, bent into a polygon arc with turning angle φ at each interior vertex:
     // |κb| = 2 tan(φ/2) in both frames, E = Σ ½ EI (2 tan(φ/2))² / l̄; the root hinge is straight.
-    let m = balanced_material();
-    let seg = 0.1;
-    let n = 9;
-    let pts = straight(n, seg, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]);
-    let s = strand(m, &pts, &clamp_of(&pts));
-    let ei = m.section(m.radius).bend;
+    let (seg, n) = (0.1, 9);
+    let (s, ei) = straight_balanced(n, seg);
     for phi in [1e-3, 0.2, 1.0] {
         let mut q = s.model.rest_dofs(&s.rest);
         let mut p = [0.0, 0.0, 0.0];
@@ -183,10 +186,7 @@ fn planar_bend_energy_matches_the_discrete_formula() {
         let k = 2.0 * (phi / 2.0).tan();
         let expected = (n - 2) as f64 * 0.5 * ei * k * k / seg;
         let e = s.energy(&frames, &q);
-        assert!(
-            (e - expected).abs() < 1e-11 * expected,
-            "φ = {phi}: {e} vs {expected}"
-        );
+        assert_relative(e, expected, 1e-11, &format!("φ = {phi}"));
     }
 }
 
@@ -194,12 +194,8 @@ fn planar_bend_energy_matches_the_discrete_formula() {
 fn root_hinge_holds_the_clamp_direction_over_half_a_segment() {
     // Turning the whole strand rigidly about the root by φ bends only the root hinge, whose
     // Voronoi length is half a segment.
-    let m = balanced_material();
-    let seg = 0.1;
-    let n = 4;
-    let pts = straight(n, seg, [0.0, 0.0, 0.0], [1.0, 0.0, 0.0]);
-    let s = strand(m, &pts, &clamp_of(&pts));
-    let ei = m.section(m.radius).bend;
+    let (seg, n) = (0.1, 4);
+    let (s, ei) = straight_balanced(n, seg);
     for phi in [0.01f64, 0.3, 1.2] {
         let mut q = s.model.rest_dofs(&s.rest);
         for i in 1..n {
@@ -210,10 +206,7 @@ fn root_hinge_holds_the_clamp_direction_over_half_a_segment() {
         let k = 2.0 * (phi / 2.0).tan();
         let expected = 0.5 * ei * k * k / (seg / 2.0);
         let e = s.energy(&frames, &q);
-        assert!(
-            (e - expected).abs() < 1e-12 * expected,
-            "φ = {phi}: {e} vs {expected}"
-        );
+        assert_relative(e, expected, 1e-12, &format!("φ = {phi}"));
     }
 }
 

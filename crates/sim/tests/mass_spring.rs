@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{Rng, curly, straight};
+use common::{Rng, assert_relative, curly, straight};
 use preload_sim::mass_spring::{MassSpring, MassSpringRest};
 use preload_sim::{Band, ClampSi, Material, RodModel};
 
@@ -65,6 +65,26 @@ fn perturbed(q: &[f64], amount: f64, seg: f64, rng: &mut Rng) -> Vec<f64> {
     q.iter().map(|v| v + amount * seg * rng.uniform()).collect()
 }
 
+/// `q` displaced by `+h` and by `-h` along DOF `d`.
+fn displaced_pair(q: &[f64], d: usize, h: f64) -> (Vec<f64>, Vec<f64>) {
+    let mut qp = q.to_vec();
+    qp[d] += h;
+    let mut qm = q.to_vec();
+    qm[d] -= h;
+    (qp, qm)
+}
+
+/// Central difference of the energy over the displaced pair `qp`, `qm` (step `h`).
+fn fd_energy_slope(
+    model: &MassSpring,
+    rest: &MassSpringRest,
+    qp: &[f64],
+    qm: &[f64],
+    h: f64,
+) -> f64 {
+    (model.energy(rest, &(), qp) - model.energy(rest, &(), qm)) / (2.0 * h)
+}
+
 fn dense(band: &Band) -> Vec<Vec<f64>> {
     let n = band.dim();
     (0..n)
@@ -108,17 +128,12 @@ fn gradient_matches_central_differences() {
                 .iter()
                 .fold(0.0f64, |m, v| m.max(v.abs()))
                 .max(1e-4 * force_scale(&rest));
-            for d in 0..q.len() {
-                let mut qp = q.clone();
-                qp[d] += h;
-                let mut qm = q.clone();
-                qm[d] -= h;
-                let fd =
-                    (model.energy(&rest, &(), &qp) - model.energy(&rest, &(), &qm)) / (2.0 * h);
+            for (d, gd) in g.iter().enumerate() {
+                let (qp, qm) = displaced_pair(&q, d, h);
+                let fd = fd_energy_slope(&model, &rest, &qp, &qm, h);
                 assert!(
-                    (fd - g[d]).abs() <= 1e-6 * scale,
-                    "trial {trial} config {config} dof {d}: analytic {} fd {fd}",
-                    g[d]
+                    (fd - gd).abs() <= 1e-6 * scale,
+                    "trial {trial} config {config} dof {d}: analytic {gd} fd {fd}"
                 );
             }
         }
@@ -153,11 +168,10 @@ fn hessian_matches_differences_of_the_gradient_and_projection_is_psd() {
             let exact = dense(&band);
             let hmax = exact.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
             let h = 1e-6 * seg;
+            // `d` is a DOF: it displaces `q` and picks the Hessian's column.
+            #[allow(clippy::needless_range_loop)]
             for d in 0..n {
-                let mut qp = q.clone();
-                qp[d] += h;
-                let mut qm = q.clone();
-                qm[d] -= h;
+                let (qp, qm) = displaced_pair(&q, d, h);
                 let mut gp = vec![0.0; n];
                 let mut gm = vec![0.0; n];
                 model.gradient(&rest, &(), &qp, &mut gp);
@@ -239,12 +253,8 @@ fn direction_spring_derivatives_match_differences_on_a_thick_rod() {
             let hmax = exact.iter().flatten().fold(0.0f64, |m, v| m.max(v.abs()));
             let h = 1e-9;
             for d in 0..12 {
-                let mut qp = q.clone();
-                qp[d] += h;
-                let mut qm = q.clone();
-                qm[d] -= h;
-                let fd =
-                    (model.energy(&rest, &(), &qp) - model.energy(&rest, &(), &qm)) / (2.0 * h);
+                let (qp, qm) = displaced_pair(&q, d, h);
+                let fd = fd_energy_slope(&model, &rest, &qp, &qm, h);
                 assert!(
                     (fd - g[d]).abs() <= 1e-6 * gmax.max(1e-4 * force_scale(&rest)),
                     "θ {theta} dof {d}: analytic {} fd {fd}",
@@ -371,10 +381,7 @@ fn clamp_hinge_is_isotropic_and_matched_to_a_half_segment() {
             ];
             let e = model.energy(&rest, &(), &q);
             let expected = 0.5 * (2.0 * ei / l0) * (2.0 * (0.5 * delta).tan()).powi(2);
-            assert!(
-                (e - expected).abs() < 1e-9 * expected,
-                "axis {axis:?} δ {delta}: {e} vs {expected}"
-            );
+            assert_relative(e, expected, 1e-9, &format!("axis {axis:?} δ {delta}"));
         }
     }
 }
@@ -402,7 +409,7 @@ fn root_spring_holds_a_root_bent_at_rest_in_direction_not_only_in_angle() {
     // Spun by 90° about the tangent: |d - d̄|² = s = 2 sin²(0.4), and the measure is 4s/(4 - s).
     let chord2 = 2.0 * bent.sin().powi(2);
     let expected = 0.5 * k0 * 4.0 * chord2 / (4.0 - chord2);
-    assert!((e - expected).abs() < 1e-9 * expected, "{e} vs {expected}");
+    assert_relative(e, expected, 1e-9, "energy");
     // On the clamp line: d = t, d̄ = (cos, sin, 0); the force on vertex 1 is
     // -∂E/∂x_1 = k0 g'(s) (I - t tᵀ)(d̄ - t) / l̄₀ = k0 g'(s) sin(0.4) / l̄₀ along +y, with
     // s = |t - d̄|² = 4 sin²(0.2) and g'(s) = 16 / (4 - s)².
@@ -460,10 +467,7 @@ fn direction_spring_matches_ei_over_the_voronoi_length_in_every_direction() {
                 (chord - closed_form).abs() < 1e-12,
                 "{chord} vs {closed_form}"
             );
-            assert!(
-                (e - expected).abs() < 1e-9 * expected,
-                "axis {axis:?} δ {delta}: {e} vs {expected}"
-            );
+            assert_relative(e, expected, 1e-9, &format!("axis {axis:?} δ {delta}"));
         }
     }
     // Rotating the whole strand about the root in the bend's plane (the hinge keeps its turn,
@@ -479,7 +483,7 @@ fn direction_spring_matches_ei_over_the_voronoi_length_in_every_direction() {
         .collect();
     let e = model.energy(&rest, &(), &q);
     let expected = 0.5 * (2.0 * ei / a) * (2.0 * (0.5 * delta).tan()).powi(2);
-    assert!((e - expected).abs() < 1e-9 * expected, "{e} vs {expected}");
+    assert_relative(e, expected, 1e-9, "energy");
 }
 
 #[test]

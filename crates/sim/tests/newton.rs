@@ -37,6 +37,18 @@ fn both_models(settings: NewtonSettings) -> [Box<dyn Settle + Send + Sync>; 2] {
         .map(|k| settle_backend(k, Material::default(), settings))
 }
 
+/// `settle`'s equilibrium of `p` from its rest shape, which must have converged.
+fn settle_converged(settle: &dyn Settle, p: &StrandProblem<'_>) -> preload_settle::StrandSettled {
+    let out = settle.settle_strand(p, None).unwrap();
+    assert!(
+        out.report.status.is_converged(),
+        "{}: {:?}",
+        settle.name(),
+        out.report
+    );
+    out
+}
+
 fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
     a.iter()
         .zip(b)
@@ -46,39 +58,49 @@ fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn check_rest_stays_put(settle: &dyn Settle) {
-    let mut rng = Rng::new(21);
-    // A curl in centimetres with the root far from the origin, and a straight strand.
-    let curl: Vec<[f64; 3]> = curly(30, 0.4, 0.6, 2.0, 0.1, &mut rng)
-        .iter()
-        .map(|p| [p[0] + 5.0, p[1] + 170.0, p[2] - 3.0])
-        .collect();
-    let line = straight(25, 10.0, [1.0, 150.0, 2.0], [0.0, 0.6, 0.8]);
-    for rest in [curl, line] {
-        let length = preload_groom::polyline_length(&rest);
-        for load in [
-            Load::NONE,
-            Load::gravity_down([0.0, 1.0, 0.0], 9.81).scaled(0.0),
-        ] {
-            let p = StrandProblem {
-                units_per_meter: 100.0,
-                ..problem(&rest, load, &[])
-            };
-            let out = settle.settle_strand(&p, None).unwrap();
-            let r = &out.report;
-            assert_eq!(r.status, SettleStatus::Converged, "{r:?}");
-            assert!(r.solver_iterations <= 1, "{r:?}");
-            let moved = max_distance(&out.state.positions, &rest);
-            assert!(moved < 1e-10 * length, "moved {moved}");
+#[test]
+fn a_strand_at_rest_without_load_stays_put() {
+    for settle in both_models(NewtonSettings::default()) {
+        let settle = settle.as_ref();
+        let mut rng = Rng::new(21);
+        // A curl in centimetres with the root far from the origin, and a straight strand.
+        let curl: Vec<[f64; 3]> = curly(30, 0.4, 0.6, 2.0, 0.1, &mut rng)
+            .iter()
+            .map(|p| [p[0] + 5.0, p[1] + 170.0, p[2] - 3.0])
+            .collect();
+        let line = straight(25, 10.0, [1.0, 150.0, 2.0], [0.0, 0.6, 0.8]);
+        for rest in [curl, line] {
+            let length = preload_groom::polyline_length(&rest);
+            for load in [
+                Load::NONE,
+                Load::gravity_down([0.0, 1.0, 0.0], 9.81).scaled(0.0),
+            ] {
+                let p = StrandProblem {
+                    units_per_meter: 100.0,
+                    ..problem(&rest, load, &[])
+                };
+                let out = settle.settle_strand(&p, None).unwrap();
+                let r = &out.report;
+                assert_eq!(r.status, SettleStatus::Converged, "{r:?}");
+                assert!(r.solver_iterations <= 1, "{r:?}");
+                let moved = max_distance(&out.state.positions, &rest);
+                assert!(moved < 1e-10 * length, "moved {moved}");
+            }
         }
     }
 }
 
-#[test]
-fn a_strand_at_rest_without_load_stays_put() {
-    for settle in both_models(NewtonSettings::default()) {
-        check_rest_stays_put(settle.as_ref());
-    }
+/// [`settle_column`], which must have converged.
+fn converged_column(settle: &dyn Settle, beta: f64) -> preload_settle::StrandSettled {
+    let out = settle_column(settle, beta);
+    let r = &out.report;
+    assert_eq!(
+        r.status,
+        SettleStatus::Converged,
+        "{} beta {beta}: {r:?}",
+        settle.name()
+    );
+    out
 }
 
 fn settle_column(settle: &dyn Settle, beta: f64) -> preload_settle::StrandSettled {
@@ -89,61 +111,48 @@ fn settle_column(settle: &dyn Settle, beta: f64) -> preload_settle::StrandSettle
         .unwrap()
 }
 
-fn check_column(settle: &dyn Settle) {
-    let name = settle.name();
-    // Greenhill: qL³/EI = 7.837 (the discrete half-clamp rods at N = 100 buckle at 7.837 too).
-    for beta in [5.0, 7.7] {
-        let out = settle_column(settle, beta);
-        let r = &out.report;
-        assert_eq!(
-            r.status,
-            SettleStatus::Converged,
-            "{name} beta {beta}: {r:?}"
-        );
-        assert_eq!(r.saddle_escapes, 0, "{name} beta {beta}: {r:?}");
-        let lateral = out
-            .state
-            .positions
-            .iter()
-            .map(|p| p[0].hypot(p[2]))
-            .fold(0.0, f64::max);
-        assert!(
-            lateral < 1e-9 * LENGTH,
-            "{name} beta {beta}: lateral {lateral}"
-        );
-    }
-    let table = Table::read("vertical_selfweight_postbuckling.csv");
-    for row in 0..table.rows.len() {
-        if !table.rows[row][table.col("branch")].starts_with("buckled") {
-            continue;
-        }
-        let beta = table.num(row, "alpha");
-        let out = settle_column(settle, beta);
-        let r = &out.report;
-        assert_eq!(
-            r.status,
-            SettleStatus::Converged,
-            "{name} beta {beta}: {r:?}"
-        );
-        assert!(
-            r.saddle_escapes >= 1,
-            "{name} beta {beta}: started straight, so it must escape: {r:?}"
-        );
-        let tip = out.state.positions[100];
-        let (x, y) = (tip[0].hypot(tip[2]) / LENGTH, tip[1] / LENGTH);
-        let (ex, ey) = (table.num(row, "X_tip"), table.num(row, "Y_tip"));
-        // Near the bifurcation the N = 100 discretisation error is amplified (observed ≤ 6e-4).
-        assert!(
-            (x - ex).abs() < 2e-3 && (y - ey).abs() < 2e-3,
-            "{name} beta {beta}: tip ({x}, {y}) vs ({ex}, {ey})"
-        );
-    }
-}
-
 #[test]
 fn upright_column_stays_straight_below_greenhill_and_buckles_above() {
     for settle in both_models(NewtonSettings::default()) {
-        check_column(settle.as_ref());
+        let settle = settle.as_ref();
+        let name = settle.name();
+        // Greenhill: qL³/EI = 7.837 (the discrete half-clamp rods at N = 100 buckle at 7.837 too).
+        for beta in [5.0, 7.7] {
+            let out = converged_column(settle, beta);
+            let r = &out.report;
+            assert_eq!(r.saddle_escapes, 0, "{name} beta {beta}: {r:?}");
+            let lateral = out
+                .state
+                .positions
+                .iter()
+                .map(|p| p[0].hypot(p[2]))
+                .fold(0.0, f64::max);
+            assert!(
+                lateral < 1e-9 * LENGTH,
+                "{name} beta {beta}: lateral {lateral}"
+            );
+        }
+        let table = Table::read("vertical_selfweight_postbuckling.csv");
+        for row in 0..table.rows.len() {
+            if !table.rows[row][table.col("branch")].starts_with("buckled") {
+                continue;
+            }
+            let beta = table.num(row, "alpha");
+            let out = converged_column(settle, beta);
+            let r = &out.report;
+            assert!(
+                r.saddle_escapes >= 1,
+                "{name} beta {beta}: started straight, so it must escape: {r:?}"
+            );
+            let tip = out.state.positions[100];
+            let (x, y) = (tip[0].hypot(tip[2]) / LENGTH, tip[1] / LENGTH);
+            let (ex, ey) = (table.num(row, "X_tip"), table.num(row, "Y_tip"));
+            // Near the bifurcation the N = 100 discretisation error is amplified (observed ≤ 6e-4).
+            assert!(
+                (x - ex).abs() < 2e-3 && (y - ey).abs() < 2e-3,
+                "{name} beta {beta}: tip ({x}, {y}) vs ({ex}, {ey})"
+            );
+        }
     }
 }
 
@@ -199,46 +208,43 @@ fn cantilever(n: usize) -> Vec<[f64; 3]> {
     straight(n, LENGTH, [0.0; 3], [1.0, 0.0, 0.0])
 }
 
-fn check_warm_start(settle: &dyn Settle) {
-    let name = settle.name();
-    let rest = cantilever(51);
-    let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(5.0, LENGTH));
-    let cold = settle
-        .settle_strand(&problem(&rest, load, &[]), None)
-        .unwrap();
-    assert!(cold.report.status.is_converged());
-    // The same load from its own equilibrium: nothing to do.
-    let again = settle
-        .settle_strand(&problem(&rest, load, &[]), Some(&cold.state))
-        .unwrap();
-    assert!(again.report.status.is_converged());
-    assert!(
-        again.report.solver_iterations <= 1,
-        "{name}: {:?}",
-        again.report
-    );
-    // A 5 % load step from the previous equilibrium is cheaper than from the rest shape.
-    let lighter = settle
-        .settle_strand(&problem(&rest, load.scaled(0.95), &[]), None)
-        .unwrap();
-    let warm = settle
-        .settle_strand(&problem(&rest, load, &[]), Some(&lighter.state))
-        .unwrap();
-    assert!(warm.report.status.is_converged());
-    assert!(
-        warm.report.solver_iterations < cold.report.solver_iterations,
-        "{name}: warm {} vs cold {}",
-        warm.report.solver_iterations,
-        cold.report.solver_iterations
-    );
-    let d = max_distance(&warm.state.positions, &cold.state.positions);
-    assert!(d < 1e-7 * LENGTH, "{name}: warm and cold differ by {d}");
-}
-
 #[test]
 fn warm_starts_reduce_iterations() {
     for settle in both_models(NewtonSettings::default()) {
-        check_warm_start(settle.as_ref());
+        let settle = settle.as_ref();
+        let name = settle.name();
+        let rest = cantilever(51);
+        let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(5.0, LENGTH));
+        let cold = settle
+            .settle_strand(&problem(&rest, load, &[]), None)
+            .unwrap();
+        assert!(cold.report.status.is_converged());
+        // The same load from its own equilibrium: nothing to do.
+        let again = settle
+            .settle_strand(&problem(&rest, load, &[]), Some(&cold.state))
+            .unwrap();
+        assert!(again.report.status.is_converged());
+        assert!(
+            again.report.solver_iterations <= 1,
+            "{name}: {:?}",
+            again.report
+        );
+        // A 5 % load step from the previous equilibrium is cheaper than from the rest shape.
+        let lighter = settle
+            .settle_strand(&problem(&rest, load.scaled(0.95), &[]), None)
+            .unwrap();
+        let warm = settle
+            .settle_strand(&problem(&rest, load, &[]), Some(&lighter.state))
+            .unwrap();
+        assert!(warm.report.status.is_converged());
+        assert!(
+            warm.report.solver_iterations < cold.report.solver_iterations,
+            "{name}: warm {} vs cold {}",
+            warm.report.solver_iterations,
+            cold.report.solver_iterations
+        );
+        let d = max_distance(&warm.state.positions, &cold.state.positions);
+        assert!(d < 1e-7 * LENGTH, "{name}: warm and cold differ by {d}");
     }
 }
 
@@ -289,15 +295,7 @@ fn pins_hold_their_vertices() {
                 position: rest[40],
             },
         ];
-        let out = settle
-            .settle_strand(&problem(&rest, load, &pins), None)
-            .unwrap();
-        assert!(
-            out.report.status.is_converged(),
-            "{}: {:?}",
-            settle.name(),
-            out.report
-        );
+        let out = settle_converged(settle.as_ref(), &problem(&rest, load, &pins));
         assert_eq!(out.state.positions[20], rest[20]);
         assert_eq!(out.state.positions[40], rest[40]);
         assert!(out.state.positions[10][1] < -1e-6 * LENGTH);
@@ -308,15 +306,7 @@ fn pins_hold_their_vertices() {
             vertex: 40,
             position: target,
         }];
-        let out = settle
-            .settle_strand(&problem(&rest, load, &pins), None)
-            .unwrap();
-        assert!(
-            out.report.status.is_converged(),
-            "{}: {:?}",
-            settle.name(),
-            out.report
-        );
+        let out = settle_converged(settle.as_ref(), &problem(&rest, load, &pins));
         assert_eq!(out.state.positions[40], target);
     }
 }
@@ -326,9 +316,7 @@ fn results_do_not_depend_on_units_or_placement() {
     let settle = der();
     let rest_m = cantilever(31);
     let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(2.0, LENGTH));
-    let a = settle
-        .settle_strand(&problem(&rest_m, load, &[]), None)
-        .unwrap();
+    let a = settle_converged(&settle, &problem(&rest_m, load, &[]));
     let offset = [12.0, 160.0, -4.0];
     let rest_cm: Vec<[f64; 3]> = rest_m
         .iter()
@@ -371,9 +359,7 @@ fn thicker_strands_sag_less_and_masses_follow_the_radius() {
     let settle = mass_spring();
     let rest = cantilever(21);
     let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(2.0, LENGTH));
-    let thin = settle
-        .settle_strand(&problem(&rest, load, &[]), None)
-        .unwrap();
+    let thin = settle_converged(&settle, &problem(&rest, load, &[]));
     let radii = vec![2.0 * Material::default().radius; 21];
     let p = StrandProblem {
         radii: Some(&radii),

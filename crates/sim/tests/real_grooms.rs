@@ -56,15 +56,20 @@ fn summary(name: &str, kind: ModelKind, out: &Settled) -> String {
     )
 }
 
-#[test]
-fn real_grooms_settle_with_der() {
+/// Settle every real groom with `kind` at the default settings: every strand must converge.
+fn every_strand_converges(kind: ModelKind) {
     for (file, upm) in GROOMS {
         let groom = load_groom(file, upm);
-        let out = settle(&groom, ModelKind::Der, NewtonSettings::default());
-        let line = summary(file, ModelKind::Der, &out);
+        let out = settle(&groom, kind, NewtonSettings::default());
+        let line = summary(file, kind, &out);
         println!("{line}");
         assert_eq!(out.totals().converged, groom.strand_count(), "{line}");
     }
+}
+
+#[test]
+fn real_grooms_settle_with_der() {
+    every_strand_converges(ModelKind::Der);
 }
 
 /// The mass-spring model at the default 200-iteration cap. Measured (directional bending
@@ -74,11 +79,5 @@ fn real_grooms_settle_with_der() {
 /// and 94/98 here and needed 2,000 iterations for 95 %.)
 #[test]
 fn real_grooms_settle_with_mass_spring() {
-    for (file, upm) in GROOMS {
-        let groom = load_groom(file, upm);
-        let out = settle(&groom, ModelKind::MassSpring, NewtonSettings::default());
-        let line = summary(file, ModelKind::MassSpring, &out);
-        println!("{line}");
-        assert_eq!(out.totals().converged, groom.strand_count(), "{line}");
-    }
+    every_strand_converges(ModelKind::MassSpring);
 }

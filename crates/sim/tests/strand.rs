@@ -121,11 +121,12 @@ fn a_strand_without_a_finite_positive_weight_is_rejected_by_every_backend() {
 
 #[test]
 fn settings_errors_name_the_setting_and_keep_their_messages() {
-    let bad = NewtonSettings {
-        armijo: 1.5,
-        ..NewtonSettings::default()
+    let error = |change: fn(&mut NewtonSettings)| {
+        let mut settings = NewtonSettings::default();
+        change(&mut settings);
+        settings.validate().unwrap_err()
     };
-    let e = bad.validate().unwrap_err();
+    let e = error(|s| s.armijo = 1.5);
     assert_eq!(e.setting, "newton.armijo");
     assert_eq!(
         e.requirement,
@@ -135,20 +136,12 @@ fn settings_errors_name_the_setting_and_keep_their_messages() {
         }
     );
     assert_eq!(e.to_string(), "newton.armijo must lie in (0, 1), got 1.5");
-    let bad = NewtonSettings {
-        tolerance: f64::NAN,
-        ..NewtonSettings::default()
-    };
     assert_eq!(
-        bad.validate().unwrap_err().to_string(),
+        error(|s| s.tolerance = f64::NAN).to_string(),
         "newton.tolerance must be finite and positive, got NaN"
     );
-    let bad = NewtonSettings {
-        max_iterations: 0,
-        ..NewtonSettings::default()
-    };
     assert_eq!(
-        bad.validate().unwrap_err().to_string(),
+        error(|s| s.max_iterations = 0).to_string(),
         "newton.max_iterations must be at least 1"
     );
     let bad = Material {

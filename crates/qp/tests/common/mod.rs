@@ -56,7 +56,7 @@ pub fn shared(path: &str) -> PathBuf {
     let dir = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures"));
     assert!(
         dir.is_dir(),
-        "fixtures folder {} is missing: these tests need the real grooms",
+        "fixtures folder {} is missing: these tests need the real grooms and meshes",
         dir.display()
     );
     dir.join(path)

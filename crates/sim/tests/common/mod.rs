@@ -59,6 +59,14 @@ pub fn curly(n: usize, r: f64, p: f64, turns: f64, noise: f64, rng: &mut Rng) ->
     pts
 }
 
+/// Assert that `value` is within the relative tolerance `rel` of `expected`, naming `what`.
+pub fn assert_relative(value: f64, expected: f64, rel: f64, what: &str) {
+    assert!(
+        (value - expected).abs() < rel * expected.abs(),
+        "{what}: {value} vs {expected}"
+    );
+}
+
 /// A strand problem in metres with the clamp from the polyline itself.
 pub fn problem<'a>(rest: &'a [[f64; 3]], load: Load, pins: &'a [Pin]) -> StrandProblem<'a> {
     StrandProblem {
