@@ -204,6 +204,12 @@ fn a_saddle_is_not_returned_as_converged() {
     );
 }
 
+/// A horizontal cantilever of `n` vertices and its load of parameter `beta = qL³/EI` (-y).
+fn loaded_cantilever(n: usize, beta: f64) -> (Vec<[f64; 3]>, Load) {
+    let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(beta, LENGTH));
+    (cantilever(n), load)
+}
+
 fn cantilever(n: usize) -> Vec<[f64; 3]> {
     straight(n, LENGTH, [0.0; 3], [1.0, 0.0, 0.0])
 }
@@ -213,8 +219,7 @@ fn warm_starts_reduce_iterations() {
     for settle in both_models(NewtonSettings::default()) {
         let settle = settle.as_ref();
         let name = settle.name();
-        let rest = cantilever(51);
-        let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(5.0, LENGTH));
+        let (rest, load) = loaded_cantilever(51, 5.0);
         let cold = settle
             .settle_strand(&problem(&rest, load, &[]), None)
             .unwrap();
@@ -282,8 +287,7 @@ fn symbolic_analysis_is_shared_by_strands_of_one_pattern_and_by_settles() {
 #[test]
 fn pins_hold_their_vertices() {
     for settle in both_models(NewtonSettings::default()) {
-        let rest = cantilever(41);
-        let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(5.0, LENGTH));
+        let (rest, load) = loaded_cantilever(41, 5.0);
         // Held at rest at the middle and the tip: both spans sag between their supports.
         let pins = [
             Pin {
@@ -314,8 +318,7 @@ fn pins_hold_their_vertices() {
 #[test]
 fn results_do_not_depend_on_units_or_placement() {
     let settle = der();
-    let rest_m = cantilever(31);
-    let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(2.0, LENGTH));
+    let (rest_m, load) = loaded_cantilever(31, 2.0);
     let a = settle_converged(&settle, &problem(&rest_m, load, &[]));
     let offset = [12.0, 160.0, -4.0];
     let rest_cm: Vec<[f64; 3]> = rest_m
@@ -357,8 +360,7 @@ fn results_do_not_depend_on_units_or_placement() {
 #[test]
 fn thicker_strands_sag_less_and_masses_follow_the_radius() {
     let settle = mass_spring();
-    let rest = cantilever(21);
-    let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(2.0, LENGTH));
+    let (rest, load) = loaded_cantilever(21, 2.0);
     let thin = settle_converged(&settle, &problem(&rest, load, &[]));
     let radii = vec![2.0 * Material::default().radius; 21];
     let p = StrandProblem {

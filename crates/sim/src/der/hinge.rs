@@ -22,7 +22,8 @@
 //! a change of `θ_j` of second order in the step, and its contribution to the Jacobian,
 //! `(∂E/∂θ_j) [t_j]× / (2 l_j²)`-like, is antisymmetric.
 
-use nalgebra::{Matrix3, SMatrix, SVector};
+use nalgebra::allocator::Allocator;
+use nalgebra::{DefaultAllocator, DimDiff, DimSub, Matrix3, OMatrix, SMatrix, SVector, U1};
 
 use super::frame::V3;
 
@@ -467,20 +468,32 @@ fn times_m_inv(x: &Mat8) -> Mat8 {
     out
 }
 
+/// The eigenvalue-clamped (positive semi-definite) part of the symmetric `hq`, or `None` when
+/// `hq` already is positive semi-definite (then the caller keeps its own matrix bitwise).
+fn psd_part<D>(hq: OMatrix<f64, D, D>) -> Option<OMatrix<f64, D, D>>
+where
+    D: DimSub<U1>,
+    DefaultAllocator: Allocator<D, D> + Allocator<D> + Allocator<DimDiff<D, U1>>,
+{
+    let eig = nalgebra::SymmetricEigen::new(hq);
+    if eig.eigenvalues.iter().all(|&v| v >= 0.0) {
+        return None;
+    }
+    let mut clamped = eig.eigenvectors.clone();
+    for (mut col, &v) in clamped.column_iter_mut().zip(eig.eigenvalues.iter()) {
+        col *= v.max(0.0);
+    }
+    Some(clamped * eig.eigenvectors.transpose())
+}
+
 /// Project an interior hinge's reduced Hessian so that its vertex-space element matrix is the
 /// eigenvalue-clamped (positive semi-definite) one; see [`times_m`].
 pub(crate) fn project_interior(h: &Mat8) -> Mat8 {
     // Mᵀ H M = ((H M)ᵀ M) for symmetric H.
     let hq = times_m(&times_m(h).transpose());
-    let eig = nalgebra::SymmetricEigen::new(hq);
-    if eig.eigenvalues.iter().all(|&v| v >= 0.0) {
+    let Some(hq_psd) = psd_part(hq) else {
         return *h;
-    }
-    let mut clamped = eig.eigenvectors;
-    for (mut col, &v) in clamped.column_iter_mut().zip(eig.eigenvalues.iter()) {
-        col *= v.max(0.0);
-    }
-    let hq_psd = clamped * eig.eigenvectors.transpose();
+    };
     times_m_inv(&times_m_inv(&hq_psd).transpose())
 }
 
@@ -494,15 +507,9 @@ pub(crate) fn project_root(h: &Mat4) -> Mat4 {
         1.0,
     ];
     let hq = Mat4::from_fn(|i, j| h[(i, j)] * scale[i] * scale[j]);
-    let eig = nalgebra::SymmetricEigen::new(hq);
-    if eig.eigenvalues.iter().all(|&v| v >= 0.0) {
+    let Some(hq_psd) = psd_part(hq) else {
         return *h;
-    }
-    let mut clamped = eig.eigenvectors;
-    for (mut col, &v) in clamped.column_iter_mut().zip(eig.eigenvalues.iter()) {
-        col *= v.max(0.0);
-    }
-    let hq_psd = clamped * eig.eigenvectors.transpose();
+    };
     Mat4::from_fn(|i, j| hq_psd[(i, j)] / (scale[i] * scale[j]))
 }
 
@@ -536,15 +543,19 @@ mod tests {
         v * eig.eigenvectors.transpose()
     }
 
-    #[test]
-    fn reduced_projection_equals_projection_of_the_stencil_matrix() {
-        let mut seed = 12345u64;
-        let mut next = || {
+    /// A deterministic generator (a 64-bit LCG) of values in [-0.5, 0.5).
+    fn uniform(mut seed: u64) -> impl FnMut() -> f64 {
+        move || {
             seed = seed
                 .wrapping_mul(6364136223846793005)
                 .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        }
+    }
+
+    #[test]
+    fn reduced_projection_equals_projection_of_the_stencil_matrix() {
+        let mut next = uniform(12345);
         let a = stencil_map();
         for _ in 0..20 {
             let r = Mat8::from_fn(|_, _| next());
@@ -565,13 +576,7 @@ mod tests {
 
     #[test]
     fn reduced_root_projection_equals_projection_of_the_stencil_matrix() {
-        let mut seed = 999u64;
-        let mut next = || {
-            seed = seed
-                .wrapping_mul(6364136223846793005)
-                .wrapping_add(1442695040888963407);
-            (seed >> 11) as f64 / (1u64 << 53) as f64 - 0.5
-        };
+        let mut next = uniform(999);
         // (x0, θ0, x1) → (e, θ) with e = x1 - x0.
         let mut a = SMatrix::<f64, 4, 7>::zeros();
         for c in 0..3 {
