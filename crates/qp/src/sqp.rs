@@ -2,7 +2,7 @@
 //!
 //! # Problem
 //!
-//! The Newton backend's problem (`preload_sim::newton`): minimise the total energy
+//! The strand problem every backend shares (`preload_sim::strand`): minimise the total energy
 //! `E(q) = E_int(q) − Σ_i m_i a·x_i` in SI units with the origin on the clamp root, the model's
 //! clamped DOFs held at their rest values and the pinned vertices on their pins — now subject to
 //! `φ_c(x_i) ≥ 0` for every collider `c` and every vertex `i` that is not held. Held vertices

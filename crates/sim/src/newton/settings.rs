@@ -74,9 +74,9 @@ pub struct NewtonSettings {
     /// the projected one, which converges linearly where springs are compressed). Default true.
     pub exact_hessian_first: bool,
     /// Take line-search trial points along an arc-length preserving curve (edge lengths change
-    /// only to first order) instead of the straight line `q + α d`; used when no vertex but the
-    /// root is held (pins keep the straight line, since rebuilding the chain from the root would
-    /// move them). Default true: it cuts the iterations of a large-deflection settle from the
+    /// only to first order) instead of the straight line `q + α d`; used when the held vertices
+    /// are the root and a prefix of pins (the curve starts after them; other pins keep the
+    /// straight line, since rebuilding the chain would move them). Default true: it cuts the iterations of a large-deflection settle from the
     /// rest shape several-fold, because a straight step that rotates stiff edges stretches them.
     pub arc_length_steps: bool,
 }
