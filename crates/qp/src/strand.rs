@@ -63,9 +63,9 @@ impl<'a, M: RodModel> Deref for Strand<'a, M> {
 
 impl<'a, M: RodModel> Strand<'a, M> {
     /// The strand of `problem` (settings checked first) and its starting DOF vector
-    /// ([`StrandSystem::start`]: the rest
-    /// shape or `warm`, re-chained with the rest edge lengths when that lowers the energy
-    /// without going deeper into a collider, clamped, and placed on the pins).
+    /// ([`StrandSystem::start`]: the rest shape or `warm`, re-chained with the rest edge
+    /// lengths when that lowers the energy without going deeper into a collider, clamped, and
+    /// placed on the pins).
     pub(crate) fn new(
         model: &'a M,
         settings: &'a QpSettings,
