@@ -123,7 +123,14 @@ impl<M: RodModel> NewtonSettle<M> {
                         {
                             break SettleStatus::Unstable;
                         }
-                        match self.escape(st, &mut ws, &exact_band, &mut it, &mut report) {
+                        let escaped =
+                            match self.escape_direction(st, &mut ws, &exact_band, &mut report) {
+                                Ok(v) => {
+                                    self.escape_along(st, &exact_band, &mut it, &v, &mut report)
+                                }
+                                Err(outcome) => outcome,
+                            };
+                        match escaped {
                             Escape::Moved => {
                                 report.saddle_escapes += 1;
                                 iterations += 1;

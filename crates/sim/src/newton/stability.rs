@@ -30,6 +30,19 @@ pub(super) enum Escape {
     Failed,
 }
 
+/// The free-DOF vector `v_free` scattered into a full DOF vector `v`, and `vᵀ H v` with `H`
+/// the matrix in `band`.
+fn curvature(band: &Band, free: &[usize], v_free: &[f64]) -> (Vec<f64>, f64) {
+    let mut v = vec![0.0; band.dim()];
+    for (&d, x) in free.iter().zip(v_free) {
+        v[d] = *x;
+    }
+    let mut hv = vec![0.0; band.dim()];
+    band.mul_vec(&v, &mut hv);
+    let vhv: f64 = v.iter().zip(&hv).map(|(a, b)| a * b).sum();
+    (v, vhv)
+}
+
 impl<M: RodModel> NewtonSettle<M> {
     /// Whether the exact Hessian (in `band`, with factorisation result `exact`) has a negative
     /// eigenvalue.
@@ -66,22 +79,21 @@ impl<M: RodModel> NewtonSettle<M> {
         }
     }
 
-    /// Leave a saddle along a direction of negative curvature of the exact Hessian in `band`
-    /// (the LDLᵀ of `ws` holds a factorisation of it, possibly shifted, with a negative pivot).
-    pub(super) fn escape(
+    /// A direction of negative curvature of the exact Hessian in `band`, over the free DOFs
+    /// (the LDLᵀ of `ws` holds a factorisation of it, possibly shifted, with a negative pivot);
+    /// `Err` with the outcome when there is none ([`Escape::Stable`]) or none was found.
+    pub(super) fn escape_direction(
         &self,
         st: &Strand<'_, M>,
         ws: &mut LdltWorkspace,
         band: &Band,
-        it: &mut Iterate<M::Frames>,
         report: &mut StrandReport,
-    ) -> Escape {
+    ) -> Result<Vec<f64>, Escape> {
         let set = &self.settings;
         let pattern = st.pattern;
         let free = pattern.free_dofs();
         let nf = free.len();
-        let n_dofs = it.q.len();
-        let direction: Vec<f64> = if nf <= set.dense_eigen_limit {
+        let direction = if nf <= set.dense_eigen_limit {
             let mut m = nalgebra::DMatrix::<f64>::zeros(nf, nf);
             for (a, &da) in free.iter().enumerate() {
                 for (b, &db) in free.iter().enumerate() {
@@ -96,31 +108,23 @@ impl<M: RodModel> NewtonSettle<M> {
             );
             // Eigenvalues are accurate to about ε‖H‖: anything above that is not negative.
             if lambda.is_nan() || lambda >= -1e3 * f64::EPSILON * norm {
-                return Escape::Stable;
+                return Err(Escape::Stable);
             }
             eig.eigenvectors.column(k).iter().copied().collect()
         } else {
             // The factor in `ws` has a negative pivot (that is why we are here).
             let Ok(inertia) = ws.factor(pattern, set.pivot_tolerance) else {
-                return Escape::Failed;
+                return Err(Escape::Failed);
             };
             report.factorizations += 1;
             let Some(mut v) = ws.pivot_direction(pattern, inertia.min_index) else {
-                return Escape::Failed;
+                return Err(Escape::Failed);
             };
             // `L⁻ᵀ e_k` has negative curvature but may be far from the lowest mode; refine it
             // by inverse iteration with the shift 2 vᵀHv/vᵀv (below the curvature found, so the
             // iteration is drawn to the most negative eigenvalues).
-            let rayleigh = |v: &[f64]| {
-                let mut full = vec![0.0; n_dofs];
-                for (&d, x) in free.iter().zip(v) {
-                    full[d] = *x;
-                }
-                let mut hv = vec![0.0; n_dofs];
-                band.mul_vec(&full, &mut hv);
-                let vhv: f64 = full.iter().zip(&hv).map(|(a, b)| a * b).sum();
-                vhv / v.iter().map(|x| x * x).sum::<f64>()
-            };
+            let rayleigh =
+                |v: &[f64]| curvature(band, free, v).1 / v.iter().map(|x| x * x).sum::<f64>();
             let shift = 2.0 * rayleigh(&v);
             if shift < 0.0 {
                 ws.load(pattern, band, -shift);
@@ -145,13 +149,23 @@ impl<M: RodModel> NewtonSettle<M> {
             }
             v
         };
-        let mut v = vec![0.0; n_dofs];
-        for (&d, x) in free.iter().zip(&direction) {
-            v[d] = *x;
-        }
-        let mut hv = vec![0.0; n_dofs];
-        band.mul_vec(&v, &mut hv);
-        let curvature: f64 = v.iter().zip(&hv).map(|(a, b)| a * b).sum();
+        Ok(direction)
+    }
+
+    /// Leave a saddle along `direction` (over the free DOFs, of negative curvature for the
+    /// exact Hessian in `band`) with a line search on the energy.
+    pub(super) fn escape_along(
+        &self,
+        st: &Strand<'_, M>,
+        band: &Band,
+        it: &mut Iterate<M::Frames>,
+        direction: &[f64],
+        report: &mut StrandReport,
+    ) -> Escape {
+        let set = &self.settings;
+        let free = st.pattern.free_dofs();
+        let n_dofs = it.q.len();
+        let (mut v, curvature) = curvature(band, free, direction);
         if curvature.is_nan() || curvature >= 0.0 {
             return Escape::Failed;
         }
