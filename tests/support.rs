@@ -1,4 +1,5 @@
-//! Helpers shared by the cross-crate tests: single-strand fixtures with a chosen load parameter.
+//! Helpers shared by the cross-crate tests (and by `cargo xtask compare` and the baseline tests):
+//! single-strand fixtures with a chosen load parameter.
 
 use preload_groom::{GenerateParams, Groom, Style, generate};
 use preload_settle::Load;
@@ -17,14 +18,27 @@ pub fn single_strand(style: Style, points: usize, length: f64) -> Groom {
     groom
 }
 
-/// The gravity (m/s², along -Y) that gives a strand of `length` metres the self-weight load
-/// parameter `beta` = qL³/EI with `material`.
-pub fn gravity_for(material: &Material, length: f64, beta: f64) -> Load {
+/// The gravity magnitude (m/s²) that gives a strand of `length` metres of `material` (at its
+/// material radius) the self-weight load parameter `beta` = qL³/EI, `q` the weight per length.
+///
+/// The one place tests, benches and `cargo xtask compare` turn a load parameter into gravity, so
+/// that their cases mean the same β bit for bit.
+pub fn gravity_for_load_parameter(material: &Material, length: f64, beta: f64) -> f64 {
     let section = material.section(material.radius);
     let q = beta * section.bend / length.powi(3);
-    let g = q / section.mass_per_length;
+    q / section.mass_per_length
+}
+
+/// The load (gravity along -Y, full factor) that gives a strand of `length` metres the
+/// self-weight load parameter `beta` = qL³/EI with `material`
+/// (see [`gravity_for_load_parameter`]).
+pub fn gravity_for(material: &Material, length: f64, beta: f64) -> Load {
     Load {
-        gravity: [0.0, -g, 0.0],
+        gravity: [
+            0.0,
+            -gravity_for_load_parameter(material, length, beta),
+            0.0,
+        ],
         factor: 1.0,
     }
 }

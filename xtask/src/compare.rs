@@ -125,12 +125,6 @@ pub struct Row {
     pub wall_seconds: f64,
 }
 
-/// The gravity (along −up) giving a strand of `length` metres the load parameter `beta`.
-fn gravity_for(material: &Material, length: f64, beta: f64) -> f64 {
-    let s = material.section(material.radius);
-    beta * s.bend / length.powi(3) / s.mass_per_length
-}
-
 /// The small cases of `--quick` (and of the snapshot test): a cantilever at qL³/EI = 3 and a
 /// wavy 8-strand groom, in metres.
 pub fn quick_cases() -> Result<Vec<Case>> {
@@ -149,15 +143,11 @@ pub fn quick_cases() -> Result<Vec<Case>> {
         ..GenerateParams::for_style(Style::Wavy)
     })?;
     wavy.widths = None;
-    let g = gravity_for(&material, 0.05, 3.0);
     Ok(vec![
         Case {
             name: "cantilever-b3".into(),
             groom: cantilever,
-            load: Load {
-                gravity: [0.0, -g, 0.0],
-                factor: 1.0,
-            },
+            load: preload_tests::gravity_for(&material, 0.05, 3.0),
         },
         Case {
             name: "wavy-8".into(),

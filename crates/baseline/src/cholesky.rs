@@ -1,84 +1,29 @@
-//! A banded Cholesky factorisation `A = L Lᵀ` of the reduced (free-DOF) Hessian of one strand.
+//! The banded Cholesky of `preload-math` on a strand Hessian restricted to its free DOFs.
 //!
 //! Strand Hessians are banded in the models' DOF orderings (half-bandwidth 10 for DER, 11 for
 //! mass-spring), so the factorisation costs `O(n b²)` and a solve `O(n b)`: the adjoint solves
 //! one right-hand side per rest coordinate, and a dense factorisation would dominate its cost.
 
+use preload_math::band_cholesky::BandCholesky;
 use preload_sim::Band;
 
-/// The Cholesky factor of a symmetric positive definite band matrix restricted to a DOF subset.
-#[derive(Debug, Clone)]
-pub(crate) struct BandCholesky {
-    n: usize,
-    bandwidth: usize,
-    /// Row `i` holds `L[i][i - bandwidth ..= i]` at `i * (bandwidth + 1) ..`.
-    l: Vec<f64>,
-}
-
-impl BandCholesky {
-    /// Factor `band` restricted to the sorted DOFs `free` (the reduced matrix keeps the band:
-    /// removing rows and columns only brings entries closer to the diagonal). `None` when a pivot
-    /// is not positive (relative to the largest diagonal entry), i.e. the matrix is not positive
-    /// definite, or on non-finite values.
-    pub fn factor(band: &Band, free: &[usize]) -> Option<BandCholesky> {
-        let n = free.len();
-        let bw = band.bandwidth();
-        let w = bw + 1;
-        let mut l = vec![0.0; n * w];
-        let max_diag = free
-            .iter()
-            .map(|&d| band.get(d, d).abs())
-            .fold(0.0, f64::max);
-        let floor = 1e-14 * max_diag;
-        for i in 0..n {
-            let lo = i.saturating_sub(bw);
-            for j in lo..=i {
-                // Entries beyond the band of the full matrix are zero.
-                let mut s = if free[i] - free[j] <= bw {
-                    band.get(free[i], free[j])
-                } else {
-                    0.0
-                };
-                let klo = lo.max(j.saturating_sub(bw));
-                for k in klo..j {
-                    s -= l[i * w + k + bw - i] * l[j * w + k + bw - j];
-                }
-                if j == i {
-                    if !(s > floor && s.is_finite()) {
-                        return None;
-                    }
-                    l[i * w + bw] = s.sqrt();
-                } else {
-                    l[i * w + j + bw - i] = s / l[j * w + bw];
-                }
-            }
-        }
-        Some(BandCholesky {
-            n,
-            bandwidth: bw,
-            l,
-        })
-    }
-
-    /// Solve `A x = b` in place.
-    pub fn solve_in_place(&self, b: &mut [f64]) {
-        let (n, bw, w) = (self.n, self.bandwidth, self.bandwidth + 1);
-        debug_assert_eq!(b.len(), n);
-        for i in 0..n {
-            let lo = i.saturating_sub(bw);
-            let row = &self.l[i * w + lo + bw - i..i * w + bw];
-            let s: f64 = row.iter().zip(&b[lo..i]).map(|(l, x)| l * x).sum();
-            b[i] = (b[i] - s) / self.l[i * w + bw];
-        }
-        for i in (0..n).rev() {
-            let hi = (i + bw).min(n - 1);
-            let mut s = b[i];
-            for (k, x) in b.iter().enumerate().take(hi + 1).skip(i + 1) {
-                s -= self.l[k * w + i + bw - k] * x;
-            }
-            b[i] = s / self.l[i * w + bw];
-        }
-    }
+/// Factor `band` restricted to the sorted DOFs `free` (the reduced matrix keeps the band:
+/// removing rows and columns only brings entries closer to the diagonal). `None` when a pivot
+/// is not positive (relative to the largest diagonal entry), i.e. the matrix is not positive
+/// definite, or on non-finite values.
+pub(crate) fn factor_free(band: &Band, free: &[usize]) -> Option<BandCholesky> {
+    let max_diag = free
+        .iter()
+        .map(|&d| band.get(d, d).abs())
+        .fold(0.0, f64::max);
+    let floor = 1e-14 * max_diag;
+    // `Band::get` is zero beyond the band of the full matrix.
+    BandCholesky::factor(
+        free.len(),
+        band.bandwidth(),
+        |i, j| band.get(free[i], free[j]),
+        |_| floor,
+    )
 }
 
 #[cfg(test)]
@@ -99,7 +44,7 @@ mod tests {
             }
         }
         let free: Vec<usize> = (0..n).filter(|i| i % 5 != 0).collect();
-        let f = BandCholesky::factor(&band, &free).unwrap();
+        let f = factor_free(&band, &free).unwrap();
         let x: Vec<f64> = (0..free.len()).map(|i| (i as f64).sin()).collect();
         let mut b = vec![0.0; free.len()];
         for (a, &da) in free.iter().enumerate() {
@@ -120,6 +65,6 @@ mod tests {
         band.add(1, 1, 1.0);
         band.add(2, 2, 1.0);
         band.add(0, 1, 2.0);
-        assert!(BandCholesky::factor(&band, &[0, 1, 2]).is_none());
+        assert!(factor_free(&band, &[0, 1, 2]).is_none());
     }
 }

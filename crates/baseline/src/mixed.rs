@@ -13,7 +13,7 @@
 use nalgebra::DMatrix;
 use preload_sim::{Band, ClampSi, Der, MassSpring, ModelError, RodModel};
 
-use crate::cholesky::BandCholesky;
+use crate::cholesky::factor_free;
 
 /// A rod model with the mixed derivatives the adjoint needs.
 pub trait MixedDerivatives: RodModel {
@@ -68,13 +68,7 @@ impl MixedDerivatives for MassSpring {
     ) -> Result<(DMatrix<f64>, DMatrix<f64>), ModelError> {
         let n = rest_positions.len();
         let dofs = q.len();
-        let total: f64 = rest_positions
-            .windows(2)
-            .map(|w| {
-                let d = [w[1][0] - w[0][0], w[1][1] - w[0][1], w[1][2] - w[0][2]];
-                (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-            })
-            .sum();
+        let total = preload_groom::polyline_length(rest_positions);
         let h = fd_step * total / (n - 1) as f64;
         let mut m = DMatrix::<f64>::zeros(dofs, 3 * n);
         let mut mass = DMatrix::<f64>::zeros(n, 3 * n);
@@ -170,13 +164,13 @@ pub(crate) fn balance_internal<M: RodModel>(
         band.clear();
         model.hessian(rest, frames, q, false, &mut band);
         *factorizations += 1;
-        let chol = match BandCholesky::factor(&band, &internal) {
+        let chol = match factor_free(&band, &internal) {
             Some(c) => c,
             None => {
                 band.clear();
                 model.hessian(rest, frames, q, true, &mut band);
                 *factorizations += 1;
-                match BandCholesky::factor(&band, &internal) {
+                match factor_free(&band, &internal) {
                     Some(c) => c,
                     None => return,
                 }
@@ -246,14 +240,8 @@ pub fn settle_jacobian<M: MixedDerivatives>(
     let frames = model.initial_frames(&rest, &q);
     let masses = model.vertex_masses(&rest);
     let g = acceleration;
-    let g_norm = (g[0] * g[0] + g[1] * g[1] + g[2] * g[2]).sqrt();
-    let length: f64 = rest_positions
-        .windows(2)
-        .map(|w| {
-            let d = [w[1][0] - w[0][0], w[1][1] - w[0][1], w[1][2] - w[0][2]];
-            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-        })
-        .sum();
+    let g_norm = preload_math::vec3::norm(g);
+    let length = preload_groom::polyline_length(rest_positions);
     let weight = masses.iter().sum::<f64>()
         * if g_norm > 0.0 {
             g_norm
@@ -275,7 +263,7 @@ pub fn settle_jacobian<M: MixedDerivatives>(
     let mut band = Band::zeros(q.len(), model.bandwidth());
     model.hessian(&rest, &frames, &q, false, &mut band);
     factorizations += 1;
-    let chol = BandCholesky::factor(&band, &free).ok_or(JacobianError::Indefinite)?;
+    let chol = factor_free(&band, &free).ok_or(JacobianError::Indefinite)?;
     let (mut mixed, mass_jacobian) =
         model.mixed_derivatives(rest_positions, clamp, radii, &rest, &frames, &q, fd_step)?;
     // The load's part: f_i = m_i(X) a.

@@ -120,10 +120,7 @@ pub(crate) fn goal_strands(goal: &Groom, load: &Load) -> Result<Vec<GoalStrand>,
 pub(crate) fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
     a.iter()
         .zip(b)
-        .map(|(p, q)| {
-            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-        })
+        .map(|(p, q)| preload_math::vec3::distance(*p, *q))
         .fold(0.0, |m: f64, d| {
             if d.is_nan() || m.is_nan() {
                 f64::NAN

@@ -8,6 +8,7 @@ use preload_baseline::{BaselineOutcome, InverseSettings, StrandStrains, inverse_
 use preload_groom::Groom;
 use preload_settle::{Load, Pins, Settle};
 use preload_sim::{Material, ModelKind, NewtonSettings, settle_backend};
+use preload_tests::gravity_for;
 use support::*;
 
 const LENGTH: f64 = 0.05;

@@ -16,10 +16,9 @@ use support::*;
 /// A tilted clamp (a rest bend at the root) for the curly test shape.
 fn tilted_clamp(points: &[[f64; 3]]) -> ClampSi {
     let t = [0.9f64, 0.3, -0.3];
-    let n = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
     ClampSi {
         root: points[0],
-        tangent: [t[0] / n, t[1] / n, t[2] / n],
+        tangent: preload_math::vec3::div(t, preload_math::vec3::norm(t)),
     }
 }
 

@@ -30,6 +30,8 @@ use std::str::FromStr;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+use preload_math::vec3::{axpy, cross, div, norm, scale};
+
 use crate::error::{GroomError, Result};
 use crate::model::Groom;
 
@@ -259,23 +261,6 @@ fn helix_step(r: f64, pitch: f64, h: f64) -> f64 {
     0.5 * (lo + hi)
 }
 
-fn add(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] + s * b[0], a[1] + s * b[1], a[2] + s * b[2]]
-}
-
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
-fn normalized(a: [f64; 3]) -> [f64; 3] {
-    let n = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt();
-    [a[0] / n, a[1] / n, a[2] / n]
-}
-
 /// Generate a groom (see the module documentation). Deterministic: the same parameters give
 /// the same groom, bit for bit.
 pub fn generate(params: &GenerateParams) -> Result<Groom> {
@@ -309,12 +294,13 @@ pub fn generate(params: &GenerateParams) -> Result<Groom> {
                 } else {
                     [0.0, 0.0, 1.0]
                 };
-                let e1 = normalized(cross(n, reference));
+                let normal = cross(n, reference);
+                let e1 = div(normal, norm(normal));
                 let e2 = cross(n, e1);
                 let psi = 2.0 * PI * w;
-                let b = add(e1.map(|x| x * psi.cos()), e2, psi.sin());
+                let b = axpy(scale(e1, psi.cos()), psi.sin(), e2);
                 let c = cross(n, b);
-                let root = n.map(|x| x * p.scalp_radius);
+                let root = scale(n, p.scalp_radius);
                 match helix_dt {
                     None => {
                         let mut q = root;
@@ -325,8 +311,8 @@ pub fn generate(params: &GenerateParams) -> Result<Groom> {
                             } else {
                                 0.0
                             };
-                            let dir = add(n.map(|x| x * alpha.cos()), b, alpha.sin());
-                            q = add(q, dir, h);
+                            let dir = axpy(scale(n, alpha.cos()), alpha.sin(), b);
+                            q = axpy(q, h, dir);
                             points.push(q);
                         }
                     }
@@ -334,14 +320,14 @@ pub fn generate(params: &GenerateParams) -> Result<Groom> {
                         let k = p.curl_pitch / (2.0 * PI);
                         for i in 0..p.points {
                             let t = i as f64 * dt;
-                            let q = add(
-                                add(
-                                    add(root, b, p.curl_radius * t.sin()),
-                                    c,
+                            let q = axpy(
+                                axpy(
+                                    axpy(root, p.curl_radius * t.sin(), b),
                                     p.curl_radius * (1.0 - t.cos()),
+                                    c,
                                 ),
-                                n,
                                 k * t,
+                                n,
                             );
                             points.push(q);
                         }

@@ -125,9 +125,6 @@ impl Groom {
 pub fn polyline_length(points: &[[f64; 3]]) -> f64 {
     points
         .windows(2)
-        .map(|w| {
-            let d = [w[1][0] - w[0][0], w[1][1] - w[0][1], w[1][2] - w[0][2]];
-            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-        })
+        .map(|w| preload_math::vec3::distance(w[1], w[0]))
         .sum()
 }

@@ -58,11 +58,6 @@ impl std::fmt::Display for Degeneracy {
     }
 }
 
-fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-}
-
 /// Whether the segment from `a` to `b` has zero length up to rounding of the coordinates.
 pub(crate) fn is_zero_length(a: &[f64; 3], b: &[f64; 3]) -> bool {
     let scale = a
@@ -70,7 +65,8 @@ pub(crate) fn is_zero_length(a: &[f64; 3], b: &[f64; 3]) -> bool {
         .chain(b.iter())
         .fold(0.0_f64, |m, x| m.max(x.abs()));
     // Non-finite points are not "coincident": validation reports them as non-finite.
-    scale.is_finite() && distance(a, b) <= COINCIDENT_EPSILONS * f64::EPSILON * scale
+    scale.is_finite()
+        && preload_math::vec3::distance(*b, *a) <= COINCIDENT_EPSILONS * f64::EPSILON * scale
 }
 
 fn is_finite3(p: &[f64; 3]) -> bool {

@@ -5,29 +5,13 @@ mod common;
 use std::f64::consts::PI;
 
 use preload_groom::{GenerateParams, Groom, Style, generate, json, polyline_length};
+use preload_math::vec3::{cross, dot, norm, sub};
 
 fn params(style: Style) -> GenerateParams {
     GenerateParams {
         strands: if style.on_scalp() { 20 } else { 1 },
         ..GenerateParams::for_style(style)
     }
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn norm(a: [f64; 3]) -> f64 {
-    dot(a, a).sqrt()
-}
-fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
 }
 
 #[test]

@@ -73,8 +73,8 @@ impl BandCholesky {
         for i in (0..n).rev() {
             let hi = (i + bw).min(n - 1);
             let mut s = b[i];
-            for k in i + 1..=hi {
-                s -= self.l[k * w + (k - i)] * b[k];
+            for (k, x) in b.iter().enumerate().take(hi + 1).skip(i + 1) {
+                s -= self.l[k * w + (k - i)] * x;
             }
             b[i] = s / self.l[i * w];
         }
@@ -140,8 +140,7 @@ mod tests {
 
     #[test]
     fn a_diagonal_matrix_solves_by_division() {
-        let f = BandCholesky::factor(3, 1, |i, j| if i == j { 4.0 } else { 0.0 }, |_| 0.0)
-            .unwrap();
+        let f = BandCholesky::factor(3, 1, |i, j| if i == j { 4.0 } else { 0.0 }, |_| 0.0).unwrap();
         let mut b = [2.0, -4.0, 8.0];
         f.solve_in_place(&mut b);
         assert_eq!(b, [0.5, -1.0, 2.0]);

@@ -38,7 +38,7 @@
 //! collapsed rest edge gets stretch 1; the stretch is clamped below at [`MIN_STRETCH`] so that
 //! `F⁻¹` stays finite.
 
-use crate::math::{Vec3, add, axpy, cross, dot, normalized, scale, sub};
+use preload_math::vec3::{Vec3, add, axpy, cross, dot, normalized, scale, sub};
 
 /// A 3×3 matrix, row-major: `m[row][column]`.
 pub type Mat3 = [[f64; 3]; 3];
@@ -214,8 +214,8 @@ impl StrandDeformation {
         let frames = bishop_frames(deformed, root_tangent)?;
         let edges = (0..rest.len() - 1)
             .map(|e| {
-                let rest_length = crate::math::distance(rest[e + 1], rest[e]);
-                let length = crate::math::distance(deformed[e + 1], deformed[e]);
+                let rest_length = preload_math::vec3::distance(rest[e + 1], rest[e]);
+                let length = preload_math::vec3::distance(deformed[e + 1], deformed[e]);
                 let stretch = if rest_length > 0.0 && rest_length.is_finite() && length.is_finite()
                 {
                     (length / rest_length).max(MIN_STRETCH)

@@ -65,17 +65,53 @@
 //!
 //! # Example
 //!
-//! ```ignore
+//! Any [`Settle`] backend will do; here a mock one under which every free vertex sags by 1 mm
+//! per m/s² of load (the real rod models live in `preload-sim`, which this crate cannot see).
+//!
+//! ```
+//! # use preload_groom::{GenerateParams, Style, generate};
+//! # use preload_optimizer::{PreloadSettings, preload, verify};
+//! # use preload_settle::{
+//! #     Load, Settle, SettleError, SettleStatus, StrandProblem, StrandReport, StrandSettled,
+//! #     StrandState,
+//! # };
+//! # struct Sag;
+//! # impl Settle for Sag {
+//! #     fn name(&self) -> String {
+//! #         "mock/sag".into()
+//! #     }
+//! #     fn settle_strand(
+//! #         &self,
+//! #         problem: &StrandProblem<'_>,
+//! #         _warm: Option<&StrandState>,
+//! #     ) -> Result<StrandSettled, SettleError> {
+//! #         let a = problem.load.acceleration();
+//! #         let mut positions: Vec<[f64; 3]> = problem.rest.iter()
+//! #             .map(|x| [x[0] + 1e-3 * a[0], x[1] + 1e-3 * a[1], x[2] + 1e-3 * a[2]])
+//! #             .collect();
+//! #         positions[0] = problem.clamp.root;
+//! #         for pin in problem.pins {
+//! #             positions[pin.vertex] = pin.position;
+//! #         }
+//! #         let state = StrandState { positions, internal: Vec::new() };
+//! #         let report = StrandReport { status: SettleStatus::Converged, ..Default::default() };
+//! #         Ok(StrandSettled { state, report })
+//! #     }
+//! # }
+//! # fn main() -> Result<(), Box<dyn std::error::Error>> {
+//! let goal = generate(&GenerateParams::for_style(Style::Cantilever))?;
+//! let backend = Sag;
 //! let load = Load::gravity_down(goal.up_axis.vector(), 9.81);
 //! let result = preload(&goal, &backend, load, &PreloadSettings::fast(), None, &|_| {})?;
 //! let check = verify(&result.to_groom(&goal), &backend, load, 1e-5)?;
 //! assert!(check.passed);
+//! # Ok(())
+//! # }
 //! ```
 
 pub mod deformation;
 mod error;
 mod input;
-mod math;
 mod report;
 mod run;
 mod settings;
@@ -331,7 +367,7 @@ pub fn verify_from(
         let length = preload_groom::polyline_length(goal);
         let mut worst: f64 = 0.0;
         for (a, b) in goal.iter().zip(x) {
-            let d = math::distance(*a, *b);
+            let d = preload_math::vec3::distance(*a, *b);
             worst = if d.is_nan() || worst.is_nan() {
                 f64::NAN
             } else {

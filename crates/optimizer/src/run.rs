@@ -6,12 +6,12 @@
 //! the artist-map test `t > last_free` is then exact and agrees with the paper's `m < i / n`.
 
 use crate::deformation::StrandDeformation;
-use crate::math::{Vec3, add, distance, is_finite, scale, sub};
 use crate::report::{
     FailureReason, InnerFailureCounts, PinKind, SettleFailureCounts, StrandOutcome,
     StrandPreloadReport,
 };
 use crate::{PreloadError, PreloadSettings};
+use preload_math::vec3::{Vec3, add, distance, is_finite, scale, sub};
 use preload_settle::{
     Clamp, Load, Pin, Settle, SettleStatus, StrandProblem, StrandSettled, StrandState,
 };

@@ -1,15 +1,12 @@
-//! A banded Cholesky factorisation: definiteness tests and exact solves on the free DOFs.
+//! The banded Cholesky of `preload-math` with the QP's pivot rule: definiteness tests and exact
+//! solves on the free DOFs.
 
+use preload_math::band_cholesky::BandCholesky;
 use preload_sim::Band;
 
 /// The Cholesky factor `L` of a symmetric positive definite band matrix, `A = L Lᵀ`, of
 /// half-bandwidth `bw`, over compressed indices `0..n`.
-pub(crate) struct BandFactor {
-    n: usize,
-    bw: usize,
-    /// `l[i * (bw + 1) + (i - k)] = L(i, k)` for `i - bw <= k <= i`.
-    l: Vec<f64>,
-}
+pub(crate) struct BandFactor(BandCholesky);
 
 impl BandFactor {
     /// Factor the matrix whose entry `(i, j)`, `i >= j`, `i - j <= bw`, is `entry(i, j)`.
@@ -22,28 +19,8 @@ impl BandFactor {
         entry: impl Fn(usize, usize) -> f64,
         pivot_tolerance: f64,
     ) -> Option<BandFactor> {
-        let width = bw + 1;
-        let mut l = vec![0.0; n * width];
-        for j in 0..n {
-            let lo_j = j.saturating_sub(bw);
-            for i in j..(j + width).min(n) {
-                let mut sum = entry(i, j);
-                let lo = lo_j.max(i.saturating_sub(bw));
-                for k in lo..j {
-                    sum -= l[i * width + (i - k)] * l[j * width + (j - k)];
-                }
-                if i == j {
-                    let diagonal = entry(j, j).abs();
-                    if !(sum > pivot_tolerance * diagonal) || !sum.is_finite() {
-                        return None;
-                    }
-                    l[j * width] = sum.sqrt();
-                } else {
-                    l[i * width + (i - j)] = sum / l[j * width];
-                }
-            }
-        }
-        Some(BandFactor { n, bw, l })
+        let min_pivot = |k| pivot_tolerance * entry(k, k).abs();
+        BandCholesky::factor(n, bw, &entry, min_pivot).map(BandFactor)
     }
 
     /// The factor of `band` restricted to the rows and columns `free` (sorted), plus
@@ -65,23 +42,9 @@ impl BandFactor {
 
     /// Solve `A x = b` in place.
     pub(crate) fn solve_in_place(&self, x: &mut [f64]) {
-        let width = self.bw + 1;
-        debug_assert_eq!(x.len(), self.n);
-        for i in 0..self.n {
-            let lo = i.saturating_sub(self.bw);
-            let s: f64 = (lo..i).map(|k| self.l[i * width + (i - k)] * x[k]).sum();
-            x[i] = (x[i] - s) / self.l[i * width];
-        }
-        for i in (0..self.n).rev() {
-            let hi = (i + width).min(self.n);
-            let s: f64 = (i + 1..hi)
-                .map(|k| self.l[k * width + (k - i)] * x[k])
-                .sum();
-            x[i] = (x[i] - s) / self.l[i * width];
-        }
+        self.0.solve_in_place(x);
     }
 }
-
 /// Whether `band` restricted to `free` is positive definite (see [`BandFactor::new`]).
 #[cfg(test)]
 pub(crate) fn is_positive_definite(band: &Band, free: &[usize], pivot_tolerance: f64) -> bool {

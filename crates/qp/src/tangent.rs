@@ -9,6 +9,7 @@
 //! the Newton backend's direct solve, which an interior-point method does not reach on a
 //! stiff rod. The multipliers then follow from the normal part of the stationarity condition.
 
+use preload_math::vec3::dot;
 use preload_sim::Band;
 
 use crate::band_cholesky::BandFactor;
@@ -52,10 +53,6 @@ pub(crate) struct Polished {
     pub dq: Vec<f64>,
     /// One multiplier per active row, N (positive pushes outward).
     pub multipliers: Vec<f64>,
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 impl TangentSpace {

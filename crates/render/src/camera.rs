@@ -8,37 +8,11 @@ use crate::figure::{ColliderShape, Figure, View};
 /// Vertical field of view of [`View::Persp`], in degrees.
 pub const PERSP_FIELD_OF_VIEW_DEG: f64 = 30.0;
 
-pub(crate) fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
+pub(crate) use preload_math::vec3::{axpy, cross, dot, scale, sub};
 
-pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-pub(crate) fn add_scaled(a: [f64; 3], b: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] + b[0] * s, a[1] + b[1] * s, a[2] + b[2] * s]
-}
-
-pub(crate) fn scale(a: [f64; 3], s: f64) -> [f64; 3] {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-
-pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [
-        a[1] * b[2] - a[2] * b[1],
-        a[2] * b[0] - a[0] * b[2],
-        a[0] * b[1] - a[1] * b[0],
-    ]
-}
-
+/// `a / |a|`, or `a` itself when it has no direction (zero, or a non-finite length).
 pub(crate) fn normalise(a: [f64; 3]) -> [f64; 3] {
-    let length = dot(a, a).sqrt();
-    if length > 0.0 {
-        scale(a, 1.0 / length)
-    } else {
-        a
-    }
+    preload_math::vec3::normalized(a).unwrap_or(a)
 }
 
 /// An axis-aligned box, in the grooms' coordinates; empty until a point is included.
@@ -80,8 +54,8 @@ impl Bounds3 {
 
     /// Grows the box to contain the ball of `radius` around `p`.
     pub fn include_ball(&mut self, p: [f64; 3], radius: f64) {
-        self.include(add_scaled(p, [1.0; 3], -radius));
-        self.include(add_scaled(p, [1.0; 3], radius));
+        self.include(axpy(p, -radius, [1.0; 3]));
+        self.include(axpy(p, radius, [1.0; 3]));
     }
 
     /// The centre (meaningless when empty).
@@ -91,8 +65,7 @@ impl Bounds3 {
 
     /// Half the diagonal: the radius of the smallest ball about the centre holding the box.
     pub fn radius(&self) -> f64 {
-        let d = sub(self.max, self.min);
-        0.5 * dot(d, d).sqrt()
+        0.5 * preload_math::vec3::distance(self.max, self.min)
     }
 
     /// The eight corners.
@@ -214,13 +187,13 @@ impl Camera {
             View::Side => (scale(f, -1.0), u, r, None, 1.0),
             View::Top => (r, scale(f, -1.0), u, None, 1.0),
             View::Persp => {
-                let toward = normalise(add_scaled(add_scaled(f, r, 0.7), u, 0.45));
+                let toward = normalise(axpy(axpy(f, 0.7, r), 0.45, u));
                 let look = scale(toward, -1.0);
                 let right = normalise(cross(look, u));
                 let up = cross(right, look);
                 // Far enough that the bounding ball fits inside the viewing cone.
                 let distance = scene_radius / half_fov.sin();
-                let eye = add_scaled(scene_center, toward, distance);
+                let eye = axpy(scene_center, distance, toward);
                 (right, up, toward, Some(eye), 1.0 / half_fov.tan())
             }
         };

@@ -7,7 +7,7 @@ use tiny_skia::{
     Stroke, Transform,
 };
 
-use crate::camera::{Camera, Projected, add_scaled, cross, dot, normalise, sub};
+use crate::camera::{Camera, Projected, axpy, cross, dot, normalise, sub};
 use crate::colormap::{
     BACKGROUND_RGB, COLLIDER_OPACITY, COLLIDER_RGB, NEUTRAL_RGB, PINNED_RGB, SEPARATOR_RGB,
     STRAND_RGB, TEXT_RGB, residual_colour,
@@ -234,7 +234,7 @@ fn draw_collider(layer: &mut Pixmap, collider: &ColliderShape, camera: &Camera) 
 fn draw_plane(layer: &mut Pixmap, point: [f64; 3], normal: [f64; 3], camera: &Camera) {
     let n = normalise(normal);
     let centre = camera.scene_center();
-    let foot = add_scaled(centre, n, -dot(sub(centre, point), n));
+    let foot = axpy(centre, -dot(sub(centre, point), n), n);
     // Any vector not parallel to n gives a tangent basis.
     let helper = if n[0].abs() < 0.9 {
         [1.0, 0.0, 0.0]
@@ -245,7 +245,7 @@ fn draw_plane(layer: &mut Pixmap, point: [f64; 3], normal: [f64; 3], camera: &Ca
     let t2 = cross(n, t1);
     let half = 1.2 * camera.scene_radius();
     let corners = [(1.0, 1.0), (-1.0, 1.0), (-1.0, -1.0), (1.0, -1.0)]
-        .map(|(a, b)| camera.project(add_scaled(add_scaled(foot, t1, a * half), t2, b * half)));
+        .map(|(a, b)| camera.project(axpy(axpy(foot, a * half, t1), b * half, t2)));
     let mut builder = PathBuilder::new();
     for (i, corner) in corners.iter().enumerate() {
         let Some(c) = corner else { return };

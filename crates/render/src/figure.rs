@@ -466,7 +466,7 @@ fn validate_collider(index: usize, collider: &ColliderShape) -> Result<()> {
                     "plane point {point:?} or normal {normal:?} is not finite"
                 )));
             }
-            let length = crate::camera::dot(*normal, *normal).sqrt();
+            let length = preload_math::vec3::norm(*normal);
             if !(length > 0.0 && length.is_finite()) {
                 return Err(err("plane normal has zero length".to_string()));
             }

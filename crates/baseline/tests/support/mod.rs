@@ -3,7 +3,7 @@
 #![allow(dead_code)]
 
 use preload_groom::{GenerateParams, Groom, Style, generate};
-use preload_settle::Load;
+use preload_math::vec3::{div, norm, sub};
 use preload_sim::{ClampSi, Material};
 
 /// SplitMix64: a tiny deterministic generator.
@@ -56,15 +56,10 @@ pub fn curly(n: usize, seg: f64) -> Vec<[f64; 3]> {
 
 /// The clamp of a polyline: first point, first segment direction.
 pub fn clamp_of(points: &[[f64; 3]]) -> ClampSi {
-    let d = [
-        points[1][0] - points[0][0],
-        points[1][1] - points[0][1],
-        points[1][2] - points[0][2],
-    ];
-    let n = (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt();
+    let d = sub(points[1], points[0]);
     ClampSi {
         root: points[0],
-        tangent: [d[0] / n, d[1] / n, d[2] / n],
+        tangent: div(d, norm(d)),
     }
 }
 
@@ -106,17 +101,6 @@ pub fn curly_groom(strands: usize, points: usize, length: f64, seed: u64) -> Gro
     .expect("valid generator parameters");
     g.widths = None;
     g
-}
-
-/// Gravity along -Y giving a strand of `length` m of `material` the load parameter
-/// `beta` = qL³/EI (as `tests/support.rs` of the workspace does).
-pub fn gravity_for(material: &Material, length: f64, beta: f64) -> Load {
-    let section = material.section(material.radius);
-    let q = beta * section.bend / length.powi(3);
-    Load {
-        gravity: [0.0, -q / section.mass_per_length, 0.0],
-        factor: 1.0,
-    }
 }
 
 /// Largest |a - b| over max |b|.

@@ -12,23 +12,9 @@ use preload_settle::{
 };
 use std::sync::atomic::{AtomicU64, Ordering};
 
-pub type V3 = [f64; 3];
-
-pub fn sub(a: V3, b: V3) -> V3 {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-pub fn add(a: V3, b: V3) -> V3 {
-    [a[0] + b[0], a[1] + b[1], a[2] + b[2]]
-}
-pub fn scale(a: V3, s: f64) -> V3 {
-    [a[0] * s, a[1] * s, a[2] * s]
-}
-pub fn norm(a: V3) -> f64 {
-    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
-}
-pub fn dist(a: V3, b: V3) -> f64 {
-    norm(sub(a, b))
-}
+// Not every test binary that includes this module uses every helper.
+#[allow(unused_imports)]
+pub use preload_math::vec3::{Vec3 as V3, add, distance as dist, norm, scale, sub};
 
 /// Rotation about +z by `angle`.
 pub fn rot_z(v: V3, angle: f64) -> V3 {
