@@ -5,9 +5,9 @@
 
 mod common;
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use preload_groom::{Format, GroomError, ReadOptions, read, read_bytes};
+use preload_groom::{Format, Groom, GroomError, ReadOptions, read, read_bytes};
 
 /// The error a corpus file must give.
 #[derive(Debug, Clone, Copy)]
@@ -324,23 +324,126 @@ fn every_corpus_file_gives_its_error_naming_the_file() {
     }
 }
 
+/// Read `bytes` as `format` from the file `case.<ext>` in `dir` (overwritten each call), so
+/// that an error must name it.
+fn read_as(dir: &Path, format: Format, bytes: &[u8]) -> (PathBuf, Result<Groom, GroomError>) {
+    let path = dir.join(format!("case.{}", format.extension()));
+    std::fs::write(&path, bytes).unwrap();
+    let result = read(&path);
+    (path, result)
+}
+
+/// A bad-input error (malformed or invalid, never I/O or format) whose message names `path`.
+fn assert_clean_error(path: &Path, result: Result<Groom, GroomError>, case: &str) -> GroomError {
+    let err = result.expect_err(case);
+    let text = err.to_string();
+    assert!(
+        matches!(
+            err,
+            GroomError::Malformed { .. } | GroomError::Invalid { .. }
+        ),
+        "{case}: {err:?}"
+    );
+    assert!(
+        text.starts_with(&path.display().to_string()),
+        "{case}: the error does not name the file: {text}"
+    );
+    err
+}
+
+/// The outcome a damaged input must have.
+#[derive(Debug, Clone, Copy)]
+enum Outcome {
+    /// Read as the undamaged groom, exactly.
+    Same,
+    /// Read with the undamaged groom's curves and points (other data may change).
+    SamePoints,
+    /// An error of this kind (naming the file) whose message contains the text.
+    Fails(Expect),
+}
+
+/// Check `result` against `outcome`, with `valid` the undamaged groom.
+fn check_outcome(
+    path: &Path,
+    result: Result<Groom, GroomError>,
+    outcome: Outcome,
+    valid: &Groom,
+    case: &str,
+) {
+    match outcome {
+        Outcome::Same => assert_eq!(&result.expect(case), valid, "{case}"),
+        Outcome::SamePoints => {
+            let groom = result.expect(case);
+            assert_eq!(
+                (&groom.curve_vertex_counts, &groom.points),
+                (&valid.curve_vertex_counts, &valid.points),
+                "{case}"
+            );
+        }
+        Outcome::Fails(expect) => {
+            let err = assert_clean_error(path, result, case);
+            let (GroomError::Malformed { message, .. } | GroomError::Invalid { message, .. }) =
+                &err
+            else {
+                unreachable!("assert_clean_error admits these two only")
+            };
+            let fragment = match expect {
+                Expect::Malformed(f) => {
+                    assert!(matches!(err, GroomError::Malformed { .. }), "{case}: {err}");
+                    f
+                }
+                Expect::Invalid(strand, vertex, f) => {
+                    let GroomError::Invalid {
+                        strand: s,
+                        vertex: v,
+                        ..
+                    } = &err
+                    else {
+                        panic!("{case}: expected an invalid groom, got {err}")
+                    };
+                    assert_eq!((*s, *v), (strand, vertex), "{case}: {err}");
+                    f
+                }
+            };
+            assert!(
+                message.contains(fragment),
+                "{case}: '{fragment}' not in: {err}"
+            );
+        }
+    }
+}
+
 #[test]
 fn every_reader_survives_every_corpus_file() {
-    // Read each file as every format: errors or (rarely) grooms, never a panic.
+    // Read each file as every format: a clean error naming the file, except the two files whose
+    // bytes are a valid groom of another format.
+    let dir = tempfile::tempdir().unwrap();
+    let options = ReadOptions::default();
+    let valid_hair = read_bytes(Format::Hair, &valid_hair(), &options).unwrap().0;
+    let valid_tfx = read_bytes(Format::Tfx, &valid_tfx(), &options).unwrap().0;
     for (name, bytes, _) in corpus() {
         for format in Format::ALL {
-            let _ = read_bytes(format, &bytes, &ReadOptions::default());
-            let _ = name;
+            let case = format!("{name} read as {format}");
+            let (path, result) = read_as(dir.path(), format, &bytes);
+            match (name, format) {
+                ("hair_renamed.tfx", Format::Hair) => assert_eq!(result.unwrap(), valid_hair),
+                ("binary.obj", Format::Tfx) => assert_eq!(result.unwrap(), valid_tfx),
+                _ => {
+                    assert_clean_error(&path, result, &case);
+                }
+            }
         }
     }
 }
 
 #[test]
 fn every_truncation_of_a_valid_file_fails_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
     let options = ReadOptions::default();
     for (format, bytes) in [(Format::Hair, valid_hair()), (Format::Tfx, valid_tfx())] {
         for len in 0..bytes.len() {
-            let e = read_bytes(format, &bytes[..len], &options).unwrap_err();
+            let (path, result) = read_as(dir.path(), format, &bytes[..len]);
+            let e = assert_clean_error(&path, result, &format!("{format} cut at {len}"));
             assert!(
                 matches!(e, GroomError::Malformed { .. }),
                 "{format} cut at {len}: {e}"
@@ -352,25 +455,94 @@ fn every_truncation_of_a_valid_file_fails_cleanly() {
         (Format::Json, VALID_JSON),
         (Format::Obj, VALID_OBJ),
     ] {
+        let valid = read_bytes(format, text.as_bytes(), &options).unwrap().0;
+        let first_strand = (vec![3], valid.strand_points(0).to_vec());
+        // A cut that drops only the final newline is still the whole groom; an OBJ cut right
+        // after the first polyline (with or without its newline) is a valid one-strand groom.
+        // Every other cut fails.
+        let first_line_end = VALID_OBJ.find("l 1 2 3").unwrap() + "l 1 2 3".len();
         for len in (0..text.len()).filter(|&l| text.is_char_boundary(l)) {
-            // A text cut after a complete statement may still be a valid groom.
-            let _ = read_bytes(format, &text.as_bytes()[..len], &options);
+            let case = format!("{format} cut at {len} of {}", text.len());
+            let (path, result) = read_as(dir.path(), format, &text.as_bytes()[..len]);
+            if len == text.len() - 1 {
+                assert_eq!(result.expect(&case), valid, "{case}");
+            } else if format == Format::Obj && (len == first_line_end || len == first_line_end + 1)
+            {
+                let groom = result.expect(&case);
+                assert_eq!(
+                    (groom.curve_vertex_counts, groom.points),
+                    first_strand,
+                    "{case}"
+                );
+            } else {
+                assert_clean_error(&path, result, &case);
+            }
         }
+    }
+}
+
+/// What a `.hair` file must give with header byte `i` set to `value` (a changed byte).
+fn hair_header_outcome(i: usize, value: u8) -> Outcome {
+    use Expect::*;
+    use Outcome::*;
+    match i {
+        0..4 => Fails(Malformed("bad magic")),
+        4 if value == 0 => Fails(Malformed("segments add up to 0 points")),
+        4..8 => Fails(Malformed("truncated: the segments array")),
+        8..12 => Fails(Malformed("the header says")),
+        12 if value == 0 => Fails(Malformed("no points array")),
+        // More arrays flagged than the file holds.
+        12 => Fails(Malformed("truncated: the thickness array")),
+        // The default thickness becomes the widths: the sign bit makes them negative.
+        23 if value >= 0x80 => Fails(Invalid(Some(0), Some(0), "negative width")),
+        20..24 => SamePoints,
+        // Undefined flag bits, the default segment count (the file has a segments array), the
+        // default transparency and colour (not read into a groom), the info text.
+        _ => Same,
+    }
+}
+
+/// What a `.tfx` file must give with header byte `i` set to `value` (a changed byte).
+fn tfx_header_outcome(i: usize, value: u8) -> Outcome {
+    use Expect::*;
+    use Outcome::*;
+    match i {
+        // The low mantissa bytes of the f32 version 4.0: still a 4.x file.
+        0 | 1 => Same,
+        2 | 3 => Fails(Malformed("unsupported TressFX version")),
+        4 if value == 0 => Fails(Invalid(None, None, "contains no strands")),
+        8 if value == 0 => Fails(Malformed("strands of 0 vertices")),
+        4..12 => Fails(Malformed("truncated: the vertex positions")),
+        // The positions offset (160): below it points into the header, above it past the end.
+        12 if value < 160 => Fails(Malformed("points into the 160-byte header")),
+        12..16 => Fails(Malformed("truncated: the vertex positions")),
+        // Offsets and counts of arrays this reader does not read, and padding.
+        _ => Same,
     }
 }
 
 #[test]
 fn corrupted_header_bytes_fail_cleanly() {
+    let dir = tempfile::tempdir().unwrap();
     let options = ReadOptions::default();
-    for (format, bytes, header) in [
-        (Format::Hair, valid_hair(), 128),
-        (Format::Tfx, valid_tfx(), 160),
-    ] {
+    let cases: [(Format, Vec<u8>, usize, fn(usize, u8) -> Outcome); 2] = [
+        (Format::Hair, valid_hair(), 128, hair_header_outcome),
+        (Format::Tfx, valid_tfx(), 160, tfx_header_outcome),
+    ];
+    for (format, bytes, header, outcome) in cases {
+        let valid = read_bytes(format, &bytes, &options).unwrap().0;
         for i in 0..header {
             for value in [0x00, 0x7f, 0xff] {
                 let mut b = bytes.clone();
                 b[i] = value;
-                let _ = read_bytes(format, &b, &options);
+                let expected = if value == bytes[i] {
+                    Outcome::Same
+                } else {
+                    outcome(i, value)
+                };
+                let (path, result) = read_as(dir.path(), format, &b);
+                let case = format!("{format} header byte {i} set to {value:#04x}");
+                check_outcome(&path, result, expected, &valid, &case);
             }
         }
     }
