@@ -4,7 +4,9 @@
 
 mod support;
 
-use preload_baseline::{BaselineOutcome, InverseSettings, StrandStrains, inverse_statics};
+use preload_baseline::{
+    BaselineOutcome, InverseResult, InverseSettings, StrandStrains, inverse_statics,
+};
 use preload_groom::Groom;
 use preload_settle::{Load, Pins, Settle};
 use preload_sim::{Material, ModelKind, NewtonSettings, settle_backend};
@@ -53,20 +55,35 @@ fn max(v: &[f64]) -> f64 {
     v.iter().copied().fold(0.0, f64::max)
 }
 
+/// Inverse statics of `goal` with the default settings (panics on an error).
+fn inverse(goal: &Groom, kind: ModelKind, material: Material, load: Load) -> InverseResult {
+    inverse_statics(goal, kind, material, load, &InverseSettings::default()).unwrap()
+}
+
+/// The largest verify residuals (over L) of `r`'s rest strains (the override settle) and of
+/// its rest positions alone (the plain backend), in that order.
+fn verify_strains_and_positions(
+    r: &InverseResult,
+    kind: ModelKind,
+    material: Material,
+    goal: &Groom,
+    load: Load,
+) -> (f64, f64) {
+    let over = r.override_settle(material, NewtonSettings::default());
+    let plain = settle_backend(kind, material, NewtonSettings::default());
+    (
+        max(&verify(&over, goal, &r.rest_points, load)),
+        max(&verify(plain.as_ref(), goal, &r.rest_points, load)),
+    )
+}
+
 #[test]
 fn cantilever_rest_curvature_is_the_analytic_inverse() {
     let material = Material::default();
     let n = 41;
     let goal = cantilever(n, LENGTH);
     let load = gravity_for(&material, LENGTH, BETA);
-    let r = inverse_statics(
-        &goal,
-        ModelKind::Der,
-        material,
-        load,
-        &InverseSettings::default(),
-    )
-    .unwrap();
+    let r = inverse(&goal, ModelKind::Der, material, load);
     let report = &r.report.strands[0];
     assert_eq!(report.outcome, BaselineOutcome::Converged, "{report:?}");
     let StrandStrains::Der(strains) = &r.strains[0] else {
@@ -101,10 +118,8 @@ fn cantilever_rest_curvature_is_the_analytic_inverse() {
     // Planar goal in a vertical plane: no twist needed, so the rest positions are exact too.
     assert!(report.positions_strain_error < 1e-13, "{report:?}");
     assert_eq!(report.rest_twist, 0.0);
-    let plain = settle_backend(ModelKind::Der, material, NewtonSettings::default());
-    let over = r.override_settle(material, NewtonSettings::default());
-    let by_positions = max(&verify(plain.as_ref(), &goal, &r.rest_points, load));
-    let by_strains = max(&verify(&over, &goal, &r.rest_points, load));
+    let (by_strains, by_positions) =
+        verify_strains_and_positions(&r, ModelKind::Der, material, &goal, load);
     println!("verify: rest positions {by_positions:.1e} L, override {by_strains:.1e} L");
     assert!(by_positions < 1e-9 && by_strains < 1e-9);
 }
@@ -128,14 +143,7 @@ fn a_settled_elastica_as_goal_gives_back_the_straight_rest_shape() {
     let tip_sag = -goal.points[n - 1][1] / LENGTH;
     assert!(tip_sag > 0.2, "the elastica sags {tip_sag} L");
 
-    let r = inverse_statics(
-        &goal,
-        ModelKind::Der,
-        material,
-        load,
-        &InverseSettings::default(),
-    )
-    .unwrap();
+    let r = inverse(&goal, ModelKind::Der, material, load);
     assert_eq!(r.report.strands[0].outcome, BaselineOutcome::Converged);
     let StrandStrains::Der(strains) = &r.strains[0] else {
         panic!("DER strains expected")
@@ -226,18 +234,9 @@ fn a_3d_der_goal_is_exact_with_the_override_but_not_with_positions_alone() {
         ("wavy", wavy(4, 16, 0.08, 7)),
         ("curly", curly_groom(3, 24, 0.06, 3)),
     ] {
-        let r = inverse_statics(
-            &goal,
-            ModelKind::Der,
-            material,
-            load,
-            &InverseSettings::default(),
-        )
-        .unwrap();
-        let over = r.override_settle(material, NewtonSettings::default());
-        let plain = settle_backend(ModelKind::Der, material, NewtonSettings::default());
-        let by_strains = max(&verify(&over, &goal, &r.rest_points, load));
-        let by_positions = max(&verify(plain.as_ref(), &goal, &r.rest_points, load));
+        let r = inverse(&goal, ModelKind::Der, material, load);
+        let (by_strains, by_positions) =
+            verify_strains_and_positions(&r, ModelKind::Der, material, &goal, load);
         let twist = r
             .report
             .strands
@@ -290,18 +289,9 @@ fn mass_spring_inverse_is_exact_on_the_cantilever_and_on_3d_goals() {
         ),
     ];
     for (name, goal, load) in cases {
-        let r = inverse_statics(
-            &goal,
-            ModelKind::MassSpring,
-            material,
-            load,
-            &InverseSettings::default(),
-        )
-        .unwrap();
-        let over = r.override_settle(material, NewtonSettings::default());
-        let plain = settle_backend(ModelKind::MassSpring, material, NewtonSettings::default());
-        let by_strains = max(&verify(&over, &goal, &r.rest_points, load));
-        let by_positions = max(&verify(plain.as_ref(), &goal, &r.rest_points, load));
+        let r = inverse(&goal, ModelKind::MassSpring, material, load);
+        let (by_strains, by_positions) =
+            verify_strains_and_positions(&r, ModelKind::MassSpring, material, &goal, load);
         let iterations = r
             .report
             .strands
@@ -324,14 +314,7 @@ fn mass_spring_inverse_is_exact_on_the_cantilever_and_on_3d_goals() {
     }
     // Zero load: the goal itself is the answer, with no iteration.
     let goal = cantilever(21, LENGTH);
-    let none = inverse_statics(
-        &goal,
-        ModelKind::MassSpring,
-        material,
-        Load::NONE,
-        &InverseSettings::default(),
-    )
-    .unwrap();
+    let none = inverse(&goal, ModelKind::MassSpring, material, Load::NONE);
     assert_eq!(none.report.strands[0].outcome, BaselineOutcome::Converged);
     assert_eq!(none.report.strands[0].iterations, 0);
 }

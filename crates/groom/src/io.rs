@@ -399,6 +399,21 @@ pub fn unstorable_data(format: Format, groom: &Groom) -> Vec<String> {
             lost.push(format!("{} curve groups", groom.groups.len()));
         }
     };
+    // Formats without rest points, pins or metadata, storing only the primvars `stored` admits.
+    let lose_unstored = |lost: &mut Vec<String>, stored: &dyn Fn(&str) -> bool| {
+        for name in groom.primvars.keys() {
+            if !stored(name) {
+                lost.push(format!("primvar '{name}'"));
+            }
+        }
+        if groom.rest_points.is_some() {
+            lost.push("rest_points".into());
+        }
+        if groom.pinned.is_some() {
+            lost.push("pinned".into());
+        }
+        lose_metadata(lost);
+    };
     match format {
         Format::Json => {}
         Format::Usda => {
@@ -411,16 +426,7 @@ pub fn unstorable_data(format: Format, groom: &Groom) -> Vec<String> {
             if groom.widths.is_some() {
                 lost.push("widths".into());
             }
-            for name in groom.primvars.keys() {
-                lost.push(format!("primvar '{name}'"));
-            }
-            if groom.rest_points.is_some() {
-                lost.push("rest_points".into());
-            }
-            if groom.pinned.is_some() {
-                lost.push("pinned".into());
-            }
-            lose_metadata(&mut lost);
+            lose_unstored(&mut lost, &|_| false);
         }
         Format::Hair | Format::Tfx => {
             if not_f32(&groom.points) {
@@ -431,18 +437,7 @@ pub fn unstorable_data(format: Format, groom: &Groom) -> Vec<String> {
                 return lost;
             }
             lose_scalar_precision(&mut lost, &|name| hair::stores_primvar(groom, name));
-            for name in groom.primvars.keys() {
-                if !hair::stores_primvar(groom, name) {
-                    lost.push(format!("primvar '{name}'"));
-                }
-            }
-            if groom.rest_points.is_some() {
-                lost.push("rest_points".into());
-            }
-            if groom.pinned.is_some() {
-                lost.push("pinned".into());
-            }
-            lose_metadata(&mut lost);
+            lose_unstored(&mut lost, &|name| hair::stores_primvar(groom, name));
         }
     }
     lost

@@ -92,6 +92,17 @@ fn invalid_at(prim: &str, message: impl std::fmt::Display) -> GroomError {
     GroomError::invalid(None, None, format!("prim {prim}: {message}"))
 }
 
+/// Check that the per-point primvar `property` of `prim` has one value (of `len`) per point.
+fn one_per_point(prim: &str, property: &str, len: usize, vertices: usize) -> Result<()> {
+    if len == vertices {
+        return Ok(());
+    }
+    Err(invalid_at(
+        prim,
+        format!("{property} has {len} values but there are {vertices} points"),
+    ))
+}
+
 /// Parse without validation of values (the read pipeline validates).
 pub(crate) fn decode(text: &str) -> Result<Groom> {
     if text.trim().is_empty() {
@@ -518,15 +529,7 @@ fn read_prim(data: &sdf::Data, prim: &Path) -> Result<PrimData> {
             let r = vectors(&v).ok_or_else(|| {
                 invalid_at(name, format!("{property} is not an array of 3-vectors"))
             })?;
-            if r.len() != vertices {
-                return Err(invalid_at(
-                    name,
-                    format!(
-                        "{property} has {} values but there are {vertices} points",
-                        r.len()
-                    ),
-                ));
-            }
+            one_per_point(name, property, r.len(), vertices)?;
             rest_points = Some(r);
         } else if primvar == PINNED_PRIMVAR {
             let flags: Vec<bool> = match &v {
@@ -540,15 +543,7 @@ fn read_prim(data: &sdf::Data, prim: &Path) -> Result<PrimData> {
                     ));
                 }
             };
-            if flags.len() != vertices {
-                return Err(invalid_at(
-                    name,
-                    format!(
-                        "{property} has {} values but there are {vertices} points",
-                        flags.len()
-                    ),
-                ));
-            }
+            one_per_point(name, property, flags.len(), vertices)?;
             pinned = Some(flags);
         } else if floats(&v).is_some() {
             primvars.insert(primvar.to_string(), expand_floats(property, v)?);

@@ -481,6 +481,9 @@ fn every_truncation_of_a_valid_file_fails_cleanly() {
     }
 }
 
+/// The outcome of a file with one header byte (index) set to a value different from its own.
+type HeaderOutcome = fn(usize, u8) -> Outcome;
+
 /// What a `.hair` file must give with header byte `i` set to `value` (a changed byte).
 fn hair_header_outcome(i: usize, value: u8) -> Outcome {
     use Expect::*;
@@ -525,7 +528,7 @@ fn tfx_header_outcome(i: usize, value: u8) -> Outcome {
 fn corrupted_header_bytes_fail_cleanly() {
     let dir = tempfile::tempdir().unwrap();
     let options = ReadOptions::default();
-    let cases: [(Format, Vec<u8>, usize, fn(usize, u8) -> Outcome); 2] = [
+    let cases: [(Format, Vec<u8>, usize, HeaderOutcome); 2] = [
         (Format::Hair, valid_hair(), 128, hair_header_outcome),
         (Format::Tfx, valid_tfx(), 160, tfx_header_outcome),
     ];

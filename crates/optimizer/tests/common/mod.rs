@@ -57,6 +57,27 @@ fn apply_pins(problem: &StrandProblem<'_>, x: &mut [V3]) {
     }
 }
 
+/// `impl Settle` for a mock box from its name and the body of its `settle_strand` (with `this`
+/// for `self`): the boxes differ only there.
+macro_rules! mock_settle {
+    ($box:ty, $name:literal, |$this:ident, $problem:ident, $warm:ident| $body:block) => {
+        impl Settle for $box {
+            fn name(&self) -> String {
+                $name.into()
+            }
+
+            fn settle_strand(
+                &self,
+                $problem: &StrandProblem<'_>,
+                $warm: Option<&StrandState>,
+            ) -> Result<StrandSettled, SettleError> {
+                let $this = self;
+                $body
+            }
+        }
+    };
+}
+
 /// A linear sag: `x_j = X_j + c · a · w_j` with `a` the effective acceleration and
 /// `w_j = Σ_{k=1..=j} (n − k)` (the vertices distal to each edge up to vertex j). Pinned vertices
 /// sit at their pins, the root at the clamp. Exact inverse: `X_j = x_goal_j − c · a · w_j`.
@@ -85,26 +106,16 @@ impl SagBox {
     }
 }
 
-impl Settle for SagBox {
-    fn name(&self) -> String {
-        "mock/sag".into()
-    }
-
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        _warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        self.calls.fetch_add(1, Ordering::Relaxed);
-        let n = problem.rest.len();
-        let mut x: Vec<V3> = (0..n)
-            .map(|j| add(problem.rest[j], self.sag(&problem.load, n, j)))
-            .collect();
-        x[0] = problem.clamp.root;
-        apply_pins(problem, &mut x);
-        Ok(settled(x, SettleStatus::Converged))
-    }
-}
+mock_settle!(SagBox, "mock/sag", |this, problem, _warm| {
+    this.calls.fetch_add(1, Ordering::Relaxed);
+    let n = problem.rest.len();
+    let mut x: Vec<V3> = (0..n)
+        .map(|j| add(problem.rest[j], this.sag(&problem.load, n, j)))
+        .collect();
+    x[0] = problem.clamp.root;
+    apply_pins(problem, &mut x);
+    Ok(settled(x, SettleStatus::Converged))
+});
 
 /// A crude nonlinear rod: every edge is rotated about +z by `−θ_k` and stretched by `1 + σ_k`,
 /// with `θ_k = c·|a|·d_k`, `σ_k = stretch·|a|·d_k`, `d_k = n − 1 − k` the vertices distal to edge
@@ -165,20 +176,10 @@ impl BendBox {
     }
 }
 
-impl Settle for BendBox {
-    fn name(&self) -> String {
-        "mock/bend".into()
-    }
-
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        _warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        self.calls.fetch_add(1, Ordering::Relaxed);
-        Ok(settled(self.shape(problem), SettleStatus::Converged))
-    }
-}
+mock_settle!(BendBox, "mock/bend", |this, problem, _warm| {
+    this.calls.fetch_add(1, Ordering::Relaxed);
+    Ok(settled(this.shape(problem), SettleStatus::Converged))
+});
 
 /// A "buckling" strand on top of [`BendBox`]: above `critical_factor` of the load, unless the
 /// first `support` vertices are pinned, everything beyond the first free vertex hangs straight
@@ -191,32 +192,22 @@ pub struct BucklingBox {
     pub segment: f64,
 }
 
-impl Settle for BucklingBox {
-    fn name(&self) -> String {
-        "mock/buckling".into()
-    }
-
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        let mut out = self.inner.settle_strand(problem, warm)?;
-        let p = pinned_prefix(problem);
-        if problem.load.factor > self.critical_factor && p < self.support {
-            let x = &mut out.state.positions;
-            let first_free = p + 1;
-            for j in first_free + 1..x.len() {
-                x[j] = add(
-                    x[first_free],
-                    [0.0, -self.segment * (j - first_free) as f64, 0.0],
-                );
-            }
-            apply_pins(problem, x);
+mock_settle!(BucklingBox, "mock/buckling", |this, problem, warm| {
+    let mut out = this.inner.settle_strand(problem, warm)?;
+    let p = pinned_prefix(problem);
+    if problem.load.factor > this.critical_factor && p < this.support {
+        let x = &mut out.state.positions;
+        let first_free = p + 1;
+        for j in first_free + 1..x.len() {
+            x[j] = add(
+                x[first_free],
+                [0.0, -this.segment * (j - first_free) as f64, 0.0],
+            );
         }
-        Ok(out)
+        apply_pins(problem, x);
     }
-}
+    Ok(out)
+});
 
 /// [`BendBox`] whose settle reports `IterationCap` above `above_factor` of the load unless the
 /// first `support` vertices are pinned (`support == usize::MAX`: never recovers).
@@ -226,23 +217,13 @@ pub struct StatusBox {
     pub support: usize,
 }
 
-impl Settle for StatusBox {
-    fn name(&self) -> String {
-        "mock/status".into()
+mock_settle!(StatusBox, "mock/status", |this, problem, warm| {
+    let mut out = this.inner.settle_strand(problem, warm)?;
+    if problem.load.factor > this.above_factor && pinned_prefix(problem) < this.support {
+        out.report.status = SettleStatus::IterationCap;
     }
-
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        let mut out = self.inner.settle_strand(problem, warm)?;
-        if problem.load.factor > self.above_factor && pinned_prefix(problem) < self.support {
-            out.report.status = SettleStatus::IterationCap;
-        }
-        Ok(out)
-    }
-}
+    Ok(out)
+});
 
 /// Rejects one strand as bad input.
 pub struct RejectingBox {
@@ -250,26 +231,16 @@ pub struct RejectingBox {
     pub bad_strand: usize,
 }
 
-impl Settle for RejectingBox {
-    fn name(&self) -> String {
-        "mock/rejecting".into()
+mock_settle!(RejectingBox, "mock/rejecting", |this, problem, warm| {
+    if problem.strand == this.bad_strand {
+        return Err(SettleError::InvalidInput {
+            strand: problem.strand,
+            vertex: Some(1),
+            message: "rejected by the mock".into(),
+        });
     }
-
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        if problem.strand == self.bad_strand {
-            return Err(SettleError::InvalidInput {
-                strand: problem.strand,
-                vertex: Some(1),
-                message: "rejected by the mock".into(),
-            });
-        }
-        self.inner.settle_strand(problem, warm)
-    }
-}
+    this.inner.settle_strand(problem, warm)
+});
 
 /// Gravity of 9.81 m/s² along −y, full load.
 pub fn gravity() -> Load {
