@@ -317,21 +317,16 @@ impl<'a> StrandRun<'a> {
                 z = next;
             } else {
                 rejected += 1;
-                let Some((bz, bg, _)) = &best else {
-                    // The very first settle failed: nothing to fall back on.
-                    return Ok(Attempt::Failed(if usable {
-                        FailureReason::Growing
-                    } else {
-                        FailureReason::SettleStatus
-                    }));
+                let failure = if usable {
+                    FailureReason::Growing
+                } else {
+                    FailureReason::SettleStatus
                 };
-                if rejected >= s.growth_limit {
-                    return Ok(Attempt::Failed(if usable {
-                        FailureReason::Growing
-                    } else {
-                        FailureReason::SettleStatus
-                    }));
-                }
+                // Without a best iterate (the very first settle failed) there is nothing to fall
+                // back on.
+                let Some((bz, bg, _)) = best.as_ref().filter(|_| rejected < s.growth_limit) else {
+                    return Ok(Attempt::Failed(failure));
+                };
                 history.clear();
                 previous = Some((bz.clone(), bg.clone()));
                 let damping = beta * 0.5_f64.powi(rejected as i32);

@@ -51,15 +51,18 @@ fn range_label(a: usize, b: usize) -> String {
 }
 
 /// Which rows a table shows: all in order when they fit, else the `max_rows` largest by `key`
-/// (ties by index), most notable first. Also returns whether rows were left out.
+/// (ties by index), most notable first, after a line `"{which} k of n strands:"` in `out`
+/// saying that rows were left out.
 fn pick_rows<K: PartialOrd>(
+    out: &mut String,
+    which: &str,
     count: usize,
     max_rows: usize,
     key: impl Fn(usize) -> K,
-) -> (Vec<usize>, bool) {
+) -> Vec<usize> {
     let mut rows: Vec<usize> = (0..count).collect();
     if count <= max_rows {
-        return (rows, false);
+        return rows;
     }
     rows.sort_by(|&a, &b| {
         key(b)
@@ -68,7 +71,8 @@ fn pick_rows<K: PartialOrd>(
             .then(a.cmp(&b))
     });
     rows.truncate(max_rows);
-    (rows, true)
+    let _ = writeln!(out, "{which} {} of {count} strands:", rows.len());
+    rows
 }
 
 fn severity(outcome: StrandOutcome) -> u8 {
@@ -135,18 +139,16 @@ pub fn format_summary(report: &PreloadReport, max_rows: usize) -> String {
         .map(|w| format!(" (strand {w})"))
         .unwrap_or_default();
     let _ = writeln!(out, "max residual/L {}{worst}", round_sci(t.max_residual));
-    let (rows, partial) = pick_rows(report.strands.len(), max_rows, |i| {
-        let r = &report.strands[i];
-        (severity(r.outcome), residual_key(r.residual))
-    });
-    if partial {
-        let _ = writeln!(
-            out,
-            "most notable {} of {} strands:",
-            rows.len(),
-            report.strands.len()
-        );
-    }
+    let rows = pick_rows(
+        &mut out,
+        "most notable",
+        report.strands.len(),
+        max_rows,
+        |i| {
+            let r = &report.strands[i];
+            (severity(r.outcome), residual_key(r.residual))
+        },
+    );
     let _ = writeln!(
         out,
         "{:>6}  {:<9}  {:>10}  {:>8}  {:>8}  {:>5}  {:>15}  {:<14}  {:<9}  non-converged settles",
@@ -215,18 +217,10 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
         round_sci(report.max_residual),
         if report.passed { "PASS" } else { "FAIL" }
     );
-    let (rows, partial) = pick_rows(report.strands.len(), max_rows, |i| {
+    let rows = pick_rows(&mut out, "worst", report.strands.len(), max_rows, |i| {
         let r = &report.strands[i];
         (u8::from(!r.passed), residual_key(r.residual))
     });
-    if partial {
-        let _ = writeln!(
-            out,
-            "worst {} of {} strands:",
-            rows.len(),
-            report.strands.len()
-        );
-    }
     let _ = writeln!(
         out,
         "{:>6}  {:<20}  {:>10}  {:>6}  passed",
