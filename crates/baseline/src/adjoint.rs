@@ -133,24 +133,11 @@ pub fn adjoint(
 ) -> Result<AdjointResult, BaselineError> {
     let start = Instant::now();
     settings.validate()?;
-    material
-        .validate()
-        .map_err(BaselineError::InvalidSettings)?;
-    let strands = goal_strands(goal, &load)?;
-    let results: Vec<(Vec<[f64; 3]>, StrandBaselineReport)> = match kind {
-        ModelKind::Der => {
-            let backend = NewtonSettle::new(Der::new(material), settings.newton);
-            strands
-                .par_iter()
-                .map(|g| adjoint_strand(&backend, g, load, settings))
-                .collect::<Result<_, _>>()?
-        }
+    let strands = goal_strands(goal, &load, &material)?;
+    let results = match kind {
+        ModelKind::Der => adjoint_strands(Der::new(material), &strands, load, settings)?,
         ModelKind::MassSpring => {
-            let backend = NewtonSettle::new(MassSpring::new(material), settings.newton);
-            strands
-                .par_iter()
-                .map(|g| adjoint_strand(&backend, g, load, settings))
-                .collect::<Result<_, _>>()?
+            adjoint_strands(MassSpring::new(material), &strands, load, settings)?
         }
     };
     let mut rest_points = Vec::with_capacity(goal.vertex_count());
@@ -190,12 +177,29 @@ impl Counts {
 }
 
 /// Gauss–Newton on one strand.
+/// One strand's adjoint result: its rest positions (groom units) and its report.
+type StrandAdjoint = (Vec<[f64; 3]>, StrandBaselineReport);
+
+/// [`adjoint_strand`] on every strand (in parallel) with a Newton backend of `model`.
+fn adjoint_strands<M: MixedDerivatives + Clone + Send + Sync>(
+    model: M,
+    strands: &[GoalStrand],
+    load: Load,
+    settings: &AdjointSettings,
+) -> Result<Vec<StrandAdjoint>, BaselineError> {
+    let backend = NewtonSettle::new(model, settings.newton);
+    strands
+        .par_iter()
+        .map(|g| adjoint_strand(&backend, g, load, settings))
+        .collect()
+}
+
 pub(crate) fn adjoint_strand<M: MixedDerivatives + Clone>(
     backend: &NewtonSettle<M>,
     g: &GoalStrand,
     load: Load,
     settings: &AdjointSettings,
-) -> Result<(Vec<[f64; 3]>, StrandBaselineReport), BaselineError> {
+) -> Result<StrandAdjoint, BaselineError> {
     let n = g.goal.len();
     let mut counts = Counts::default();
     let settle = |rest: &[[f64; 3]],

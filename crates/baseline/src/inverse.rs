@@ -160,10 +160,7 @@ pub fn inverse_statics(
 ) -> Result<InverseResult, BaselineError> {
     let start = Instant::now();
     settings.validate()?;
-    material
-        .validate()
-        .map_err(BaselineError::InvalidSettings)?;
-    let strands = goal_strands(goal, &load)?;
+    let strands = goal_strands(goal, &load, &material)?;
     let results: Vec<StrandInverse> = strands
         .par_iter()
         .map(|g| match kind {
@@ -661,16 +658,20 @@ fn mass_spring_positions(
         }
         out
     };
-    for _ in 0..settings.reconstruction_iterations {
-        let (_, within) = equilibrium_residual(
+    // The goal's equilibrium residual with a rest, and whether it is within the tolerance.
+    let residual_with = |rest: &preload_sim::mass_spring::MassSpringRest| {
+        equilibrium_residual(
             model,
-            &rest,
+            rest,
             &(),
             &q,
             &a,
             length_si,
             settings.equilibrium_tolerance,
-        );
+        )
+    };
+    for _ in 0..settings.reconstruction_iterations {
+        let (_, within) = residual_with(&rest);
         if within {
             break;
         }
@@ -738,14 +739,6 @@ fn mass_spring_positions(
             break;
         }
     }
-    let (residual, within) = equilibrium_residual(
-        model,
-        &rest,
-        &(),
-        &q,
-        &a,
-        length_si,
-        settings.equilibrium_tolerance,
-    );
+    let (residual, within) = residual_with(&rest);
     Ok((x, residual, within, iterations, factorizations))
 }

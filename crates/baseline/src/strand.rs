@@ -3,7 +3,7 @@
 
 use preload_groom::Groom;
 use preload_settle::{Clamp, Load};
-use preload_sim::ClampSi;
+use preload_sim::{ClampSi, Material};
 
 use crate::BaselineError;
 
@@ -53,8 +53,15 @@ impl GoalStrand {
     }
 }
 
-/// Check the goal and the load, and split the goal into strands.
-pub(crate) fn goal_strands(goal: &Groom, load: &Load) -> Result<Vec<GoalStrand>, BaselineError> {
+/// Check the material, the goal and the load, and split the goal into strands.
+pub(crate) fn goal_strands(
+    goal: &Groom,
+    load: &Load,
+    material: &Material,
+) -> Result<Vec<GoalStrand>, BaselineError> {
+    material
+        .validate()
+        .map_err(BaselineError::InvalidSettings)?;
     goal.validate()?;
     if !(load.gravity.iter().all(|g| g.is_finite()) && load.factor.is_finite()) {
         return Err(BaselineError::InvalidLoad(format!(

@@ -8,7 +8,7 @@
 mod support;
 
 use preload_baseline::{MixedDerivatives, settle_jacobian};
-use preload_settle::{Clamp, Load, Settle, StrandProblem};
+use preload_settle::{Clamp, Load, Settle, StrandProblem, StrandState};
 use preload_sim::der::DerStrains;
 use preload_sim::{ClampSi, Der, MassSpring, NewtonSettings, NewtonSettle, RodModel};
 use support::*;
@@ -151,8 +151,15 @@ fn der_mixed_derivative_matches_central_differences() {
     println!("worst {worst:.2e}");
 }
 
-/// Settle `rest` (m, root at the origin, clamp at the origin along `tangent`) under `load`.
-fn settle<S: Settle>(backend: &S, rest: &[[f64; 3]], clamp: &ClampSi, load: Load) -> Vec<[f64; 3]> {
+/// Settle `rest` (m, root at the origin, clamp at the origin along `tangent`) under `load`;
+/// panics (naming the case `name`) unless it converges.
+fn settle<S: Settle>(
+    name: &str,
+    backend: &S,
+    rest: &[[f64; 3]],
+    clamp: &ClampSi,
+    load: Load,
+) -> StrandState {
     let problem = StrandProblem {
         strand: 0,
         rest,
@@ -166,8 +173,8 @@ fn settle<S: Settle>(backend: &S, rest: &[[f64; 3]], clamp: &ClampSi, load: Load
         pins: &[],
     };
     let s = backend.settle_strand(&problem, None).unwrap();
-    assert!(s.report.status.is_converged(), "{:?}", s.report);
-    s.state.positions
+    assert!(s.report.status.is_converged(), "{name}: {:?}", s.report);
+    s.state
 }
 
 /// `dS/dX` from the model against central differences of settles (relative to its largest
@@ -189,28 +196,15 @@ fn check_settle_jacobian<M: MixedDerivatives>(
     };
     let backend = NewtonSettle::new(model, settings);
     let n = points.len();
-    let problem = StrandProblem {
-        strand: 0,
-        rest: points,
-        radii: None,
-        units_per_meter: 1.0,
-        load,
-        clamp: Clamp {
-            root: clamp.root,
-            tangent: clamp.tangent,
-        },
-        pins: &[],
-    };
-    let s = backend.settle_strand(&problem, None).unwrap();
-    assert!(s.report.status.is_converged(), "{name}: {:?}", s.report);
-    let sag = support_max_distance(&s.state.positions, points);
+    let state = settle(name, &backend, points, &clamp, load);
+    let sag = support_max_distance(&state.positions, points);
     let jac = settle_jacobian(
         backend.model(),
         points,
         &clamp,
         None,
-        &s.state.positions,
-        &s.state.internal,
+        &state.positions,
+        &state.internal,
         load.acceleration(),
         1e-6,
     )
@@ -224,8 +218,8 @@ fn check_settle_jacobian<M: MixedDerivatives>(
             xp[k][c] += h;
             let mut xm = points.to_vec();
             xm[k][c] -= h;
-            let sp = settle(&backend, &xp, &clamp, load);
-            let sm = settle(&backend, &xm, &clamp, load);
+            let sp = settle(name, &backend, &xp, &clamp, load).positions;
+            let sm = settle(name, &backend, &xm, &clamp, load).positions;
             for i in 1..n {
                 for e in 0..3 {
                     fd.push((sp[i][e] - sm[i][e]) / (2.0 * h));

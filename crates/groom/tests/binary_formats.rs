@@ -105,17 +105,7 @@ fn hair_writer_refuses_what_it_cannot_store() {
     let mut g = common::small_full_groom();
     g.points[3][0] = 1e300;
     let e = hair::write_bytes(&g).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            GroomError::Invalid {
-                strand: Some(1),
-                vertex: Some(0),
-                ..
-            }
-        ),
-        "{e}"
-    );
+    common::assert_invalid_at(&e, Some(1), Some(0));
 }
 
 #[test]
@@ -228,17 +218,7 @@ fn tfx_errors() {
     let mut v = TFX_VERTICES;
     v[6][3] = f32::NAN;
     let e = tfx::read_bytes(&tfx_file(4.0, 2, 4, 160, &v)).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            GroomError::Invalid {
-                strand: Some(1),
-                vertex: Some(2),
-                ..
-            }
-        ),
-        "{e}"
-    );
+    common::assert_invalid_at(&e, Some(1), Some(2));
     let e = tfx::read_bytes(&tfx_file(4.0, u32::MAX, u32::MAX, 160, &v))
         .unwrap_err()
         .to_string();

@@ -228,88 +228,48 @@ fn cantilever_and_column_are_single_straight_strands_from_the_origin() {
     assert!(col.widths.is_none());
 }
 
+/// A change to generator parameters.
+type Tweak = fn(&mut GenerateParams);
+
 #[test]
 fn bad_params_are_refused() {
-    let cases: Vec<(GenerateParams, &str)> = vec![
+    // (style, the field set to a bad value, what the error must name)
+    let cases: [(Style, Tweak, &str); 11] = [
         (
-            GenerateParams {
-                strands: 0,
-                ..params(Style::Straight)
-            },
+            Style::Straight,
+            |p| p.strands = 0,
             "strands must be at least 1",
         ),
+        (Style::Cantilever, |p| p.strands = 2, "exactly one strand"),
         (
-            GenerateParams {
-                strands: 2,
-                ..params(Style::Cantilever)
-            },
-            "exactly one strand",
-        ),
-        (
-            GenerateParams {
-                points: 2,
-                ..params(Style::Straight)
-            },
+            Style::Straight,
+            |p| p.points = 2,
             "points must be at least 3",
         ),
         (
-            GenerateParams {
-                length: -1.0,
-                ..params(Style::Straight)
-            },
+            Style::Straight,
+            |p| p.length = -1.0,
             "length must be finite",
         ),
         (
-            GenerateParams {
-                length: f64::NAN,
-                ..params(Style::Column)
-            },
+            Style::Column,
+            |p| p.length = f64::NAN,
             "length must be finite",
         ),
+        (Style::Wavy, |p| p.scalp_radius = 0.0, "scalp_radius"),
+        (Style::Wavy, |p| p.cap_angle = 4.0, "cap_angle"),
+        (Style::Wavy, |p| p.width = -1.0, "width"),
+        (Style::Wavy, |p| p.wave_angle = 2.0, "wave_angle"),
+        (Style::Curly, |p| p.curl_pitch = -1.0, "curl_pitch"),
         (
-            GenerateParams {
-                scalp_radius: 0.0,
-                ..params(Style::Wavy)
-            },
-            "scalp_radius",
-        ),
-        (
-            GenerateParams {
-                cap_angle: 4.0,
-                ..params(Style::Wavy)
-            },
-            "cap_angle",
-        ),
-        (
-            GenerateParams {
-                width: -1.0,
-                ..params(Style::Wavy)
-            },
-            "width",
-        ),
-        (
-            GenerateParams {
-                wave_angle: 2.0,
-                ..params(Style::Wavy)
-            },
-            "wave_angle",
-        ),
-        (
-            GenerateParams {
-                curl_pitch: -1.0,
-                ..params(Style::Curly)
-            },
-            "curl_pitch",
-        ),
-        (
-            GenerateParams {
-                points: 5,
-                ..params(Style::Curly)
-            },
+            Style::Curly,
+            |p| p.points = 5,
             "fewer than 4 points per turn",
         ),
     ];
-    for (p, fragment) in cases {
+    for (style, set, fragment) in cases {
+        let mut p = params(style);
+        set(&mut p);
         let e = generate(&p).unwrap_err().to_string();
         assert!(e.contains(fragment), "'{fragment}' not in: {e}");
     }

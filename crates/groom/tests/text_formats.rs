@@ -123,17 +123,7 @@ fn json_values_are_validated() {
             "points": [[0, 0, 0], [0, 1, 0], [0, 2, 0]], "widths": [1, -1, 1]}"#,
     )
     .unwrap_err();
-    assert!(
-        matches!(
-            e,
-            GroomError::Invalid {
-                strand: Some(0),
-                vertex: Some(1),
-                ..
-            }
-        ),
-        "{e}"
-    );
+    common::assert_invalid_at(&e, Some(0), Some(1));
 }
 
 #[test]
@@ -206,15 +196,5 @@ fn obj_errors_give_the_line() {
         assert!(e.to_string().contains(fragment), "'{fragment}' not in: {e}");
     }
     let e = obj::read_str("v 0 0 0\nv 0 1 0\nv nan 2 0\nl 1 2 3\n").unwrap_err();
-    assert!(
-        matches!(
-            e,
-            GroomError::Invalid {
-                strand: Some(0),
-                vertex: Some(2),
-                ..
-            }
-        ),
-        "{e}"
-    );
+    common::assert_invalid_at(&e, Some(0), Some(2));
 }

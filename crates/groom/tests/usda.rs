@@ -2,7 +2,7 @@
 
 mod common;
 
-use preload_groom::{CurveGroup, Groom, GroomError, UpAxis, usda};
+use preload_groom::{CurveGroup, Groom, UpAxis, usda};
 
 fn err_text(r: preload_groom::Result<Groom>) -> String {
     r.expect_err("should fail").to_string()
@@ -354,29 +354,9 @@ def BasisCurves "B"
 #[test]
 fn values_are_validated_after_parsing() {
     let e = usda::read_str(&MINIMAL.replace("(0, 2, 1)", "(0, inf, 1)")).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            GroomError::Invalid {
-                strand: Some(0),
-                vertex: Some(2),
-                ..
-            }
-        ),
-        "{e}"
-    );
+    common::assert_invalid_at(&e, Some(0), Some(2));
     let e = usda::read_str(&MINIMAL.replace("(0, 2, 1)", "(0, nan, 1)")).unwrap_err();
-    assert!(
-        matches!(
-            e,
-            GroomError::Invalid {
-                strand: Some(0),
-                vertex: Some(2),
-                ..
-            }
-        ),
-        "{e}"
-    );
+    common::assert_invalid_at(&e, Some(0), Some(2));
     let e = err_text(usda::read_str(&MINIMAL.replace("(0, 2, 1)", "(0, 2, 1")));
     assert!(e.contains("USD text parse error at line"), "{e}");
 }

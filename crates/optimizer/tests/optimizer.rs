@@ -140,15 +140,6 @@ fn paper_and_fast_invert_the_nonlinear_bend() {
     );
 }
 
-fn buckling() -> BucklingBox {
-    BucklingBox {
-        inner: BendBox::new(0.004, 0.0),
-        critical_factor: 0.5,
-        support: 3,
-        segment: 0.1,
-    }
-}
-
 #[test]
 fn fail_safe_pins_a_strand_that_a_rest_shape_cannot_hold() {
     let groom = groom_of(&[
@@ -447,28 +438,18 @@ fn bad_settings_and_grooms_are_rejected() {
     assert!(matches!("fast".parse::<Method>(), Ok(Method::Fast)));
     assert!("slow".parse::<Method>().is_err());
 
+    // The paper method on a groom and a load, with the sag box and no map.
+    let paper = |groom: &preload_groom::Groom, load: Load| {
+        preload(groom, &sag, load, &PreloadSettings::paper(), None, &|_| {})
+    };
     let one_point = groom_of(&[horizontal([0.0; 3], 4, 0.1), vec![[0.0; 3]]]);
-    match preload(
-        &one_point,
-        &sag,
-        gravity(),
-        &PreloadSettings::paper(),
-        None,
-        &|_| {},
-    ) {
+    match paper(&one_point, gravity()) {
         Err(PreloadError::InvalidGroom { strand, .. }) => assert_eq!(strand, Some(1)),
         other => panic!("{other:?}"),
     }
     let mut nan = groom.clone();
     nan.points[2][1] = f64::NAN;
-    match preload(
-        &nan,
-        &sag,
-        gravity(),
-        &PreloadSettings::paper(),
-        None,
-        &|_| {},
-    ) {
+    match paper(&nan, gravity()) {
         Err(PreloadError::InvalidGroom { strand, vertex, .. }) => {
             assert_eq!((strand, vertex), (Some(0), Some(2)))
         }
@@ -476,14 +457,7 @@ fn bad_settings_and_grooms_are_rejected() {
     }
     let mut repeated = groom.clone();
     repeated.points[2] = repeated.points[1];
-    match preload(
-        &repeated,
-        &sag,
-        gravity(),
-        &PreloadSettings::paper(),
-        None,
-        &|_| {},
-    ) {
+    match paper(&repeated, gravity()) {
         Err(PreloadError::InvalidGroom { strand, vertex, .. }) => {
             assert_eq!((strand, vertex), (Some(0), Some(2)))
         }
@@ -494,14 +468,7 @@ fn bad_settings_and_grooms_are_rejected() {
         factor: 1.0,
     };
     assert!(matches!(
-        preload(
-            &groom,
-            &sag,
-            bad_load,
-            &PreloadSettings::paper(),
-            None,
-            &|_| {}
-        ),
+        paper(&groom, bad_load),
         Err(PreloadError::InvalidLoad(_))
     ));
 }

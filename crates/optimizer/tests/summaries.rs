@@ -30,15 +30,6 @@ fn bend_groom() -> preload_groom::Groom {
     ])
 }
 
-fn buckling() -> BucklingBox {
-    BucklingBox {
-        inner: BendBox::new(0.004, 0.0),
-        critical_factor: 0.5,
-        support: 3,
-        segment: 0.1,
-    }
-}
-
 #[test]
 fn bend_paper() {
     insta::assert_snapshot!(summary(

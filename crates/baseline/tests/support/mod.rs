@@ -65,38 +65,27 @@ pub fn clamp_of(points: &[[f64; 3]]) -> ClampSi {
 
 /// The straight horizontal cantilever (along +X) of `points` points and `length` m, no widths.
 pub fn cantilever(points: usize, length: f64) -> Groom {
-    let mut g = generate(&GenerateParams {
-        points,
-        length,
-        ..GenerateParams::for_style(Style::Cantilever)
-    })
-    .expect("valid generator parameters");
-    g.widths = None;
-    g
+    preload_tests::single_strand(Style::Cantilever, points, length)
 }
 
 /// A small wavy groom (planar waves in planes that do not contain gravity), no widths.
 pub fn wavy(strands: usize, points: usize, length: f64, seed: u64) -> Groom {
-    let mut g = generate(&GenerateParams {
-        strands,
-        points,
-        length,
-        seed,
-        ..GenerateParams::for_style(Style::Wavy)
-    })
-    .expect("valid generator parameters");
-    g.widths = None;
-    g
+    scalp_groom(Style::Wavy, strands, points, length, seed)
 }
 
 /// A small curly groom (helices), no widths.
 pub fn curly_groom(strands: usize, points: usize, length: f64, seed: u64) -> Groom {
+    scalp_groom(Style::Curly, strands, points, length, seed)
+}
+
+/// A generated groom of `style` on the scalp, no widths (the material radius applies).
+fn scalp_groom(style: Style, strands: usize, points: usize, length: f64, seed: u64) -> Groom {
     let mut g = generate(&GenerateParams {
         strands,
         points,
         length,
         seed,
-        ..GenerateParams::for_style(Style::Curly)
+        ..GenerateParams::for_style(style)
     })
     .expect("valid generator parameters");
     g.widths = None;

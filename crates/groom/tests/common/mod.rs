@@ -3,7 +3,7 @@
 
 use std::path::PathBuf;
 
-use preload_groom::Groom;
+use preload_groom::{Groom, GroomError};
 
 /// The vendored real grooms (`fixtures/grooms`); missing is a hard failure, never a skip.
 pub fn shared_groom(relative: &str) -> PathBuf {
@@ -91,4 +91,12 @@ pub fn rounded_to_f32(groom: &Groom) -> Groom {
         .values_mut()
         .for_each(|v| v.iter_mut().for_each(|x| *x = r(*x)));
     g
+}
+
+/// Assert that `e` is an invalid-groom error at `strand` and `vertex`.
+pub fn assert_invalid_at(e: &GroomError, strand: Option<usize>, vertex: Option<usize>) {
+    assert!(
+        matches!(e, GroomError::Invalid { strand: s, vertex: v, .. } if (*s, *v) == (strand, vertex)),
+        "{e}"
+    );
 }

@@ -209,6 +209,17 @@ mock_settle!(BucklingBox, "mock/buckling", |this, problem, warm| {
     Ok(out)
 });
 
+/// The buckling box of the fail-safe tests: a mild bend that buckles above half the load
+/// unless three vertices are pinned.
+pub fn buckling() -> BucklingBox {
+    BucklingBox {
+        inner: BendBox::new(0.004, 0.0),
+        critical_factor: 0.5,
+        support: 3,
+        segment: 0.1,
+    }
+}
+
 /// [`BendBox`] whose settle reports `IterationCap` above `above_factor` of the load unless the
 /// first `support` vertices are pinned (`support == usize::MAX`: never recovers).
 pub struct StatusBox {
