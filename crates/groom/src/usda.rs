@@ -92,6 +92,28 @@ fn invalid_at(prim: &str, message: impl std::fmt::Display) -> GroomError {
     GroomError::invalid(None, None, format!("prim {prim}: {message}"))
 }
 
+/// Check that every primvar of `groom` can be written under its own name: a valid USD
+/// property name, and none this writer uses itself.
+fn check_primvar_names(groom: &Groom) -> Result<()> {
+    for name in groom.primvars.keys() {
+        if name == REST_POINTS_PRIMVAR || name == PINNED_PRIMVAR || name == "widths" {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!("primvar '{name}' collides with a name this writer uses itself"),
+            ));
+        }
+        if !Path::is_valid_namespace_identifier(name) || name.contains('.') {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!("primvar '{name}' is not a valid USD property name"),
+            ));
+        }
+    }
+    Ok(())
+}
+
 /// Check that the per-point primvar `property` of `prim` has one value (of `len`) per point.
 fn one_per_point(prim: &str, property: &str, len: usize, vertices: usize) -> Result<()> {
     if len == vertices {
@@ -698,22 +720,7 @@ pub(crate) fn encode(groom: &Groom) -> Result<String> {
     } else {
         &groom.groups
     };
-    for name in groom.primvars.keys() {
-        if name == REST_POINTS_PRIMVAR || name == PINNED_PRIMVAR || name == "widths" {
-            return Err(GroomError::invalid(
-                None,
-                None,
-                format!("primvar '{name}' collides with a name this writer uses itself"),
-            ));
-        }
-        if !Path::is_valid_namespace_identifier(name) || name.contains('.') {
-            return Err(GroomError::invalid(
-                None,
-                None,
-                format!("primvar '{name}' is not a valid USD property name"),
-            ));
-        }
-    }
+    check_primvar_names(groom)?;
 
     // The prim tree: children of every prim in first-use order.
     let mut children: BTreeMap<String, Vec<String>> = BTreeMap::new();
@@ -939,22 +946,7 @@ pub fn update_string(original: &str, groom: &Groom) -> Result<String> {
             ),
         ));
     }
-    for name in groom.primvars.keys() {
-        if name == REST_POINTS_PRIMVAR || name == PINNED_PRIMVAR || name == "widths" {
-            return Err(GroomError::invalid(
-                None,
-                None,
-                format!("primvar '{name}' collides with a name this writer uses itself"),
-            ));
-        }
-        if !Path::is_valid_namespace_identifier(name) || name.contains('.') {
-            return Err(GroomError::invalid(
-                None,
-                None,
-                format!("primvar '{name}' is not a valid USD property name"),
-            ));
-        }
-    }
+    check_primvar_names(groom)?;
     let mut data = sdf::Data::from_specs(
         openusd::usda::parser::Parser::new(original)
             .parse()

@@ -142,10 +142,7 @@ fn paper_and_fast_invert_the_nonlinear_bend() {
 
 #[test]
 fn fail_safe_pins_a_strand_that_a_rest_shape_cannot_hold() {
-    let groom = groom_of(&[
-        horizontal([0.0; 3], 8, 0.1),
-        wavy([0.0, 0.0, 1.0], 8, 0.1, 0.5),
-    ]);
+    let groom = straight_and_wavy(8);
     let buckling = buckling();
     for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
         let result = run(&groom, &buckling, &settings, None);
@@ -227,10 +224,7 @@ fn fail_safe_reacts_to_settle_status_and_reports_it() {
 
 #[test]
 fn a_strand_that_fails_even_fully_pinned_is_reported_failed() {
-    let groom = groom_of(&[
-        horizontal([0.0; 3], 5, 0.1),
-        horizontal([0.0, 0.0, 1.0], 5, 0.1),
-    ]);
+    let groom = two_straight(5, 5);
     let hopeless = StatusBox {
         inner: BendBox::new(0.004, 0.0),
         above_factor: 0.5,
@@ -254,10 +248,7 @@ fn a_strand_that_fails_even_fully_pinned_is_reported_failed() {
 
 #[test]
 fn map_holds_vertices_and_they_compensate_their_fraction() {
-    let groom = groom_of(&[
-        horizontal([0.0; 3], 8, 0.1),
-        horizontal([0.0, 0.0, 1.0], 6, 0.1),
-    ]);
+    let groom = two_straight(8, 6);
     // Strand 0: vertices 1-3 partially compensated; strand 1: no map effect except vertex 1 at 0.
     let map = [
         0.0, 0.255, 0.3, 0.6, 1.0, 1.0, 1.0, 1.0, //
@@ -337,10 +328,7 @@ fn map_holds_vertices_and_they_compensate_their_fraction() {
 
 #[test]
 fn settles_are_warm_started_from_the_strands_previous_state_and_from_the_groom_at_full_load() {
-    let groom = groom_of(&[
-        horizontal([0.0; 3], 6, 0.1),
-        wavy([0.0, 0.0, 1.0], 6, 0.1, 0.5),
-    ]);
+    let groom = straight_and_wavy(6);
     for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
         let check = WarmCheck::new(BendBox::new(0.004, 0.0), &groom);
         let result = run(&groom, &check, &settings, None);
@@ -366,10 +354,7 @@ fn settles_are_warm_started_from_the_strands_previous_state_and_from_the_groom_a
 
 #[test]
 fn bad_maps_are_rejected_with_strand_and_vertex() {
-    let groom = groom_of(&[
-        horizontal([0.0; 3], 4, 0.1),
-        horizontal([0.0, 0.0, 1.0], 4, 0.1),
-    ]);
+    let groom = two_straight(4, 4);
     let sag = SagBox::new(2e-4);
     let settings = PreloadSettings::paper();
     let cases: [(&[f64], Option<usize>, Option<usize>); 4] = [

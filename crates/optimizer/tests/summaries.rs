@@ -54,10 +54,7 @@ fn bend_fast() {
 
 #[test]
 fn failsafe_paper_and_fast() {
-    let groom = groom_of(&[
-        horizontal([0.0; 3], 8, 0.1),
-        wavy([0.0, 0.0, 1.0], 8, 0.1, 0.5),
-    ]);
+    let groom = straight_and_wavy(8);
     let paper = summary(&groom, &buckling(), &PreloadSettings::paper(), None, 10);
     let fast = summary(&groom, &buckling(), &PreloadSettings::fast(), None, 10);
     insta::assert_snapshot!(format!("{paper}\n{fast}"));
@@ -83,10 +80,7 @@ fn settle_failures_and_failed_strand() {
 
 #[test]
 fn artist_map_fast() {
-    let groom = groom_of(&[
-        horizontal([0.0; 3], 8, 0.1),
-        horizontal([0.0, 0.0, 1.0], 6, 0.1),
-    ]);
+    let groom = two_straight(8, 6);
     let map = [
         0.0, 0.255, 0.3, 0.6, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0,
     ];

@@ -71,6 +71,13 @@ fn views_parse_by_name() {
     assert!(error.to_string().contains("front, side, top, persp"));
 }
 
+/// The error message of rendering a 200 x 200 figure of `panel` alone (which must fail).
+fn one_panel_error(panel: Panel) -> String {
+    render(&Figure::new(vec![panel], 200, 200))
+        .unwrap_err()
+        .to_string()
+}
+
 #[test]
 fn bad_panels_name_the_panel_strand_and_vertex() {
     let good = strand();
@@ -90,9 +97,7 @@ fn bad_panels_name_the_panel_strand_and_vertex() {
     );
 
     let miscounted = Groom::from_curves(vec![4], vec![[0.0; 3]; 3]);
-    let message = render(&Figure::new(vec![Panel::new("m", &miscounted)], 200, 200))
-        .unwrap_err()
-        .to_string();
+    let message = one_panel_error(Panel::new("m", &miscounted));
     assert!(
         message.contains("add up to 4") && message.contains("3 points"),
         "{message}"
@@ -102,9 +107,7 @@ fn bad_panels_name_the_panel_strand_and_vertex() {
         values: vec![0.0; 2],
         scale_max: None,
     });
-    let message = render(&Figure::new(vec![short], 200, 200))
-        .unwrap_err()
-        .to_string();
+    let message = one_panel_error(short);
     assert!(
         message.contains("2 residual values for 3 vertices"),
         "{message}"
@@ -114,9 +117,7 @@ fn bad_panels_name_the_panel_strand_and_vertex() {
         values: vec![0.0, -1.0, 0.0],
         scale_max: None,
     });
-    let message = render(&Figure::new(vec![negative], 200, 200))
-        .unwrap_err()
-        .to_string();
+    let message = one_panel_error(negative);
     assert!(message.contains("strand 0, vertex 1"), "{message}");
 
     for scale_max in [0.0, -1.0, f64::INFINITY, f64::NAN] {
@@ -133,9 +134,7 @@ fn bad_panels_name_the_panel_strand_and_vertex() {
     let mut flags = good.clone();
     flags.pinned = Some(vec![true]);
     let pins = Panel::new("p", &flags).with_colouring(Colouring::ByPinned);
-    let message = render(&Figure::new(vec![pins], 200, 200))
-        .unwrap_err()
-        .to_string();
+    let message = one_panel_error(pins);
     assert!(
         message.contains("1 pinned flags for 3 vertices"),
         "{message}"
@@ -145,9 +144,7 @@ fn bad_panels_name_the_panel_strand_and_vertex() {
     for i in 0..5 {
         captions = captions.with_caption(format!("line {i}"));
     }
-    let message = render(&Figure::new(vec![captions], 200, 200))
-        .unwrap_err()
-        .to_string();
+    let message = one_panel_error(captions);
     assert!(message.contains("5 caption lines"), "{message}");
 
     let mut z_up = good.clone();

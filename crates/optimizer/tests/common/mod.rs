@@ -258,6 +258,22 @@ pub fn gravity() -> Load {
     Load::gravity_down([0.0, 1.0, 0.0], 9.81)
 }
 
+/// Two strands 1 apart along z, each of `n` vertices 0.1 apart: a straight one and a wavy one.
+pub fn straight_and_wavy(n: usize) -> Groom {
+    groom_of(&[
+        horizontal([0.0; 3], n, 0.1),
+        wavy([0.0, 0.0, 1.0], n, 0.1, 0.5),
+    ])
+}
+
+/// Two straight strands 1 apart along z, of `n0` and `n1` vertices 0.1 apart.
+pub fn two_straight(n0: usize, n1: usize) -> Groom {
+    groom_of(&[
+        horizontal([0.0; 3], n0, 0.1),
+        horizontal([0.0, 0.0, 1.0], n1, 0.1),
+    ])
+}
+
 /// A horizontal strand along +x from `origin` with `n` vertices `spacing` apart.
 pub fn horizontal(origin: V3, n: usize, spacing: f64) -> Vec<V3> {
     (0..n)
