@@ -9,7 +9,7 @@ use preload_optimizer::{
 };
 use preload_settle::{Load, Settle};
 use std::sync::Mutex;
-use std::sync::atomic::Ordering;
+use std::sync::atomic::{AtomicU64, Ordering};
 
 fn run(
     groom: &preload_groom::Groom,
@@ -18,6 +18,28 @@ fn run(
     map: Option<&[f64]>,
 ) -> PreloadResult {
     preload(groom, settle, gravity(), settings, map, &|_| {}).unwrap()
+}
+
+/// The paper and the fast method on `groom` with `settle`, each with the settle calls `calls`
+/// counted during its run.
+fn paper_and_fast(
+    groom: &preload_groom::Groom,
+    settle: &dyn Settle,
+    calls: &AtomicU64,
+) -> [(PreloadResult, u64); 2] {
+    [PreloadSettings::paper(), PreloadSettings::fast()].map(|settings| {
+        let result = run(groom, settle, &settings, None);
+        (result, calls.swap(0, Ordering::Relaxed))
+    })
+}
+
+/// The fast method takes at most a tenth of the paper's settles.
+fn assert_fast_saves_settles(name: &str, paper_calls: u64, fast_calls: u64) {
+    eprintln!("{name}: paper {paper_calls} settles, fast {fast_calls}");
+    assert!(
+        paper_calls >= 10 * fast_calls,
+        "paper {paper_calls} vs fast {fast_calls}"
+    );
 }
 
 fn sag_groom() -> preload_groom::Groom {
@@ -78,10 +100,7 @@ fn check_converged(result: &PreloadResult, tolerance: f64) {
 fn paper_and_fast_invert_the_linear_sag() {
     let groom = sag_groom();
     let sag = SagBox::new(2e-4);
-    let paper = run(&groom, &sag, &PreloadSettings::paper(), None);
-    let paper_calls = sag.calls.swap(0, Ordering::Relaxed);
-    let fast = run(&groom, &sag, &PreloadSettings::fast(), None);
-    let fast_calls = sag.calls.swap(0, Ordering::Relaxed);
+    let [(paper, paper_calls), (fast, fast_calls)] = paper_and_fast(&groom, &sag, &sag.calls);
     let h = PreloadSettings::default().tolerance;
     for result in [&paper, &fast] {
         check_converged(result, h);
@@ -96,21 +115,14 @@ fn paper_and_fast_invert_the_linear_sag() {
     assert_eq!(paper.report.totals.factorizations, paper_calls);
     // Every paper step takes at least one settle per strand.
     assert!(paper_calls >= 100 * 3);
-    eprintln!("sag: paper {paper_calls} settles, fast {fast_calls}");
-    assert!(
-        paper_calls >= 10 * fast_calls,
-        "paper {paper_calls} vs fast {fast_calls}"
-    );
+    assert_fast_saves_settles("sag", paper_calls, fast_calls);
 }
 
 #[test]
 fn paper_and_fast_invert_the_nonlinear_bend() {
     let groom = bend_groom();
     let bend = BendBox::new(0.006, 0.002);
-    let paper = run(&groom, &bend, &PreloadSettings::paper(), None);
-    let paper_calls = bend.calls.swap(0, Ordering::Relaxed);
-    let fast = run(&groom, &bend, &PreloadSettings::fast(), None);
-    let fast_calls = bend.calls.swap(0, Ordering::Relaxed);
+    let [(paper, paper_calls), (fast, fast_calls)] = paper_and_fast(&groom, &bend, &bend.calls);
     let h = PreloadSettings::default().tolerance;
     for result in [&paper, &fast] {
         check_converged(result, h);
@@ -133,11 +145,7 @@ fn paper_and_fast_invert_the_nonlinear_bend() {
         let check = verify(&result.to_groom(&groom), &bend, gravity(), 1e-5).unwrap();
         assert!(check.passed, "{check:?}");
     }
-    eprintln!("bend: paper {paper_calls} settles, fast {fast_calls}");
-    assert!(
-        paper_calls >= 10 * fast_calls,
-        "paper {paper_calls} vs fast {fast_calls}"
-    );
+    assert_fast_saves_settles("bend", paper_calls, fast_calls);
 }
 
 #[test]
@@ -195,11 +203,7 @@ fn fail_safe_pins_a_strand_that_a_rest_shape_cannot_hold() {
 #[test]
 fn fail_safe_reacts_to_settle_status_and_reports_it() {
     let groom = groom_of(&[horizontal([0.0; 3], 7, 0.1)]);
-    let status = StatusBox {
-        inner: BendBox::new(0.004, 0.0),
-        above_factor: 0.5,
-        support: 2,
-    };
+    let status = status_box(2);
     for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
         let result = run(&groom, &status, &settings, None);
         let r = &result.report.strands[0];
@@ -225,11 +229,7 @@ fn fail_safe_reacts_to_settle_status_and_reports_it() {
 #[test]
 fn a_strand_that_fails_even_fully_pinned_is_reported_failed() {
     let groom = two_straight(5, 5);
-    let hopeless = StatusBox {
-        inner: BendBox::new(0.004, 0.0),
-        above_factor: 0.5,
-        support: usize::MAX,
-    };
+    let hopeless = status_box(usize::MAX);
     for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
         let result = run(&groom, &hopeless, &settings, None);
         assert!(result.any_failed());

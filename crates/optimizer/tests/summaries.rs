@@ -63,16 +63,8 @@ fn failsafe_paper_and_fast() {
 #[test]
 fn settle_failures_and_failed_strand() {
     let groom = groom_of(&[horizontal([0.0; 3], 6, 0.1)]);
-    let recovering = StatusBox {
-        inner: BendBox::new(0.004, 0.0),
-        above_factor: 0.5,
-        support: 2,
-    };
-    let hopeless = StatusBox {
-        inner: BendBox::new(0.004, 0.0),
-        above_factor: 0.5,
-        support: usize::MAX,
-    };
+    let recovering = status_box(2);
+    let hopeless = status_box(usize::MAX);
     let a = summary(&groom, &recovering, &PreloadSettings::paper(), None, 10);
     let b = summary(&groom, &hopeless, &PreloadSettings::fast(), None, 10);
     insta::assert_snapshot!(format!("{a}\n{b}"));

@@ -236,6 +236,16 @@ mock_settle!(StatusBox, "mock/status", |this, problem, warm| {
     Ok(out)
 });
 
+/// The status box of the fail-safe tests: a mild bend whose settle fails above half the load
+/// unless `support` vertices are pinned.
+pub fn status_box(support: usize) -> StatusBox {
+    StatusBox {
+        inner: BendBox::new(0.004, 0.0),
+        above_factor: 0.5,
+        support,
+    }
+}
+
 /// Rejects one strand as bad input.
 pub struct RejectingBox {
     pub inner: SagBox,
