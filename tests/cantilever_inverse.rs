@@ -6,9 +6,9 @@
 //! groom back.
 
 use preload_groom::Style;
-use preload_optimizer::{Method, PreloadSettings, StrandOutcome, preload, verify};
+use preload_optimizer::{Method, PreloadSettings, StrandOutcome, verify};
 use preload_sim::{MassSpring, Material, NewtonSettings, RodModel, der::Der, newton::NewtonSettle};
-use preload_tests::{gravity_for, single_strand};
+use preload_tests::{gravity_for, preload_with, single_strand};
 
 const LENGTH: f64 = 0.05;
 const BETA: f64 = 3.0;
@@ -43,7 +43,7 @@ fn run<M: RodModel + 'static>(method: Method, model: M) {
         Method::Paper => PreloadSettings::paper(),
         Method::Fast => PreloadSettings::fast(),
     };
-    let result = preload(&goal, &backend, load, &settings, None, &|_| {}).unwrap();
+    let result = preload_with(&goal, &backend, load, &settings);
     let strand = &result.report.strands[0];
     assert_eq!(
         strand.outcome,
@@ -112,24 +112,8 @@ fn fast_method_uses_at_least_ten_times_fewer_settles_on_the_cantilever() {
     let goal = single_strand(Style::Cantilever, 41, LENGTH);
     let load = gravity_for(&material, LENGTH, BETA);
     let backend = NewtonSettle::new(Der::new(material), NewtonSettings::default());
-    let paper = preload(
-        &goal,
-        &backend,
-        load,
-        &PreloadSettings::paper(),
-        None,
-        &|_| {},
-    )
-    .unwrap();
-    let fast = preload(
-        &goal,
-        &backend,
-        load,
-        &PreloadSettings::fast(),
-        None,
-        &|_| {},
-    )
-    .unwrap();
+    let paper = preload_with(&goal, &backend, load, &PreloadSettings::paper());
+    let fast = preload_with(&goal, &backend, load, &PreloadSettings::fast());
     let (p, f) = (
         paper.report.totals.settle_calls,
         fast.report.totals.settle_calls,

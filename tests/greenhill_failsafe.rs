@@ -4,9 +4,9 @@
 //! pin vertices from the root until the free part is short enough to stand, and say so.
 
 use preload_groom::Style;
-use preload_optimizer::{PreloadSettings, StrandOutcome, preload, verify};
+use preload_optimizer::{PreloadSettings, StrandOutcome, verify};
 use preload_sim::{Material, ModelKind, NewtonSettings, settle_backend};
-use preload_tests::{gravity_for, single_strand};
+use preload_tests::{gravity_for, preload_with, single_strand};
 
 const LENGTH: f64 = 0.05;
 
@@ -15,15 +15,7 @@ fn column_preload(beta: f64, kind: ModelKind) -> (preload_optimizer::PreloadResu
     let goal = single_strand(Style::Column, 31, LENGTH);
     let load = gravity_for(&material, LENGTH, beta);
     let backend = settle_backend(kind, material, NewtonSettings::default());
-    let result = preload(
-        &goal,
-        backend.as_ref(),
-        load,
-        &PreloadSettings::fast(),
-        None,
-        &|_| {},
-    )
-    .unwrap();
+    let result = preload_with(&goal, backend.as_ref(), load, &PreloadSettings::fast());
     let check = verify(&result.to_groom(&goal), backend.as_ref(), load, 1e-5).unwrap();
     (result, check.passed)
 }

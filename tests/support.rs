@@ -2,7 +2,8 @@
 //! single-strand fixtures with a chosen load parameter.
 
 use preload_groom::{GenerateParams, Groom, Style, generate};
-use preload_settle::Load;
+use preload_optimizer::{PreloadResult, PreloadSettings, preload};
+use preload_settle::{Load, Settle};
 use preload_sim::Material;
 
 /// A one-strand groom of `style` (`Cantilever` along +X or `Column` along +Y) with `points`
@@ -41,4 +42,15 @@ pub fn gravity_for(material: &Material, length: f64, beta: f64) -> Load {
         ],
         factor: 1.0,
     }
+}
+
+/// The optimizer on `goal` under `load` with `settings`, without an artist map or progress
+/// output; panics on an error (bad input is a test bug here).
+pub fn preload_with(
+    goal: &Groom,
+    backend: &dyn Settle,
+    load: Load,
+    settings: &PreloadSettings,
+) -> PreloadResult {
+    preload(goal, backend, load, settings, None, &|_| {}).expect("the optimizer runs")
 }
