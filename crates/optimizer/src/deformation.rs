@@ -131,27 +131,24 @@ pub struct EdgeDeformation {
     pub stretch: f64,
 }
 
+/// `Σ_k (from_k · v) to_k`: `v` carried from the orthonormal frame `from` to the frame `to`.
+fn carry(from: &[Vec3; 3], to: &[Vec3; 3], v: Vec3) -> Vec3 {
+    let mut out = [0.0; 3];
+    for k in 0..3 {
+        out = axpy(out, dot(from[k], v), to[k]);
+    }
+    out
+}
+
 impl EdgeDeformation {
     /// `R_e v = D_e D̄_eᵀ v`.
     pub fn rotate(&self, v: [f64; 3]) -> [f64; 3] {
-        let rest = self.rest_frame.columns();
-        let now = self.frame.columns();
-        let mut out = [0.0; 3];
-        for k in 0..3 {
-            out = axpy(out, dot(rest[k], v), now[k]);
-        }
-        out
+        carry(&self.rest_frame.columns(), &self.frame.columns(), v)
     }
 
     /// `R_eᵀ v = D̄_e D_eᵀ v`.
     pub fn rotate_back(&self, v: [f64; 3]) -> [f64; 3] {
-        let rest = self.rest_frame.columns();
-        let now = self.frame.columns();
-        let mut out = [0.0; 3];
-        for k in 0..3 {
-            out = axpy(out, dot(now[k], v), rest[k]);
-        }
-        out
+        carry(&self.frame.columns(), &self.rest_frame.columns(), v)
     }
 
     /// The rotation `R_e` as a matrix.
