@@ -58,6 +58,20 @@ impl std::fmt::Display for Degeneracy {
     }
 }
 
+/// `Ok` when a checked sum `total` (`None`: it overflowed) is `expected`, else the structural
+/// error `message(total as text)`.
+fn check_total(
+    total: Option<usize>,
+    expected: usize,
+    message: impl FnOnce(&str) -> String,
+) -> Result<()> {
+    if total == Some(expected) {
+        return Ok(());
+    }
+    let text = total.map_or("more than usize::MAX".to_string(), |t| t.to_string());
+    Err(GroomError::invalid(None, None, message(&text)))
+}
+
 /// Whether the segment from `a` to `b` has zero length up to rounding of the coordinates.
 pub(crate) fn is_zero_length(a: &[f64; 3], b: &[f64; 3]) -> bool {
     let scale = a
@@ -163,18 +177,13 @@ impl Groom {
             .curve_vertex_counts
             .iter()
             .try_fold(0_usize, |s, &n| s.checked_add(n));
-        if total != Some(self.points.len()) {
-            return Err(GroomError::invalid(
-                None,
-                None,
-                format!(
-                    "curve_vertex_counts of {} strands sum to {} but there are {} points",
-                    self.curve_vertex_counts.len(),
-                    total.map_or("more than usize::MAX".to_string(), |t| t.to_string()),
-                    self.points.len()
-                ),
-            ));
-        }
+        check_total(total, self.points.len(), |t| {
+            format!(
+                "curve_vertex_counts of {} strands sum to {t} but there are {} points",
+                self.curve_vertex_counts.len(),
+                self.points.len()
+            )
+        })?;
         let n = self.points.len();
         let check_len = |what: &str, len: usize| {
             if len == n {
@@ -204,18 +213,13 @@ impl Groom {
                 .groups
                 .iter()
                 .try_fold(0_usize, |s, g| s.checked_add(g.curves));
-            if grouped != Some(self.curve_vertex_counts.len()) {
-                return Err(GroomError::invalid(
-                    None,
-                    None,
-                    format!(
-                        "the {} groups hold {} curves but there are {} strands",
-                        self.groups.len(),
-                        grouped.map_or("more than usize::MAX".to_string(), |t| t.to_string()),
-                        self.curve_vertex_counts.len()
-                    ),
-                ));
-            }
+            check_total(grouped, self.curve_vertex_counts.len(), |t| {
+                format!(
+                    "the {} groups hold {t} curves but there are {} strands",
+                    self.groups.len(),
+                    self.curve_vertex_counts.len()
+                )
+            })?;
         }
         Ok(())
     }
