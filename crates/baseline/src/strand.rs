@@ -3,7 +3,7 @@
 
 use preload_groom::Groom;
 use preload_settle::{Clamp, Load};
-use preload_sim::ClampSi;
+use preload_sim::{ClampSi, Material};
 
 use crate::BaselineError;
 
@@ -53,8 +53,15 @@ impl GoalStrand {
     }
 }
 
-/// Check the goal and the load, and split the goal into strands.
-pub(crate) fn goal_strands(goal: &Groom, load: &Load) -> Result<Vec<GoalStrand>, BaselineError> {
+/// Check the material, the goal and the load, and split the goal into strands.
+pub(crate) fn goal_strands(
+    goal: &Groom,
+    load: &Load,
+    material: &Material,
+) -> Result<Vec<GoalStrand>, BaselineError> {
+    material
+        .validate()
+        .map_err(|e| BaselineError::InvalidSettings(e.to_string()))?;
     goal.validate()?;
     if !(load.gravity.iter().all(|g| g.is_finite()) && load.factor.is_finite()) {
         return Err(BaselineError::InvalidLoad(format!(
@@ -120,10 +127,7 @@ pub(crate) fn goal_strands(goal: &Groom, load: &Load) -> Result<Vec<GoalStrand>,
 pub(crate) fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
     a.iter()
         .zip(b)
-        .map(|(p, q)| {
-            let d = [p[0] - q[0], p[1] - q[1], p[2] - q[2]];
-            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
-        })
+        .map(|(p, q)| preload_math::vec3::distance(*p, *q))
         .fold(0.0, |m: f64, d| {
             if d.is_nan() || m.is_nan() {
                 f64::NAN

@@ -58,9 +58,18 @@ impl std::fmt::Display for Degeneracy {
     }
 }
 
-fn distance(a: &[f64; 3], b: &[f64; 3]) -> f64 {
-    let d = [b[0] - a[0], b[1] - a[1], b[2] - a[2]];
-    (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+/// `Ok` when a checked sum `total` (`None`: it overflowed) is `expected`, else the structural
+/// error `message(total as text)`.
+fn check_total(
+    total: Option<usize>,
+    expected: usize,
+    message: impl FnOnce(&str) -> String,
+) -> Result<()> {
+    if total == Some(expected) {
+        return Ok(());
+    }
+    let text = total.map_or("more than usize::MAX".to_string(), |t| t.to_string());
+    Err(GroomError::invalid(None, None, message(&text)))
 }
 
 /// Whether the segment from `a` to `b` has zero length up to rounding of the coordinates.
@@ -70,7 +79,8 @@ pub(crate) fn is_zero_length(a: &[f64; 3], b: &[f64; 3]) -> bool {
         .chain(b.iter())
         .fold(0.0_f64, |m, x| m.max(x.abs()));
     // Non-finite points are not "coincident": validation reports them as non-finite.
-    scale.is_finite() && distance(a, b) <= COINCIDENT_EPSILONS * f64::EPSILON * scale
+    scale.is_finite()
+        && preload_math::vec3::distance(*b, *a) <= COINCIDENT_EPSILONS * f64::EPSILON * scale
 }
 
 fn is_finite3(p: &[f64; 3]) -> bool {
@@ -167,18 +177,13 @@ impl Groom {
             .curve_vertex_counts
             .iter()
             .try_fold(0_usize, |s, &n| s.checked_add(n));
-        if total != Some(self.points.len()) {
-            return Err(GroomError::invalid(
-                None,
-                None,
-                format!(
-                    "curve_vertex_counts of {} strands sum to {} but there are {} points",
-                    self.curve_vertex_counts.len(),
-                    total.map_or("more than usize::MAX".to_string(), |t| t.to_string()),
-                    self.points.len()
-                ),
-            ));
-        }
+        check_total(total, self.points.len(), |t| {
+            format!(
+                "curve_vertex_counts of {} strands sum to {t} but there are {} points",
+                self.curve_vertex_counts.len(),
+                self.points.len()
+            )
+        })?;
         let n = self.points.len();
         let check_len = |what: &str, len: usize| {
             if len == n {
@@ -208,18 +213,13 @@ impl Groom {
                 .groups
                 .iter()
                 .try_fold(0_usize, |s, g| s.checked_add(g.curves));
-            if grouped != Some(self.curve_vertex_counts.len()) {
-                return Err(GroomError::invalid(
-                    None,
-                    None,
-                    format!(
-                        "the {} groups hold {} curves but there are {} strands",
-                        self.groups.len(),
-                        grouped.map_or("more than usize::MAX".to_string(), |t| t.to_string()),
-                        self.curve_vertex_counts.len()
-                    ),
-                ));
-            }
+            check_total(grouped, self.curve_vertex_counts.len(), |t| {
+                format!(
+                    "the {} groups hold {t} curves but there are {} strands",
+                    self.groups.len(),
+                    self.curve_vertex_counts.len()
+                )
+            })?;
         }
         Ok(())
     }

@@ -30,15 +30,6 @@ fn bend_groom() -> preload_groom::Groom {
     ])
 }
 
-fn buckling() -> BucklingBox {
-    BucklingBox {
-        inner: BendBox::new(0.004, 0.0),
-        critical_factor: 0.5,
-        support: 3,
-        segment: 0.1,
-    }
-}
-
 #[test]
 fn bend_paper() {
     insta::assert_snapshot!(summary(
@@ -63,10 +54,7 @@ fn bend_fast() {
 
 #[test]
 fn failsafe_paper_and_fast() {
-    let groom = groom_of(&[
-        horizontal([0.0; 3], 8, 0.1),
-        wavy([0.0, 0.0, 1.0], 8, 0.1, 0.5),
-    ]);
+    let groom = straight_and_wavy(8);
     let paper = summary(&groom, &buckling(), &PreloadSettings::paper(), None, 10);
     let fast = summary(&groom, &buckling(), &PreloadSettings::fast(), None, 10);
     insta::assert_snapshot!(format!("{paper}\n{fast}"));
@@ -75,16 +63,8 @@ fn failsafe_paper_and_fast() {
 #[test]
 fn settle_failures_and_failed_strand() {
     let groom = groom_of(&[horizontal([0.0; 3], 6, 0.1)]);
-    let recovering = StatusBox {
-        inner: BendBox::new(0.004, 0.0),
-        above_factor: 0.5,
-        support: 2,
-    };
-    let hopeless = StatusBox {
-        inner: BendBox::new(0.004, 0.0),
-        above_factor: 0.5,
-        support: usize::MAX,
-    };
+    let recovering = status_box(2);
+    let hopeless = status_box(usize::MAX);
     let a = summary(&groom, &recovering, &PreloadSettings::paper(), None, 10);
     let b = summary(&groom, &hopeless, &PreloadSettings::fast(), None, 10);
     insta::assert_snapshot!(format!("{a}\n{b}"));
@@ -92,10 +72,7 @@ fn settle_failures_and_failed_strand() {
 
 #[test]
 fn artist_map_fast() {
-    let groom = groom_of(&[
-        horizontal([0.0; 3], 8, 0.1),
-        horizontal([0.0, 0.0, 1.0], 6, 0.1),
-    ]);
+    let groom = two_straight(8, 6);
     let map = [
         0.0, 0.255, 0.3, 0.6, 1.0, 1.0, 1.0, 1.0, 0.0, 0.0, 1.0, 1.0, 1.0, 1.0,
     ];
