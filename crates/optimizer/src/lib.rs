@@ -37,13 +37,14 @@
 //! gravity. Held vertices (map or fail-safe) are excluded from the residual: they sit at the goal
 //! by construction. Both sets are prefixes from the root, so their union is one too.
 //!
-//! **Pinned flags in the result.** A vertex with map value below 1 is still held at the last
-//! step, so the optimizer converged with it at the goal. The verify settle must reproduce that
-//! configuration, and it only knows the groom's `pinned` flags; so the result's
-//! [`PreloadResult::pinned`] flags are the fail-safe pins *and* the map-held vertices, and
-//! [`PreloadResult::pin_kinds`] tells them apart ([`PinKind::FailSafe`], [`PinKind::Map`]). A
-//! production simulation that wants the artist's partial sag releases the `Map` vertices; the
-//! remaining sag is then the uncompensated fraction of gravity, by design.
+//! **Pins and compensation in the result.** [`PreloadResult::pinned`] holds the fail-safe pins
+//! only: they are what a simulation must hold. A vertex with map value below 1 is held at the
+//! goal during the optimisation, but the artist asked for its partial sag, so it is released in
+//! the result; [`PreloadResult::compensation`] (written as the primvar
+//! [`COMPENSATION_PRIMVAR`]) records the fraction of gravity its rest shape compensates, and
+//! [`PreloadResult::pin_kinds`] how the optimizer held each vertex. [`verify`] settles with the
+//! map vertices released and reports their strands as partial (their sag), not failed;
+//! [`VerifySettings::hold_map`] holds them as the optimizer did.
 //!
 //! **Fast** ([`Method::Fast`], still closed-box): the same inputs, fixed point and final
 //! tolerance, with far fewer settles. Per strand: an adaptive ramp (first step
@@ -87,8 +88,8 @@ pub use deformation::{
 };
 pub use error::PreloadError;
 pub use report::{
-    InnerFailureCounts, PinKind, PreloadReport, PreloadResult, PreloadTotals, Progress,
-    SettleFailureCounts, StrandOutcome, StrandPreloadReport, StrandVerify, VerifyReport,
+    COMPENSATION_PRIMVAR, InnerFailureCounts, PinKind, PreloadReport, PreloadResult, PreloadTotals,
+    Progress, SettleFailureCounts, StrandOutcome, StrandPreloadReport, StrandVerify, VerifyReport,
 };
 pub use settings::{FastSettings, Method, PreloadSettings};
 // VerifyStart is defined below, beside `verify`.
@@ -222,12 +223,25 @@ pub fn preload(
         pin_kinds.extend(kinds);
         reports.push(report);
     }
-    let pinned = pin_kinds.iter().map(|k| *k != PinKind::Free).collect();
+    let pinned = pin_kinds.iter().map(|k| *k == PinKind::FailSafe).collect();
+    let steps = settings.steps as f64;
+    let compensation = pin_kinds
+        .iter()
+        .zip(&last_free)
+        .map(|(kind, &free)| {
+            if *kind == PinKind::Map {
+                free as f64 / steps
+            } else {
+                1.0
+            }
+        })
+        .collect();
     let totals = PreloadTotals::of(&reports);
     Ok(PreloadResult {
         rest_points,
         pinned,
         pin_kinds,
+        compensation,
         report: PreloadReport {
             method: settings.method,
             backend: settle.name(),
@@ -254,10 +268,38 @@ pub enum VerifyStart {
     Rest,
 }
 
+/// How [`verify_with`] settles a groom and judges its strands.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct VerifySettings {
+    /// Largest vertex distance from the goal over strand length that passes. Default
+    /// [`VERIFY_TOLERANCE`] (1e-5).
+    pub tolerance: f64,
+    /// Where the settle starts. Default [`VerifyStart::Groom`].
+    pub start: VerifyStart,
+    /// Hold the vertices the artist map held (compensation below 1, see
+    /// [`COMPENSATION_PRIMVAR`]) at the goal, as the optimizer did, and judge their strands by
+    /// the tolerance like any other: reproduces the configuration the optimizer converged in,
+    /// for debugging. Default false: they are released, as a simulation releases them, and
+    /// their strands are reported as partial (their sag), not judged.
+    pub hold_map: bool,
+}
+
+impl Default for VerifySettings {
+    fn default() -> Self {
+        VerifySettings {
+            tolerance: VERIFY_TOLERANCE,
+            start: VerifyStart::Groom,
+            hold_map: false,
+        }
+    }
+}
+
 /// Settle `groom`'s rest shape (`rest_points`, or `points` when absent) under `load` with its
 /// `pinned` flags held at `points`, clamped at `points`, starting from the groom's points (see
 /// [`VerifyStart::Groom`]), and compare with `points`: per strand the largest vertex distance over
-/// the strand length, passed when at most `tolerance` and the settle converged.
+/// the strand length, passed when at most `tolerance` and the settle converged. Strands the
+/// artist map left partly compensated are released and reported as partial (see
+/// [`VerifySettings::hold_map`]).
 pub fn verify(
     groom: &Groom,
     settle: &dyn Settle,
@@ -275,7 +317,55 @@ pub fn verify_from(
     tolerance: f64,
     from: VerifyStart,
 ) -> Result<VerifyReport, PreloadError> {
+    let settings = VerifySettings {
+        tolerance,
+        start: from,
+        ..VerifySettings::default()
+    };
+    verify_with(groom, settle, load, &settings)
+}
+
+/// The groom's [`COMPENSATION_PRIMVAR`], checked (one value per vertex in [0, 1]); `None` when
+/// the groom has none (every vertex fully compensated).
+fn compensation(groom: &Groom) -> Result<Option<&[f64]>, PreloadError> {
+    let Some(values) = groom.primvars.get(COMPENSATION_PRIMVAR) else {
+        return Ok(None);
+    };
+    let bad = |strand, vertex, message: String| PreloadError::InvalidGroom {
+        strand,
+        vertex,
+        message: format!("primvar {COMPENSATION_PRIMVAR}: {message}"),
+    };
+    if values.len() != groom.vertex_count() {
+        return Err(bad(
+            None,
+            None,
+            format!(
+                "has {} values but the groom has {} vertices",
+                values.len(),
+                groom.vertex_count()
+            ),
+        ));
+    }
+    for (s, range) in groom.strand_ranges().into_iter().enumerate() {
+        for (v, &c) in values[range].iter().enumerate() {
+            if !(0.0..=1.0).contains(&c) {
+                return Err(bad(Some(s), Some(v), format!("value {c} is not in [0, 1]")));
+            }
+        }
+    }
+    Ok(Some(values))
+}
+
+/// [`verify`] with every setting chosen.
+pub fn verify_with(
+    groom: &Groom,
+    settle: &dyn Settle,
+    load: Load,
+    settings: &VerifySettings,
+) -> Result<VerifyReport, PreloadError> {
     let start = Instant::now();
+    let (tolerance, from) = (settings.tolerance, settings.start);
     if !(tolerance > 0.0 && tolerance.is_finite()) {
         return Err(PreloadError::InvalidSettings {
             field: "tolerance",
@@ -284,7 +374,23 @@ pub fn verify_from(
     }
     validate_load(&load)?;
     input::validate_groom(groom, true)?;
-    let pins = Pins::from_groom_flags(groom);
+    let compensation = compensation(groom)?;
+    let partly_compensated = |i: usize| compensation.is_some_and(|c| c[i] < 1.0);
+    let mut pins = Pins::from_groom_flags(groom);
+    if settings.hold_map {
+        for (s, range) in groom.strand_ranges().into_iter().enumerate() {
+            let strand_pins = &mut pins.per_strand[s];
+            for (local, global) in range.enumerate().skip(1) {
+                if partly_compensated(global) && !strand_pins.iter().any(|p| p.vertex == local) {
+                    strand_pins.push(preload_settle::Pin {
+                        vertex: local,
+                        position: groom.points[global],
+                    });
+                }
+            }
+            strand_pins.sort_by_key(|p| p.vertex);
+        }
+    }
     let warm = match from {
         VerifyStart::Rest => None,
         VerifyStart::Groom => Some(preload_settle::Settled {
@@ -341,20 +447,31 @@ pub fn verify_from(
         let residual = worst / length;
         let status = result.report.status;
         solver_iterations += u64::from(result.report.solver_iterations);
+        // Released map vertices sag by design: such a strand is judged only by its settle.
+        let partial = !settings.hold_map && range.clone().any(partly_compensated);
         strands.push(StrandVerify {
             strand: s,
             residual,
             length,
             pinned: pins.per_strand[s].len(),
             status,
-            passed: status.is_converged() && residual <= tolerance,
+            partial,
+            passed: status.is_converged() && (partial || residual <= tolerance),
         });
     }
     let failed_strands = strands.iter().filter(|s| !s.passed).count();
+    // The pass metric covers the judged strands; partial strands' sag is reported apart.
     let mut max_residual: f64 = 0.0;
     let mut worst_strand = None;
+    let mut max_partial_sag: f64 = 0.0;
+    let mut partial_strands = 0;
     for s in &strands {
-        if worst_strand.is_none() || report::worse(s.residual, max_residual) {
+        if s.partial {
+            partial_strands += 1;
+            if report::worse(s.residual, max_partial_sag) {
+                max_partial_sag = s.residual;
+            }
+        } else if worst_strand.is_none() || report::worse(s.residual, max_residual) {
             max_residual = s.residual;
             worst_strand = Some(s.strand);
         }
@@ -369,6 +486,9 @@ pub fn verify_from(
         failed_strands,
         pinned_strands: strands.iter().filter(|s| s.pinned > 0).count(),
         pinned_vertices: pins.count(),
+        partial_strands,
+        max_partial_sag,
+        hold_map: settings.hold_map,
         max_residual,
         worst_strand,
         solver_iterations,

@@ -273,28 +273,48 @@ pub struct PreloadReport {
     pub wall_seconds: f64,
 }
 
+/// The per-vertex primvar that records how much gravity each vertex's rest shape compensates
+/// ([`PreloadResult::compensation`]); USD `primvars:preload:compensation`. [`crate::verify`]
+/// reads it to tell strands the artist map left partly compensated from failed ones.
+pub const COMPENSATION_PRIMVAR: &str = "preload:compensation";
+
 /// The result of a preload run.
 #[derive(Debug, Clone, PartialEq)]
 pub struct PreloadResult {
     /// Rest positions, strand after strand (the groom's flat layout). Roots equal the goal's.
     pub rest_points: Vec<[f64; 3]>,
-    /// Per vertex: pinned at the goal in the final configuration (fail-safe pins and map-held
-    /// vertices; see [`PinKind`]). A verify settle with these pins reproduces the configuration
-    /// the optimizer converged in.
+    /// Per vertex: a fail-safe pin ([`PinKind::FailSafe`]), which a simulation must hold at the
+    /// goal. Map-held vertices are *not* pinned: the artist asked for their partial sag, and a
+    /// simulator that froze them would do the opposite (see [`PreloadResult::compensation`]).
     pub pinned: Vec<bool>,
-    /// Per vertex: why it is pinned.
+    /// Per vertex: how the optimizer held it at the end of the run (free, fail-safe, map).
     pub pin_kinds: Vec<PinKind>,
+    /// Per vertex: the fraction of gravity its rest shape compensates, in [0, 1]. The ramp
+    /// fraction `i/n` of the last step at which the artist map left it free (its rest position
+    /// froze there), 1 where the map never held it (fail-safe pins and roots included: they
+    /// sit at the goal whatever the load). Written as the primvar [`COMPENSATION_PRIMVAR`] when
+    /// any value is below 1.
+    pub compensation: Vec<f64>,
     /// The report.
     pub report: PreloadReport,
 }
 
 impl PreloadResult {
-    /// `goal` with `rest_points` and `pinned` set from this result (everything else untouched):
-    /// what the CLI writes and what [`crate::verify`] takes.
+    /// `goal` with `rest_points`, `pinned` (fail-safe pins only) and, where the artist map held
+    /// vertices, the [`COMPENSATION_PRIMVAR`] primvar set from this result (everything else
+    /// untouched): what the CLI writes and what [`crate::verify`] takes. A compensation primvar
+    /// the goal carried from an earlier run is replaced (or removed when this run compensated
+    /// everything), so the file always describes this result.
     pub fn to_groom(&self, goal: &Groom) -> Groom {
         let mut g = goal.clone();
         g.rest_points = Some(self.rest_points.clone());
         g.pinned = Some(self.pinned.clone());
+        if self.compensation.iter().any(|&c| c < 1.0) {
+            g.primvars
+                .insert(COMPENSATION_PRIMVAR.to_string(), self.compensation.clone());
+        } else {
+            g.primvars.remove(COMPENSATION_PRIMVAR);
+        }
         g
     }
 
@@ -347,7 +367,10 @@ pub struct StrandVerify {
     pub pinned: usize,
     /// The settle's status.
     pub status: SettleStatus,
-    /// Residual within the tolerance and settle converged.
+    /// The artist map left vertices of this strand partly compensated and verify released them
+    /// (see [`crate::VerifySettings::hold_map`]): `residual` is the artist's sag, not judged.
+    pub partial: bool,
+    /// Settle converged, and residual within the tolerance (for a partial strand: converged).
     pub passed: bool,
 }
 
@@ -374,9 +397,15 @@ pub struct VerifyReport {
     pub pinned_strands: usize,
     /// Pinned vertices, all strands.
     pub pinned_vertices: usize,
-    /// Largest residual over strand length.
+    /// Strands with released map vertices, reported by their sag instead of judged.
+    pub partial_strands: usize,
+    /// Largest sag over strand length of the partial strands (0 without any).
+    pub max_partial_sag: f64,
+    /// Whether map vertices were held at the goal ([`crate::VerifySettings::hold_map`]).
+    pub hold_map: bool,
+    /// Largest residual over strand length of the judged (not partial) strands.
     pub max_residual: f64,
-    /// The strand with the largest residual (`None` without strands).
+    /// The judged strand with the largest residual (`None` without judged strands).
     pub worst_strand: Option<usize>,
     /// Solver iterations of the verify settle, all strands.
     pub solver_iterations: u64,

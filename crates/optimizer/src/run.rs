@@ -54,6 +54,9 @@ pub(crate) struct StrandRun<'a> {
     clamp: Clamp,
     /// Per vertex: the last ramp position at which the artist map leaves it free.
     last_free: Vec<f64>,
+    /// The ramp position after which the map holds every vertex, so the rest shape is final
+    /// (`steps` unless the map stays below 1 along the whole strand).
+    final_position: f64,
     /// Current rest shape `X`.
     pub rest: Vec<[f64; 3]>,
     /// Last converged settled state (warm start of the next settle).
@@ -97,6 +100,7 @@ impl<'a> StrandRun<'a> {
             length: preload_groom::polyline_length(goal),
             clamp,
             last_free: last_free.iter().map(|&i| i as f64).collect(),
+            final_position: last_free[1..].iter().copied().max().unwrap_or(0) as f64,
             rest: goal.to_vec(),
             warm: None,
             failsafe: 0,
@@ -159,8 +163,11 @@ impl<'a> StrandRun<'a> {
         // At full load every settle starts from the groom, as `verify` (and a simulation) does:
         // a rest shape is accepted only if the groom settles back onto itself, not merely if
         // the chain of warm starts found an equilibrium near it (an upright strand above the
-        // buckling load can have several).
-        let warm = if t >= ctx.steps() {
+        // buckling load can have several). Where the artist map freezes the whole strand
+        // before full load, its last free step is the one that fixes the rest shape, so it is
+        // certified the same way (a map constant at c then is the preload at c times gravity,
+        // settle for settle).
+        let warm = if t >= self.final_position.min(ctx.steps()) {
             Some(&self.goal_start)
         } else {
             self.warm.as_ref()

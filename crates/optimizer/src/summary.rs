@@ -205,14 +205,28 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
         report.pinned_strands,
         report.pinned_vertices
     );
+    if report.partial_strands > 0 {
+        let _ = writeln!(
+            out,
+            "partial strands {} (artist map released, sag not judged): max sag/L {}",
+            report.partial_strands,
+            round_sci(report.max_partial_sag)
+        );
+    } else if report.hold_map {
+        let _ = writeln!(out, "map-held vertices held at the goal (--hold-map)");
+    }
     let worst = report
         .worst_strand
         .map(|w| format!(" (strand {w})"))
         .unwrap_or_default();
+    let max_residual = if report.worst_strand.is_none() && report.partial_strands > 0 {
+        "- (every strand partial)".to_string()
+    } else {
+        round_sci(report.max_residual)
+    };
     let _ = writeln!(
         out,
-        "max residual/L {}{worst}: {}",
-        round_sci(report.max_residual),
+        "max residual/L {max_residual}{worst}: {}",
         if report.passed { "PASS" } else { "FAIL" }
     );
     let (rows, partial) = pick_rows(report.strands.len(), max_rows, |i| {
@@ -241,7 +255,11 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
             r.status.label(),
             round_sci(r.residual),
             r.pinned,
-            if r.passed { "yes" } else { "NO" }
+            match (r.passed, r.partial) {
+                (true, true) => "partial",
+                (true, false) => "yes",
+                (false, _) => "NO",
+            }
         );
     }
     out

@@ -4,8 +4,8 @@ mod common;
 
 use common::*;
 use preload_optimizer::{
-    Method, PinKind, PreloadError, PreloadResult, PreloadSettings, Progress, StrandOutcome,
-    preload, verify,
+    COMPENSATION_PRIMVAR, Method, PinKind, PreloadError, PreloadResult, PreloadSettings, Progress,
+    StrandOutcome, VerifySettings, preload, verify, verify_with,
 };
 use preload_settle::{Load, Settle};
 use std::sync::Mutex;
@@ -282,9 +282,17 @@ fn map_holds_vertices_and_they_compensate_their_fraction() {
             .enumerate()
             .map(|(i, &m)| m < 1.0 && i != 0 && i != 8)
             .collect();
-        assert_eq!(result.pinned, held, "{:?}", settings.method);
+        // The map does not pin: `pinned` is the fail-safe's alone (none here) ...
+        assert!(result.pinned.iter().all(|p| !p), "{:?}", settings.method);
         for (i, kind) in result.pin_kinds.iter().enumerate() {
             assert_eq!(*kind == PinKind::Map, held[i], "vertex {i}");
+            // ... and each held vertex records the ramp fraction at which it froze.
+            let expected = if held[i] {
+                (map[i] * 100.0).floor() / 100.0
+            } else {
+                1.0
+            };
+            assert_eq!(result.compensation[i], expected, "vertex {i}");
         }
         assert_eq!(result.report.strands[0].map_held, vec![1, 2, 3]);
         assert_eq!(result.report.strands[1].map_held, vec![1]);
@@ -311,16 +319,34 @@ fn map_holds_vertices_and_they_compensate_their_fraction() {
                 );
             }
         }
-        // Verify with the written pins reproduces the goal ...
+        // Verify holding the map vertices reproduces the optimizer's configuration ...
         let with_rest = result.to_groom(&groom);
-        assert!(verify(&with_rest, &sag, gravity(), 1e-5).unwrap().passed);
-        // ... and releasing the map-held vertices gives the artist's partial sag: in strand 0,
-        // vertex j with value m sags by the uncompensated fraction 1 − floor(100 m)/100 of its
-        // full sag (the sag box moves vertices independently); vertex 2 (0.3) sags most.
-        let mut released = with_rest.clone();
-        released.pinned = None;
-        let check = verify(&released, &sag, gravity(), 1e-5).unwrap();
-        assert!(!check.passed);
+        assert_eq!(
+            with_rest.primvars[COMPENSATION_PRIMVAR],
+            result.compensation
+        );
+        let held_check = verify_with(
+            &with_rest,
+            &sag,
+            gravity(),
+            &VerifySettings {
+                hold_map: true,
+                ..VerifySettings::default()
+            },
+        )
+        .unwrap();
+        assert!(held_check.passed && held_check.partial_strands == 0);
+        assert!(held_check.max_residual <= h);
+        // ... and the default verify releases them, as a simulation does: the artist's partial
+        // sag, reported, not failed. In strand 0, vertex j with value m sags by the
+        // uncompensated fraction 1 − floor(100 m)/100 of its full sag (the sag box moves
+        // vertices independently); vertex 2 (0.3) sags most.
+        let check = verify(&with_rest, &sag, gravity(), 1e-5).unwrap();
+        assert!(check.passed, "partial strands are not failures");
+        assert_eq!(check.partial_strands, 2);
+        assert!(check.strands.iter().all(|s| s.partial && s.pinned == 0));
+        assert!(check.strands[0].residual > 1e-5);
+        assert_eq!(check.max_partial_sag, check.strands[0].residual);
         let expected = (1..8)
             .map(|j| (1.0 - (map[j] * 100.0).floor() / 100.0) * norm(sag.sag(&gravity(), 8, j)))
             .fold(0.0, f64::max)
