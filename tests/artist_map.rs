@@ -194,50 +194,65 @@ fn map_zero_is_the_groom_and_map_one_is_no_map() {
 #[test]
 fn verify_holds_map_vertices_only_when_asked() {
     let (goal, load) = cantilever();
-    let backend = settle_backend(
-        ModelKind::Der,
-        Material::default(),
-        NewtonSettings::default(),
-    );
-    // Rising from 0.5 at the root to 1 at the tip: the cantilever.
     let n = goal.vertex_count();
-    let map: Vec<f64> = (0..n)
-        .map(|i| 0.5 + 0.5 * i as f64 / (n - 1) as f64)
-        .collect();
-    let result = run(
-        &goal,
-        backend.as_ref(),
-        load,
-        &PreloadSettings::fast(),
-        Some(&map),
-    );
-    assert!(result.pinned.iter().all(|p| !p), "the map pins nothing");
-    let held = result.report.strands[0].map_held.len();
-    assert!(held >= 10, "the map held {held} vertices");
-    let written = result.to_groom(&goal);
-    let released =
-        verify_with(&written, backend.as_ref(), load, &VerifySettings::default()).unwrap();
-    assert!(released.passed && released.partial_strands == 1 && released.pinned_vertices == 0);
-    assert!(
-        released.strands[0].residual > 1e-3,
-        "{}",
-        released.strands[0].residual
-    );
-    let held_check = verify_with(
-        &written,
-        backend.as_ref(),
-        load,
-        &VerifySettings {
-            hold_map: true,
-            ..VerifySettings::default()
-        },
-    )
-    .unwrap();
-    assert!(held_check.passed && held_check.partial_strands == 0);
-    assert_eq!(held_check.pinned_vertices, held);
-    assert!(
-        held_check.max_residual <= 1e-5,
-        "{}",
-        held_check.max_residual
-    );
+    let ramp = |from: f64, to: f64| -> Vec<f64> {
+        (0..n)
+            .map(|i| from + (to - from) * i as f64 / (n - 1) as f64)
+            .collect()
+    };
+    // Rising from 0.5 at the root to 1 at the tip (the cantilever: the map holds a
+    // prefix), and falling from 1 to 0.5 (the artist's usual map: it holds a suffix).
+    for (map, name) in [(ramp(0.5, 1.0), "rising"), (ramp(1.0, 0.5), "falling")] {
+        for kind in [ModelKind::Der, ModelKind::MassSpring] {
+            let backend = settle_backend(kind, Material::default(), NewtonSettings::default());
+            let result = run(
+                &goal,
+                backend.as_ref(),
+                load,
+                &PreloadSettings::fast(),
+                Some(&map),
+            );
+            let what = format!("{name} map, {kind:?}");
+            assert!(
+                result.pinned.iter().all(|p| !p),
+                "{what}: the map pins nothing: {:?}",
+                result.report.strands[0]
+            );
+            assert!(result.report.strands[0].failsafe_pins.is_empty(), "{what}");
+            let held = result.report.strands[0].map_held.len();
+            assert!(held >= 10, "{what}: the map held {held} vertices");
+            let written = result.to_groom(&goal);
+            let released =
+                verify_with(&written, backend.as_ref(), load, &VerifySettings::default()).unwrap();
+            assert!(
+                released.passed && released.partial_strands == 1 && released.pinned_vertices == 0,
+                "{what}: {released:?}"
+            );
+            assert!(
+                released.strands[0].residual > 1e-3,
+                "{what}: {}",
+                released.strands[0].residual
+            );
+            let held_check = verify_with(
+                &written,
+                backend.as_ref(),
+                load,
+                &VerifySettings {
+                    hold_map: true,
+                    ..VerifySettings::default()
+                },
+            )
+            .unwrap();
+            assert!(
+                held_check.passed && held_check.partial_strands == 0,
+                "{what}"
+            );
+            assert_eq!(held_check.pinned_vertices, held, "{what}");
+            assert!(
+                held_check.max_residual <= 1e-5,
+                "{what}: {}",
+                held_check.max_residual
+            );
+        }
+    }
 }

@@ -33,7 +33,7 @@ pub enum PreloadError {
         /// What is wrong.
         message: String,
     },
-    /// The artist map is not a per-vertex field in [0, 1], non-decreasing from root to tip.
+    /// The artist map is not a per-vertex field of finite values in [0, 1].
     #[error("artist map: {}{message}", location(.strand, .vertex))]
     InvalidMap {
         /// The strand concerned, where it applies.

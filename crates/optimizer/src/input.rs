@@ -108,8 +108,8 @@ pub(crate) fn validate_groom(groom: &Groom, check_rest: bool) -> Result<(), Prel
     Ok(())
 }
 
-/// Check an artist map (one value per vertex, finite, in [0, 1], non-decreasing root to tip along
-/// every strand) and turn it into, per vertex, the last ramp step at which the vertex is free.
+/// Check an artist map (one value per vertex, finite, in [0, 1]; it may rise or fall along a
+/// strand) and turn it into, per vertex, the last ramp step at which the vertex is free.
 ///
 /// At ramp step `i` of `steps` the paper holds a vertex whose value `m` is below `i / steps`;
 /// the returned `last_free` is the largest `i` with `i / steps <= m` (computed with the same
@@ -143,16 +143,6 @@ pub(crate) fn last_free_steps(
                     strand: Some(s),
                     vertex: Some(v),
                     message: format!("value {m} is not in [0, 1]"),
-                });
-            }
-            if v > 0 && m < values[v - 1] {
-                return Err(PreloadError::InvalidMap {
-                    strand: Some(s),
-                    vertex: Some(v),
-                    message: format!(
-                        "value {m} is below the previous vertex's {} (the map must not decrease from root to tip)",
-                        values[v - 1]
-                    ),
                 });
             }
             let mut i = ((m * n).floor().max(0.0) as usize).min(steps);

@@ -30,12 +30,13 @@
 //! fails with every free vertex pinned is [`StrandOutcome::Failed`]. Every non-converged settle
 //! is counted by status in its strand's report.
 //!
-//! **Artist map.** Per-vertex values in [0, 1], non-decreasing root to tip (else
-//! [`PreloadError::InvalidMap`] naming strand and vertex); without a map, 1 everywhere. At outer
-//! step `i` a vertex whose value is below `i/n` is held at its goal in the inner loop, so its rest
-//! shape stops being updated after step `floor(value·n)` and compensates about that fraction of
-//! gravity. Held vertices (map or fail-safe) are excluded from the residual: they sit at the goal
-//! by construction. Both sets are prefixes from the root, so their union is one too.
+//! **Artist map.** Per-vertex values in [0, 1] (else [`PreloadError::InvalidMap`] naming strand
+//! and vertex); without a map, 1 everywhere. At outer step `i` a vertex whose value is below
+//! `i/n` is held at its goal in the inner loop, so its rest shape stops being updated after step
+//! `floor(value·n)` and compensates about that fraction of gravity. Held vertices (map or
+//! fail-safe) are excluded from the residual: they sit at the goal by construction. Fail-safe
+//! pins are a prefix from the root; the map may hold any set (a map that falls towards the tip,
+//! the usual artist's choice for hair that should sag a little at its ends, holds a suffix).
 //!
 //! **Pins and compensation in the result.** [`PreloadResult::pinned`] holds the fail-safe pins
 //! only: they are what a simulation must hold. A vertex with map value below 1 is held at the

@@ -128,24 +128,34 @@ impl<'a> StrandRun<'a> {
         self.goal.len()
     }
 
-    /// Vertices `1..=held` are held at the goal at ramp position `t`: the fail-safe pins and the
-    /// artist map's (`t > last_free`). Both sets are prefixes from the root (the map does not
-    /// decrease), so their union is one too.
-    fn held_prefix(&self, t: f64) -> usize {
-        let by_map = (1..self.vertex_count())
-            .take_while(|&j| t > self.last_free[j])
-            .count();
-        self.failsafe.max(by_map)
+    /// Whether the artist map holds vertex `j` at ramp position `t` (`t > last_free`).
+    fn map_holds(&self, j: usize, t: f64) -> bool {
+        t > self.last_free[j]
     }
 
-    /// Settle the current rest shape at ramp position `t` with vertices `1..=held` pinned.
+    /// The vertices free at ramp position `t`, ascending: neither a fail-safe pin (`1..=failsafe`,
+    /// a prefix from the root) nor held by the artist map (any set: the map may fall towards
+    /// the tip). The root is never free: the clamp holds it.
+    fn free_vertices(&self, t: f64) -> Vec<usize> {
+        (self.failsafe + 1..self.vertex_count())
+            .filter(|&j| !self.map_holds(j, t))
+            .collect()
+    }
+
+    /// Settle the current rest shape at ramp position `t` with every vertex but the root and
+    /// `free` pinned at the goal.
     fn evaluate(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
-        held: usize,
+        free: &[usize],
     ) -> Result<Evaluation, PreloadError> {
-        let pins: Vec<Pin> = (1..=held)
+        let mut free_iter = free.iter().peekable();
+        let pins: Vec<Pin> = (1..self.vertex_count())
+            .filter(|&j| {
+                let is_free = free_iter.next_if_eq(&&j).is_some();
+                !is_free
+            })
             .map(|j| Pin {
                 vertex: j,
                 position: self.goal[j],
@@ -190,8 +200,8 @@ impl<'a> StrandRun<'a> {
             });
         }
         let mut residual: f64 = 0.0;
-        for (goal, now) in self.goal.iter().zip(x).skip(held + 1) {
-            let d = distance(*goal, *now);
+        for &j in free {
+            let d = distance(self.goal[j], x[j]);
             if d.is_nan() {
                 // NaN must not hide behind max().
                 residual = f64::NAN;
@@ -205,11 +215,11 @@ impl<'a> StrandRun<'a> {
         })
     }
 
-    /// `F⁻¹ (x_goal - x)` at the free vertices `held+1..`, from the current rest shape to `x`.
-    fn corrections(&self, x: &[[f64; 3]], held: usize) -> Vec<Vec3> {
+    /// `F⁻¹ (x_goal - x)` at the `free` vertices, from the current rest shape to `x`.
+    fn corrections(&self, x: &[[f64; 3]], free: &[usize]) -> Vec<Vec3> {
         let def = StrandDeformation::new(&self.rest, x, self.clamp.tangent);
-        (held + 1..self.vertex_count())
-            .map(|j| {
+        free.iter()
+            .map(|&j| {
                 let dx = sub(self.goal[j], x[j]);
                 match &def {
                     Some(d) => d.apply_inverse_at_vertex(j, dx),
@@ -228,13 +238,13 @@ impl<'a> StrandRun<'a> {
         tolerance: f64,
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
-        let held = self.held_prefix(t);
+        let free = self.free_vertices(t);
         let mut previous = f64::INFINITY;
         let mut increases = 0;
         let mut best = f64::INFINITY;
         let mut since_best = 0;
         for iteration in 0..=s.max_inner_iterations {
-            let ev = self.evaluate(ctx, t, held)?;
+            let ev = self.evaluate(ctx, t, &free)?;
             if !ev.settled.report.status.is_converged() {
                 return Ok(Attempt::Failed(FailureReason::SettleStatus));
             }
@@ -268,9 +278,8 @@ impl<'a> StrandRun<'a> {
                     return Ok(Attempt::Failed(FailureReason::Stalled));
                 }
             }
-            let corrections = self.corrections(&ev.settled.state.positions, held);
-            for (k, c) in corrections.into_iter().enumerate() {
-                let j = held + 1 + k;
+            let corrections = self.corrections(&ev.settled.state.positions, &free);
+            for (c, &j) in corrections.into_iter().zip(&free) {
                 self.rest[j] = add(self.rest[j], scale(c, s.step_size));
             }
             self.warm = Some(ev.settled.state);
@@ -291,16 +300,15 @@ impl<'a> StrandRun<'a> {
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
         let beta = s.fast.mixing;
-        let held = self.held_prefix(t);
-        let free = held + 1..self.vertex_count();
-        let mut z = pack(&self.rest[free.clone()]);
+        let free = self.free_vertices(t);
+        let mut z = pack(free.iter().map(|&j| &self.rest[j]));
         let mut history = AndersonHistory::new(s.fast.memory);
         let mut previous: Option<(Vec<f64>, Vec<f64>)> = None;
         let mut best: Option<(Vec<f64>, Vec<f64>, f64)> = None;
         let mut rejected = 0;
         for _ in 0..s.fast.max_iterations {
-            unpack(&z, &mut self.rest[free.clone()]);
-            let ev = self.evaluate(ctx, t, held)?;
+            unpack(&z, &free, &mut self.rest);
+            let ev = self.evaluate(ctx, t, &free)?;
             let usable = ev.settled.report.status.is_converged()
                 && ev.residual.is_finite()
                 && ev.settled.state.positions.iter().all(|p| is_finite(*p));
@@ -313,7 +321,7 @@ impl<'a> StrandRun<'a> {
             if improved {
                 rejected = 0;
                 self.residual = ev.residual;
-                let g = pack(&self.corrections(&ev.settled.state.positions, held));
+                let g = pack(&self.corrections(&ev.settled.state.positions, &free));
                 self.warm = Some(ev.settled.state);
                 if let Some((pz, pg)) = &previous {
                     history.push(difference(&z, pz), difference(&g, pg));
@@ -379,18 +387,17 @@ impl<'a> StrandRun<'a> {
                     Attempt::Failed(reason) => self.inner_failures.record(reason),
                 }
             }
-            let held = self.held_prefix(t);
-            if held + 1 >= self.vertex_count() {
+            let Some(&first_free) = self.free_vertices(t).first() else {
                 // Every free vertex is pinned and the settle still fails.
                 self.failed = true;
                 return Ok(());
-            }
+            };
             if accelerated
                 && self.search_failsafe_pins(ctx, t, tolerance, &saved_rest, &saved_warm)?
             {
                 return Ok(());
             }
-            self.failsafe = held + 1;
+            self.failsafe = first_free;
             self.rest.clone_from(&saved_rest);
             self.warm.clone_from(&saved_warm);
         }
@@ -401,7 +408,8 @@ impl<'a> StrandRun<'a> {
     /// one pin at a time — about `2 log₂ n` attempts instead of up to `n` (Ratboy's upright
     /// strands need 10 to 20 pins). Returns `true` with the state of the converged attempt and
     /// `failsafe` set; `false` (state restored) when even every vertex pinned fails, so that the
-    /// paper's one-at-a-time loop decides. Pins stay a prefix from the root, as in the paper.
+    /// paper's one-at-a-time loop decides. Fail-safe pins stay a prefix from the root, as in the
+    /// paper.
     fn search_failsafe_pins(
         &mut self,
         ctx: &Context<'_>,
@@ -410,7 +418,12 @@ impl<'a> StrandRun<'a> {
         saved_rest: &[[f64; 3]],
         saved_warm: &Option<StrandState>,
     ) -> Result<bool, PreloadError> {
-        let last = self.vertex_count() - 1;
+        // Pins beyond the last free vertex change nothing (the map holds the rest), and pins
+        // below the first free one are already held.
+        let free = self.free_vertices(t);
+        let (Some(&first_free), Some(&last)) = (free.first(), free.last()) else {
+            return Ok(false);
+        };
         let base = self.failsafe;
         let attempt = |run: &mut Self, pins: usize| -> Result<bool, PreloadError> {
             run.failsafe = pins;
@@ -425,7 +438,7 @@ impl<'a> StrandRun<'a> {
             }
         };
         // Galloping: `failed` fails, `ok` converges.
-        let mut failed = self.held_prefix(t).max(base);
+        let mut failed = (first_free - 1).max(base);
         let mut step = 1;
         let mut ok = loop {
             let pins = (failed + step).min(last);
@@ -520,7 +533,7 @@ impl<'a> StrandRun<'a> {
                 && let Some((t_prev, rest_prev)) = &previous
             {
                 let w = (target - t) / (t - t_prev);
-                for j in self.held_prefix(target) + 1..self.vertex_count() {
+                for j in self.free_vertices(target) {
                     self.rest[j] = add(saved_rest[j], scale(sub(saved_rest[j], rest_prev[j]), w));
                 }
             }
@@ -560,14 +573,14 @@ impl<'a> StrandRun<'a> {
 
     /// This strand's report, rest shape and pin flags at the end of the run.
     pub fn finish(self, steps: usize) -> (StrandPreloadReport, Vec<[f64; 3]>, Vec<PinKind>) {
-        let held = self.held_prefix(steps as f64);
+        let t = steps as f64;
         let mut kinds = vec![PinKind::Free; self.vertex_count()];
-        for (j, kind) in kinds.iter_mut().enumerate().take(held + 1).skip(1) {
-            *kind = if j <= self.failsafe {
-                PinKind::FailSafe
-            } else {
-                PinKind::Map
-            };
+        for (j, kind) in kinds.iter_mut().enumerate().skip(1) {
+            if j <= self.failsafe {
+                *kind = PinKind::FailSafe;
+            } else if self.map_holds(j, t) {
+                *kind = PinKind::Map;
+            }
         }
         let outcome = if self.failed {
             StrandOutcome::Failed
@@ -583,7 +596,9 @@ impl<'a> StrandRun<'a> {
             residual: self.residual,
             length: self.length,
             failsafe_pins: (1..=self.failsafe).collect(),
-            map_held: (self.failsafe + 1..=held).collect(),
+            map_held: (1..self.vertex_count())
+                .filter(|&j| kinds[j] == PinKind::Map)
+                .collect(),
             settle_calls: self.settle_calls,
             solver_iterations: self.solver_iterations,
             factorizations: self.factorizations,
@@ -598,13 +613,14 @@ impl<'a> StrandRun<'a> {
     }
 }
 
-fn pack(points: &[[f64; 3]]) -> Vec<f64> {
-    points.iter().flat_map(|p| p.iter().copied()).collect()
+fn pack<'p>(points: impl IntoIterator<Item = &'p [f64; 3]>) -> Vec<f64> {
+    points.into_iter().flat_map(|p| p.iter().copied()).collect()
 }
 
-fn unpack(z: &[f64], points: &mut [[f64; 3]]) {
-    for (p, c) in points.iter_mut().zip(z.chunks_exact(3)) {
-        *p = [c[0], c[1], c[2]];
+/// Write `z` (as [`pack`] made it) back into `points` at `indices`.
+fn unpack(z: &[f64], indices: &[usize], points: &mut [[f64; 3]]) {
+    for (&j, c) in indices.iter().zip(z.chunks_exact(3)) {
+        points[j] = [c[0], c[1], c[2]];
     }
 }
 

@@ -409,7 +409,7 @@ fn bad_maps_are_rejected_with_strand_and_vertex() {
     let settings = PreloadSettings::paper();
     let cases: [(&[f64], Option<usize>, Option<usize>); 4] = [
         (&[0.0, 0.5, 1.0, 1.0, 0.0, 0.5, 1.5, 1.5], Some(1), Some(2)),
-        (&[0.0, 0.5, 1.0, 1.0, 0.0, 0.7, 0.6, 1.0], Some(1), Some(2)),
+        (&[0.0, 0.5, 1.0, 1.0, 0.0, 0.7, -0.1, 1.0], Some(1), Some(2)),
         (
             &[0.0, f64::NAN, 1.0, 1.0, 0.0, 0.5, 1.0, 1.0],
             Some(0),
@@ -440,8 +440,48 @@ fn bad_maps_are_rejected_with_strand_and_vertex() {
     .unwrap_err();
     assert_eq!(
         err.to_string(),
-        "artist map: strand 1, vertex 2: value 0.6 is below the previous vertex's 0.7 (the map must not decrease from root to tip)"
+        "artist map: strand 1, vertex 2: value -0.1 is not in [0, 1]"
     );
+}
+
+#[test]
+fn a_map_that_falls_towards_the_tip_holds_the_tip_and_compensates_its_fraction() {
+    // The artist's usual map: full compensation near the root, less towards the tip.
+    let groom = groom_of(&[horizontal([0.0; 3], 8, 0.1)]);
+    let map = [1.0, 1.0, 1.0, 0.8, 0.8, 0.555, 0.5, 0.3];
+    let sag = SagBox::new(2e-4);
+    let h = PreloadSettings::default().tolerance;
+    let l = groom.strand_length(0);
+    for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
+        let method = settings.method;
+        let result = run(&groom, &sag, &settings, Some(&map));
+        assert!(result.pinned.iter().all(|p| !p), "{method:?}");
+        assert_eq!(result.report.strands[0].map_held, vec![3, 4, 5, 6, 7]);
+        assert_eq!(result.report.strands[0].outcome, StrandOutcome::Converged);
+        for j in 1..8 {
+            let fraction = (map[j] * 100.0).floor() / 100.0;
+            assert_eq!(result.compensation[j], fraction, "{method:?} vertex {j}");
+            let exact = sub(groom.points[j], scale(sag.sag(&gravity(), 8, j), fraction));
+            let err = dist(result.rest_points[j], exact) / l;
+            assert!(err <= h, "{method:?} vertex {j}: {err:e}");
+        }
+        let written = result.to_groom(&groom);
+        let released = verify(&written, &sag, gravity(), 1e-5).unwrap();
+        assert!(released.passed && released.partial_strands == 1);
+        // The tip (0.3) sags by the uncompensated 70 % of its full sag.
+        let expected = 0.7 * norm(sag.sag(&gravity(), 8, 7)) / l;
+        assert!(
+            (released.max_partial_sag - expected).abs() <= h,
+            "{method:?}: {} vs {expected}",
+            released.max_partial_sag
+        );
+        let held = VerifySettings {
+            hold_map: true,
+            ..VerifySettings::default()
+        };
+        let check = verify_with(&written, &sag, gravity(), &held).unwrap();
+        assert!(check.passed && check.pinned_vertices == 5 && check.max_residual <= h);
+    }
 }
 
 #[test]
