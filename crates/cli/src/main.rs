@@ -6,7 +6,6 @@
 //! file and renamed, so a failure never leaves a partial output.
 
 mod commands;
-mod config;
 mod output;
 
 use clap::{Args, Parser, Subcommand};
@@ -38,16 +37,16 @@ pub struct SimArgs {
     pub overrides: Vec<String>,
     /// Settle backend (overrides `settle.backend`).
     #[arg(long, value_enum)]
-    pub backend: Option<config::BackendKind>,
+    pub backend: Option<preload_pipeline::BackendKind>,
     /// Collider scene (TOML, groom units); requires the `qp` backend, which it selects by default.
     #[arg(long, value_name = "FILE")]
     pub colliders: Option<PathBuf>,
     /// Write a JSON report here.
     #[arg(long, value_name = "FILE")]
     pub report: Option<PathBuf>,
-    /// Drop degenerate strands (shorter than the reader's threshold) instead of failing.
-    #[arg(long)]
-    pub drop_degenerate: bool,
+    /// How the input groom is read.
+    #[command(flatten)]
+    pub read: commands::ReadArgs,
 }
 
 #[derive(Debug, Subcommand)]
@@ -59,9 +58,8 @@ enum Command {
         /// Print one JSON object instead of a table.
         #[arg(long)]
         json: bool,
-        /// Drop degenerate strands instead of failing.
-        #[arg(long)]
-        drop_degenerate: bool,
+        #[command(flatten)]
+        read: commands::ReadArgs,
     },
     /// Convert a groom between formats (chosen by extension).
     Convert {
@@ -69,9 +67,8 @@ enum Command {
         input: PathBuf,
         /// Output groom (.usda, .hair, .obj, .json).
         output: PathBuf,
-        /// Drop degenerate strands instead of failing.
-        #[arg(long)]
-        drop_degenerate: bool,
+        #[command(flatten)]
+        read: commands::ReadArgs,
     },
     /// Generate a synthetic groom.
     Generate(commands::GenerateArgs),
@@ -108,16 +105,12 @@ fn main() -> ExitCode {
     let cli = Cli::parse();
     let verbosity = output::Verbosity::from_flags(cli.quiet, cli.verbose);
     let result = match cli.command {
-        Command::Info {
-            file,
-            json,
-            drop_degenerate,
-        } => commands::info(&file, json, drop_degenerate),
+        Command::Info { file, json, read } => commands::info(&file, json, read),
         Command::Convert {
             input,
             output,
-            drop_degenerate,
-        } => commands::convert(&input, &output, drop_degenerate, verbosity),
+            read,
+        } => commands::convert(&input, &output, read, verbosity),
         Command::Generate(args) => commands::generate(&args, verbosity),
         Command::Config { config, overrides } => {
             commands::print_config(config.as_deref(), &overrides)
