@@ -397,6 +397,12 @@ pub struct VerifyArgs {
     /// checks that Newton reaches the groom from the rest shape.
     #[arg(long)]
     pub from_rest: bool,
+    /// Hold the vertices the artist map held (`preload:compensation` below 1) at the goal, as
+    /// the optimizer did, and judge their strands by the tolerance (debugging). Without it
+    /// they are released, as a simulation releases them, and their strands are reported as
+    /// partial with their sag.
+    #[arg(long)]
+    pub hold_map: bool,
     #[command(flatten)]
     pub sim: SimArgs,
 }
@@ -411,13 +417,17 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
             args.file.display()
         );
     }
-    let start = if args.from_rest {
-        preload_optimizer::VerifyStart::Rest
-    } else {
-        preload_optimizer::VerifyStart::Groom
+    let settings = preload_optimizer::VerifySettings {
+        tolerance: args.tolerance,
+        start: if args.from_rest {
+            preload_optimizer::VerifyStart::Rest
+        } else {
+            preload_optimizer::VerifyStart::Groom
+        },
+        hold_map: args.hold_map,
     };
     let report = ctx
-        .verify(&groom, args.tolerance, start)
+        .verify(&groom, &settings)
         .with_context(|| format!("{}: verify failed", args.file.display()))?;
     if let Some(path) = &args.sim.report {
         write_json_atomic(&report, path)?;
@@ -474,6 +484,10 @@ pub struct RenderArgs {
     /// Goal groom the residual colouring measures against (same strands and vertices).
     #[arg(long, value_name = "FILE")]
     pub reference: Option<PathBuf>,
+    /// Colour by this per-vertex primvar, in [0, 1] (the artist map, or `preload:compensation`
+    /// of a preloaded file: how much gravity each vertex compensates); instead of `--colour`.
+    #[arg(long, value_name = "NAME")]
+    pub map: Option<String>,
     /// Collider scene to draw (TOML, groom units).
     #[arg(long, value_name = "FILE")]
     pub colliders: Option<PathBuf>,
@@ -513,6 +527,9 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
         (None, ColourBy::Residual) => bail!("--colour residual needs --reference GOAL"),
         (None, _) => None,
     };
+    if args.map.is_some() && args.colour != ColourBy::Uniform {
+        bail!("--map colours by the map: it cannot be combined with --colour");
+    }
     let mut panels = Vec::new();
     let mut scale = 0.0f64;
     let mut all_residuals = Vec::new();
@@ -539,6 +556,32 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
                     scale_max: Some(scale),
                 });
             }
+        }
+        if let Some(name) = &args.map {
+            let values = preload_pipeline::primvar(groom, name)
+                .with_context(|| format!("{}: --map {name}", file.display()))?;
+            let (lo, hi) = values
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
+                    (lo.min(v), hi.max(v))
+                });
+            for (s, range) in groom.strand_ranges().into_iter().enumerate() {
+                let start = range.start;
+                if let Some(i) = range.clone().find(|&i| !(0.0..=1.0).contains(&values[i])) {
+                    bail!(
+                        "{}: --map {name}: strand {s}, vertex {}: {} is not in [0, 1]",
+                        file.display(),
+                        i - start,
+                        values[i]
+                    );
+                }
+            }
+            panel = panel
+                .with_colouring(preload_render::Colouring::ByResidual {
+                    values: values.to_vec(),
+                    scale_max: Some(1.0),
+                })
+                .with_caption(format!("{name}: {} to {}", fmt_num(lo), fmt_num(hi)));
         }
         if args.colour == ColourBy::Pinned {
             let pinned = groom

@@ -267,6 +267,96 @@ fn generate_writes_lengths_and_positions_in_the_given_units() {
 }
 
 #[test]
+fn the_artist_map_compensates_and_does_not_pin() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let o = run(&[
+        "generate",
+        "--style",
+        "cantilever",
+        "--points",
+        "21",
+        "--length",
+        "0.1",
+        "-o",
+        &path("c.json"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    // The map: 0.5 at the root rising to 1 at the tip.
+    let mut groom = preload_groom::read(Path::new(&path("c.json"))).unwrap();
+    let map: Vec<f64> = (0..21).map(|i| 0.5 + 0.5 * i as f64 / 20.0).collect();
+    groom.primvars.insert("map".into(), map);
+    preload_groom::write(&groom, Path::new(&path("c.json"))).unwrap();
+    for out in ["out.usda", "out.json"] {
+        let o = run(&[
+            "run",
+            &path("c.json"),
+            "-o",
+            &path(out),
+            "--method",
+            "fast",
+            "--map",
+            "map",
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{out}: {}", stderr(&o));
+        let result = preload_groom::read(Path::new(&path(out))).unwrap();
+        assert!(
+            result.pinned.as_ref().unwrap().iter().all(|p| !p),
+            "{out}: the map pins nothing"
+        );
+        let compensation = &result.primvars["preload:compensation"];
+        assert_eq!(compensation[0], 1.0, "{out}");
+        assert!(
+            compensation.iter().filter(|&&c| c < 1.0).count() >= 10,
+            "{out}: {compensation:?}"
+        );
+        assert!(
+            compensation.iter().all(|&c| (0.5..=1.0).contains(&c)),
+            "{out}"
+        );
+        // Verify releases the map vertices: a partial strand, not a failure.
+        let o = run(&["verify", &path(out)]);
+        assert_eq!(o.status.code(), Some(0), "{out}: {}", stderr(&o));
+        assert!(
+            stdout(&o).contains("partial strands 1"),
+            "{out}: {}",
+            stdout(&o)
+        );
+        let o = run(&["verify", &path(out), "--hold-map"]);
+        assert_eq!(o.status.code(), Some(0), "{out}: {}", stderr(&o));
+        assert!(
+            stdout(&o).contains("PASS") && !stdout(&o).contains("partial"),
+            "{}",
+            stdout(&o)
+        );
+    }
+    let o = run(&[
+        "render",
+        &path("out.usda"),
+        "--map",
+        "preload:compensation",
+        "-o",
+        &path("m.png"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = run(&[
+        "render",
+        &path("out.usda"),
+        "--map",
+        "nosuch",
+        "-o",
+        &path("n.png"),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).contains("nosuch") && stderr(&o).contains("preload:compensation"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.path().join("n.png").exists());
+}
+
+#[test]
 fn run_then_verify_on_the_bundled_example_with_both_methods() {
     let dir = tempfile::tempdir().unwrap();
     let example = example();

@@ -4,7 +4,7 @@
 use crate::config::{BackendKind, Config};
 use crate::error::PipelineError;
 use preload_groom::Groom;
-use preload_optimizer::{PreloadResult, PreloadSettings, Progress, VerifyReport, VerifyStart};
+use preload_optimizer::{PreloadResult, PreloadSettings, Progress, VerifyReport, VerifySettings};
 use preload_qp::{QpSettings, Scene};
 use preload_settle::{Load, Settle};
 use preload_sim::{Material, ModelKind, NewtonSettings};
@@ -156,22 +156,22 @@ impl SimContext {
     }
 
     /// Settle the rest shape of `groom` under full gravity with its pins and measure the residual
-    /// (see [`preload_optimizer::verify_from`]).
+    /// (see [`preload_optimizer::verify_with`]).
     pub fn verify(
         &self,
         groom: &Groom,
-        tolerance: f64,
-        start: VerifyStart,
+        settings: &VerifySettings,
     ) -> Result<VerifyReport, PipelineError> {
         let (physical, backend) = (self.physical_view(groom), self.backend.as_ref());
-        Ok(preload_optimizer::verify_from(
-            &physical, backend, self.load, tolerance, start,
+        Ok(preload_optimizer::verify_with(
+            &physical, backend, self.load, settings,
         )?)
     }
 }
 
-/// The per-vertex primvar `name` of `groom`; the error lists the primvars it has.
-fn primvar<'g>(groom: &'g Groom, name: &str) -> Result<&'g [f64], PipelineError> {
+/// The per-vertex primvar `name` of `groom` (an artist map, `preload:compensation`, ...); the
+/// error lists the primvars it has.
+pub fn primvar<'g>(groom: &'g Groom, name: &str) -> Result<&'g [f64], PipelineError> {
     groom.primvars.get(name).map(Vec::as_slice).ok_or_else(|| {
         let known: Vec<&str> = groom.primvars.keys().map(String::as_str).collect();
         PipelineError::NoSuchPrimvar {

@@ -168,11 +168,17 @@ impl Triptych {
             Panel::new(format!("{name}: groom"), &self.goal).with_caption("the goal shape"),
             Panel::new("settled, preloaded rest", &self.with_preload.groom)
                 .with_caption(caption(&self.with_preload))
-                .with_caption(format!(
-                    "{} fail-safe/map pins, {} settles",
-                    totals.failsafe_pins + totals.map_held,
-                    totals.settle_calls
-                )),
+                .with_caption(if totals.map_held > 0 {
+                    format!(
+                        "{} fail-safe pins, {} map vertices released, {} settles",
+                        totals.failsafe_pins, totals.map_held, totals.settle_calls
+                    )
+                } else {
+                    format!(
+                        "{} fail-safe pins, {} settles",
+                        totals.failsafe_pins, totals.settle_calls
+                    )
+                }),
             Panel::new("settled, groom as rest", &self.without_preload.groom)
                 .with_caption(caption(&self.without_preload))
                 .with_caption(format!(

@@ -18,7 +18,7 @@ mod error;
 mod figure;
 mod settings;
 
-pub use backend::{Backend, BackendSpec, SimContext, Solver};
+pub use backend::{Backend, BackendSpec, SimContext, Solver, primvar};
 pub use config::{BackendKind, Config, MaterialConfig, SceneConfig, SettleConfig};
 pub use error::{ConfigError, PipelineError};
 pub use figure::{SettledView, Triptych, collider_shapes, fmt_num, max_residual, residuals};
