@@ -458,8 +458,8 @@ fn a_map_that_falls_towards_the_tip_holds_the_tip_and_compensates_its_fraction()
         assert!(result.pinned.iter().all(|p| !p), "{method:?}");
         assert_eq!(result.report.strands[0].map_held, vec![3, 4, 5, 6, 7]);
         assert_eq!(result.report.strands[0].outcome, StrandOutcome::Converged);
-        for j in 1..8 {
-            let fraction = (map[j] * 100.0).floor() / 100.0;
+        for (j, &m) in map.iter().enumerate().skip(1) {
+            let fraction = (m * 100.0).floor() / 100.0;
             assert_eq!(result.compensation[j], fraction, "{method:?} vertex {j}");
             let exact = sub(groom.points[j], scale(sag.sag(&gravity(), 8, j), fraction));
             let err = dist(result.rest_points[j], exact) / l;
