@@ -72,10 +72,10 @@ impl Rows {
                     // Planes nearly as near as the closest feature: those of the faces of a
                     // valley the vertex sits in (farther ones would only cost rows).
                     let x = st.groom_position(q, i);
-                    let lower = (gap.phi - rounding) * st.upm;
-                    let upper = (gap.phi + 0.25 * margin).min(margin) * st.upm;
+                    let lower = (gap.phi - rounding) * st.frame.units_per_meter;
+                    let upper = (gap.phi + 0.25 * margin).min(margin) * st.frame.units_per_meter;
                     for plane in collider.supporting_planes(x, lower, upper) {
-                        let phi = plane.distance / st.upm;
+                        let phi = plane.distance / st.frame.units_per_meter;
                         let n = plane.normal;
                         let alignment =
                             n[0] * gap.grad[0] + n[1] * gap.grad[1] + n[2] * gap.grad[2];
@@ -147,20 +147,29 @@ impl Step {
         for (j, r) in net.iter_mut().enumerate() {
             *r = if st.fixed[j] { 0.0 } else { -grad[j] };
         }
-        for ((key, n), &lambda) in self
-            .rows
-            .keys
-            .iter()
-            .zip(&self.rows.normal)
-            .zip(&self.forces)
-        {
-            let k = st.model.vertex_dof(key.vertex as usize);
+        for (k, force) in self.row_forces(st.model) {
             for a in 0..3 {
                 if !st.fixed[k + a] {
-                    net[k + a] += lambda * n[a];
+                    net[k + a] += force[a];
                 }
             }
         }
+    }
+
+    /// Every row's force `λ_k n_k` (N), with the DOF of its vertex's x coordinate.
+    pub(crate) fn row_forces<'s, M: RodModel>(
+        &'s self,
+        model: &'s M,
+    ) -> impl Iterator<Item = (usize, [f64; 3])> + 's {
+        let rows = &self.rows;
+        rows.keys
+            .iter()
+            .zip(&rows.normal)
+            .zip(&self.forces)
+            .map(move |((key, n), &lambda)| {
+                let k = model.vertex_dof(key.vertex as usize);
+                (k, [lambda * n[0], lambda * n[1], lambda * n[2]])
+            })
     }
 
     /// The active rows with a multiplier above `floor`, as equalities.
@@ -227,9 +236,7 @@ impl<M: RodModel> Subproblem<'_, '_, M> {
         counters: &Counters,
         report: &mut StrandReport,
     ) -> Result<Step, SettleStatus> {
-        let st = self.st;
-        let set = st.settings;
-        if set.warm_active_set {
+        if self.st.settings.warm_active_set {
             let guess: Vec<usize> = (0..rows.len())
                 .filter(|&r| warm.binary_search(&rows.keys[r]).is_ok())
                 .collect();

@@ -2,6 +2,8 @@
 
 use std::f64::consts::PI;
 
+use crate::SettingsError;
+
 /// Which discrete rod model a settle uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -62,19 +64,10 @@ pub struct Section {
 }
 
 impl Material {
-    /// Check every field is finite and positive.
-    pub fn validate(&self) -> Result<(), String> {
-        for (name, v) in [
-            ("material.density", self.density),
-            ("material.radius", self.radius),
-            ("material.youngs_modulus", self.youngs_modulus),
-            ("material.shear_modulus", self.shear_modulus),
-        ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!("{name} must be finite and positive, got {v}"));
-            }
-        }
-        Ok(())
+    /// Check every field is finite and positive; the error names the field.
+    pub fn validate(&self) -> Result<(), SettingsError> {
+        crate::check_positive_fields!("material", self;
+            density, radius, youngs_modulus, shear_modulus)
     }
 
     /// The section constants for radius `radius` (m).

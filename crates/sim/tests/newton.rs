@@ -6,10 +6,10 @@ mod common;
 use common::{Rng, Table, curly, problem, straight};
 use preload_groom::Groom;
 use preload_settle::{
-    Clamp, Load, Pin, Pins, Settle, SettleError, SettleStatus, StrandProblem, StrandState,
+    Load, Pin, Pins, Settle, SettleError, SettleStatus, StrandProblem, StrandState,
 };
 use preload_sim::{
-    Der, MassSpring, Material, ModelKind, NewtonSettings, NewtonSettle, RodModel, settle_backend,
+    Der, MassSpring, Material, ModelKind, NewtonSettings, NewtonSettle, settle_backend,
 };
 
 const LENGTH: f64 = 0.1;
@@ -31,6 +31,24 @@ fn mass_spring() -> NewtonSettle<MassSpring> {
     )
 }
 
+/// The Newton backend over DER and over mass-spring, with `settings`.
+fn both_models(settings: NewtonSettings) -> [Box<dyn Settle + Send + Sync>; 2] {
+    [ModelKind::Der, ModelKind::MassSpring]
+        .map(|k| settle_backend(k, Material::default(), settings))
+}
+
+/// `settle`'s equilibrium of `p` from its rest shape, which must have converged.
+fn settle_converged(settle: &dyn Settle, p: &StrandProblem<'_>) -> preload_settle::StrandSettled {
+    let out = settle.settle_strand(p, None).unwrap();
+    assert!(
+        out.report.status.is_converged(),
+        "{}: {:?}",
+        settle.name(),
+        out.report
+    );
+    out
+}
+
 fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
     a.iter()
         .zip(b)
@@ -40,44 +58,52 @@ fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
         .fold(0.0, f64::max)
 }
 
-fn check_rest_stays_put<M: RodModel>(settle: &NewtonSettle<M>) {
-    let mut rng = Rng::new(21);
-    // A curl in centimetres with the root far from the origin, and a straight strand.
-    let curl: Vec<[f64; 3]> = curly(30, 0.4, 0.6, 2.0, 0.1, &mut rng)
-        .iter()
-        .map(|p| [p[0] + 5.0, p[1] + 170.0, p[2] - 3.0])
-        .collect();
-    let line = straight(25, 10.0, [1.0, 150.0, 2.0], [0.0, 0.6, 0.8]);
-    for rest in [curl, line] {
-        let length = preload_groom::polyline_length(&rest);
-        for load in [
-            Load::NONE,
-            Load::gravity_down([0.0, 1.0, 0.0], 9.81).scaled(0.0),
-        ] {
-            let p = StrandProblem {
-                units_per_meter: 100.0,
-                ..problem(&rest, load, &[])
-            };
-            let out = settle.settle_strand(&p, None).unwrap();
-            let r = &out.report;
-            assert_eq!(r.status, SettleStatus::Converged, "{r:?}");
-            assert!(r.solver_iterations <= 1, "{r:?}");
-            let moved = max_distance(&out.state.positions, &rest);
-            assert!(moved < 1e-10 * length, "moved {moved}");
+#[test]
+fn a_strand_at_rest_without_load_stays_put() {
+    for settle in both_models(NewtonSettings::default()) {
+        let settle = settle.as_ref();
+        let mut rng = Rng::new(21);
+        // A curl in centimetres with the root far from the origin, and a straight strand.
+        let curl: Vec<[f64; 3]> = curly(30, 0.4, 0.6, 2.0, 0.1, &mut rng)
+            .iter()
+            .map(|p| [p[0] + 5.0, p[1] + 170.0, p[2] - 3.0])
+            .collect();
+        let line = straight(25, 10.0, [1.0, 150.0, 2.0], [0.0, 0.6, 0.8]);
+        for rest in [curl, line] {
+            let length = preload_groom::polyline_length(&rest);
+            for load in [
+                Load::NONE,
+                Load::gravity_down([0.0, 1.0, 0.0], 9.81).scaled(0.0),
+            ] {
+                let p = StrandProblem {
+                    units_per_meter: 100.0,
+                    ..problem(&rest, load, &[])
+                };
+                let out = settle.settle_strand(&p, None).unwrap();
+                let r = &out.report;
+                assert_eq!(r.status, SettleStatus::Converged, "{r:?}");
+                assert!(r.solver_iterations <= 1, "{r:?}");
+                let moved = max_distance(&out.state.positions, &rest);
+                assert!(moved < 1e-10 * length, "moved {moved}");
+            }
         }
     }
 }
 
-#[test]
-fn a_strand_at_rest_without_load_stays_put() {
-    check_rest_stays_put(&der());
-    check_rest_stays_put(&mass_spring());
+/// [`settle_column`], which must have converged.
+fn converged_column(settle: &dyn Settle, beta: f64) -> preload_settle::StrandSettled {
+    let out = settle_column(settle, beta);
+    let r = &out.report;
+    assert_eq!(
+        r.status,
+        SettleStatus::Converged,
+        "{} beta {beta}: {r:?}",
+        settle.name()
+    );
+    out
 }
 
-fn settle_column<M: RodModel>(
-    settle: &NewtonSettle<M>,
-    beta: f64,
-) -> preload_settle::StrandSettled {
+fn settle_column(settle: &dyn Settle, beta: f64) -> preload_settle::StrandSettled {
     let rest = straight(101, LENGTH, [0.0; 3], [0.0, 1.0, 0.0]);
     let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(beta, LENGTH));
     settle
@@ -85,60 +111,49 @@ fn settle_column<M: RodModel>(
         .unwrap()
 }
 
-fn check_column<M: RodModel>(settle: &NewtonSettle<M>, name: &str) {
-    // Greenhill: qL³/EI = 7.837 (the discrete half-clamp rods at N = 100 buckle at 7.837 too).
-    for beta in [5.0, 7.7] {
-        let out = settle_column(settle, beta);
-        let r = &out.report;
-        assert_eq!(
-            r.status,
-            SettleStatus::Converged,
-            "{name} beta {beta}: {r:?}"
-        );
-        assert_eq!(r.saddle_escapes, 0, "{name} beta {beta}: {r:?}");
-        let lateral = out
-            .state
-            .positions
-            .iter()
-            .map(|p| p[0].hypot(p[2]))
-            .fold(0.0, f64::max);
-        assert!(
-            lateral < 1e-9 * LENGTH,
-            "{name} beta {beta}: lateral {lateral}"
-        );
-    }
-    let table = Table::read("vertical_selfweight_postbuckling.csv");
-    for row in 0..table.rows.len() {
-        if !table.rows[row][table.col("branch")].starts_with("buckled") {
-            continue;
-        }
-        let beta = table.num(row, "alpha");
-        let out = settle_column(settle, beta);
-        let r = &out.report;
-        assert_eq!(
-            r.status,
-            SettleStatus::Converged,
-            "{name} beta {beta}: {r:?}"
-        );
-        assert!(
-            r.saddle_escapes >= 1,
-            "{name} beta {beta}: started straight, so it must escape: {r:?}"
-        );
-        let tip = out.state.positions[100];
-        let (x, y) = (tip[0].hypot(tip[2]) / LENGTH, tip[1] / LENGTH);
-        let (ex, ey) = (table.num(row, "X_tip"), table.num(row, "Y_tip"));
-        // Near the bifurcation the N = 100 discretisation error is amplified (observed ≤ 6e-4).
-        assert!(
-            (x - ex).abs() < 2e-3 && (y - ey).abs() < 2e-3,
-            "{name} beta {beta}: tip ({x}, {y}) vs ({ex}, {ey})"
-        );
-    }
-}
-
 #[test]
 fn upright_column_stays_straight_below_greenhill_and_buckles_above() {
-    check_column(&der(), "der");
-    check_column(&mass_spring(), "mass-spring");
+    for settle in both_models(NewtonSettings::default()) {
+        let settle = settle.as_ref();
+        let name = settle.name();
+        // Greenhill: qL³/EI = 7.837 (the discrete half-clamp rods at N = 100 buckle at 7.837 too).
+        for beta in [5.0, 7.7] {
+            let out = converged_column(settle, beta);
+            let r = &out.report;
+            assert_eq!(r.saddle_escapes, 0, "{name} beta {beta}: {r:?}");
+            let lateral = out
+                .state
+                .positions
+                .iter()
+                .map(|p| p[0].hypot(p[2]))
+                .fold(0.0, f64::max);
+            assert!(
+                lateral < 1e-9 * LENGTH,
+                "{name} beta {beta}: lateral {lateral}"
+            );
+        }
+        let table = Table::read("vertical_selfweight_postbuckling.csv");
+        for row in 0..table.rows.len() {
+            if !table.rows[row][table.col("branch")].starts_with("buckled") {
+                continue;
+            }
+            let beta = table.num(row, "alpha");
+            let out = converged_column(settle, beta);
+            let r = &out.report;
+            assert!(
+                r.saddle_escapes >= 1,
+                "{name} beta {beta}: started straight, so it must escape: {r:?}"
+            );
+            let tip = out.state.positions[100];
+            let (x, y) = (tip[0].hypot(tip[2]) / LENGTH, tip[1] / LENGTH);
+            let (ex, ey) = (table.num(row, "X_tip"), table.num(row, "Y_tip"));
+            // Near the bifurcation the N = 100 discretisation error is amplified (observed ≤ 6e-4).
+            assert!(
+                (x - ex).abs() < 2e-3 && (y - ey).abs() < 2e-3,
+                "{name} beta {beta}: tip ({x}, {y}) vs ({ex}, {ey})"
+            );
+        }
+    }
 }
 
 #[test]
@@ -149,13 +164,7 @@ fn the_pivot_direction_escapes_a_saddle_too() {
         dense_eigen_limit: 0,
         ..NewtonSettings::default()
     };
-    for settle in [
-        Box::new(NewtonSettle::new(Der::new(Material::default()), settings)) as Box<dyn Settle>,
-        Box::new(NewtonSettle::new(
-            MassSpring::new(Material::default()),
-            settings,
-        )),
-    ] {
+    for settle in both_models(settings) {
         let rest = straight(101, LENGTH, [0.0; 3], [0.0, 1.0, 0.0]);
         let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(10.0, LENGTH));
         let out = settle
@@ -195,49 +204,53 @@ fn a_saddle_is_not_returned_as_converged() {
     );
 }
 
+/// A horizontal cantilever of `n` vertices and its load of parameter `beta = qL³/EI` (-y).
+fn loaded_cantilever(n: usize, beta: f64) -> (Vec<[f64; 3]>, Load) {
+    let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(beta, LENGTH));
+    (cantilever(n), load)
+}
+
 fn cantilever(n: usize) -> Vec<[f64; 3]> {
     straight(n, LENGTH, [0.0; 3], [1.0, 0.0, 0.0])
 }
 
-fn check_warm_start<M: RodModel>(settle: &NewtonSettle<M>, name: &str) {
-    let rest = cantilever(51);
-    let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(5.0, LENGTH));
-    let cold = settle
-        .settle_strand(&problem(&rest, load, &[]), None)
-        .unwrap();
-    assert!(cold.report.status.is_converged());
-    // The same load from its own equilibrium: nothing to do.
-    let again = settle
-        .settle_strand(&problem(&rest, load, &[]), Some(&cold.state))
-        .unwrap();
-    assert!(again.report.status.is_converged());
-    assert!(
-        again.report.solver_iterations <= 1,
-        "{name}: {:?}",
-        again.report
-    );
-    // A 5 % load step from the previous equilibrium is cheaper than from the rest shape.
-    let lighter = settle
-        .settle_strand(&problem(&rest, load.scaled(0.95), &[]), None)
-        .unwrap();
-    let warm = settle
-        .settle_strand(&problem(&rest, load, &[]), Some(&lighter.state))
-        .unwrap();
-    assert!(warm.report.status.is_converged());
-    assert!(
-        warm.report.solver_iterations < cold.report.solver_iterations,
-        "{name}: warm {} vs cold {}",
-        warm.report.solver_iterations,
-        cold.report.solver_iterations
-    );
-    let d = max_distance(&warm.state.positions, &cold.state.positions);
-    assert!(d < 1e-7 * LENGTH, "{name}: warm and cold differ by {d}");
-}
-
 #[test]
 fn warm_starts_reduce_iterations() {
-    check_warm_start(&der(), "der");
-    check_warm_start(&mass_spring(), "mass-spring");
+    for settle in both_models(NewtonSettings::default()) {
+        let settle = settle.as_ref();
+        let name = settle.name();
+        let (rest, load) = loaded_cantilever(51, 5.0);
+        let cold = settle
+            .settle_strand(&problem(&rest, load, &[]), None)
+            .unwrap();
+        assert!(cold.report.status.is_converged());
+        // The same load from its own equilibrium: nothing to do.
+        let again = settle
+            .settle_strand(&problem(&rest, load, &[]), Some(&cold.state))
+            .unwrap();
+        assert!(again.report.status.is_converged());
+        assert!(
+            again.report.solver_iterations <= 1,
+            "{name}: {:?}",
+            again.report
+        );
+        // A 5 % load step from the previous equilibrium is cheaper than from the rest shape.
+        let lighter = settle
+            .settle_strand(&problem(&rest, load.scaled(0.95), &[]), None)
+            .unwrap();
+        let warm = settle
+            .settle_strand(&problem(&rest, load, &[]), Some(&lighter.state))
+            .unwrap();
+        assert!(warm.report.status.is_converged());
+        assert!(
+            warm.report.solver_iterations < cold.report.solver_iterations,
+            "{name}: warm {} vs cold {}",
+            warm.report.solver_iterations,
+            cold.report.solver_iterations
+        );
+        let d = max_distance(&warm.state.positions, &cold.state.positions);
+        assert!(d < 1e-7 * LENGTH, "{name}: warm and cold differ by {d}");
+    }
 }
 
 #[test]
@@ -273,20 +286,8 @@ fn symbolic_analysis_is_shared_by_strands_of_one_pattern_and_by_settles() {
 
 #[test]
 fn pins_hold_their_vertices() {
-    for settle in [
-        settle_backend(
-            ModelKind::Der,
-            Material::default(),
-            NewtonSettings::default(),
-        ),
-        settle_backend(
-            ModelKind::MassSpring,
-            Material::default(),
-            NewtonSettings::default(),
-        ),
-    ] {
-        let rest = cantilever(41);
-        let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(5.0, LENGTH));
+    for settle in both_models(NewtonSettings::default()) {
+        let (rest, load) = loaded_cantilever(41, 5.0);
         // Held at rest at the middle and the tip: both spans sag between their supports.
         let pins = [
             Pin {
@@ -298,15 +299,7 @@ fn pins_hold_their_vertices() {
                 position: rest[40],
             },
         ];
-        let out = settle
-            .settle_strand(&problem(&rest, load, &pins), None)
-            .unwrap();
-        assert!(
-            out.report.status.is_converged(),
-            "{}: {:?}",
-            settle.name(),
-            out.report
-        );
+        let out = settle_converged(settle.as_ref(), &problem(&rest, load, &pins));
         assert_eq!(out.state.positions[20], rest[20]);
         assert_eq!(out.state.positions[40], rest[40]);
         assert!(out.state.positions[10][1] < -1e-6 * LENGTH);
@@ -317,15 +310,7 @@ fn pins_hold_their_vertices() {
             vertex: 40,
             position: target,
         }];
-        let out = settle
-            .settle_strand(&problem(&rest, load, &pins), None)
-            .unwrap();
-        assert!(
-            out.report.status.is_converged(),
-            "{}: {:?}",
-            settle.name(),
-            out.report
-        );
+        let out = settle_converged(settle.as_ref(), &problem(&rest, load, &pins));
         assert_eq!(out.state.positions[40], target);
     }
 }
@@ -333,11 +318,8 @@ fn pins_hold_their_vertices() {
 #[test]
 fn results_do_not_depend_on_units_or_placement() {
     let settle = der();
-    let rest_m = cantilever(31);
-    let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(2.0, LENGTH));
-    let a = settle
-        .settle_strand(&problem(&rest_m, load, &[]), None)
-        .unwrap();
+    let (rest_m, load) = loaded_cantilever(31, 2.0);
+    let a = settle_converged(&settle, &problem(&rest_m, load, &[]));
     let offset = [12.0, 160.0, -4.0];
     let rest_cm: Vec<[f64; 3]> = rest_m
         .iter()
@@ -378,11 +360,8 @@ fn results_do_not_depend_on_units_or_placement() {
 #[test]
 fn thicker_strands_sag_less_and_masses_follow_the_radius() {
     let settle = mass_spring();
-    let rest = cantilever(21);
-    let load = Load::gravity_down([0.0, 1.0, 0.0], gravity_for(2.0, LENGTH));
-    let thin = settle
-        .settle_strand(&problem(&rest, load, &[]), None)
-        .unwrap();
+    let (rest, load) = loaded_cantilever(21, 2.0);
+    let thin = settle_converged(&settle, &problem(&rest, load, &[]));
     let radii = vec![2.0 * Material::default().radius; 21];
     let p = StrandProblem {
         radii: Some(&radii),
@@ -478,80 +457,38 @@ fn bad_input_is_an_error_naming_strand_and_vertex() {
     };
     let go = |p: &StrandProblem<'_>, w: Option<&StrandState>| settle.settle_strand(p, w);
 
-    let pins = [Pin {
-        vertex: 10,
-        position: [0.0; 3],
-    }];
-    expect_invalid(
-        go(
-            &StrandProblem {
-                pins: &pins,
-                ..base
-            },
-            None,
-        ),
-        Some(10),
-        "pin out of range",
-    );
-    let pins = [Pin {
-        vertex: 0,
-        position: [0.0; 3],
-    }];
-    expect_invalid(
-        go(
-            &StrandProblem {
-                pins: &pins,
-                ..base
-            },
-            None,
-        ),
-        Some(0),
-        "pin on the root",
-    );
-    let pins = [
-        Pin {
-            vertex: 3,
-            position: rest[3],
-        },
-        Pin {
-            vertex: 3,
-            position: rest[3],
-        },
+    let pin = |vertex: usize, position: [f64; 3]| Pin { vertex, position };
+    let (out_of_range, on_root) = ([pin(10, [0.0; 3])], [pin(0, [0.0; 3])]);
+    let twice = [pin(3, rest[3]), pin(3, rest[3])];
+    let nan_pin = [pin(4, [f64::NAN, 0.0, 0.0])];
+    let mut infinite = rest.clone();
+    infinite[3][1] = f64::INFINITY;
+    let with_pins = |pins| StrandProblem { pins, ..base };
+    let with_rest = |rest| StrandProblem { rest, ..base };
+    let radii = [1e-5; 9];
+    let mut radii_count = base;
+    radii_count.radii = Some(&radii);
+    let mut units = base;
+    units.units_per_meter = 0.0;
+    let mut nan_load = base;
+    nan_load.load.gravity[1] = f64::NAN;
+    let mut zero_tangent = base;
+    zero_tangent.clamp.tangent = [0.0; 3];
+    let cases = [
+        (with_pins(&out_of_range), Some(10), "pin out of range"),
+        (with_pins(&on_root), Some(0), "pin on the root"),
+        (with_pins(&twice), Some(3), "duplicate pin"),
+        (with_pins(&nan_pin), Some(4), "NaN pin"),
+        (with_rest(&infinite), Some(3), "non-finite rest"),
+        (radii_count, None, "radii count"),
+        (units, None, "units"),
+        (nan_load, None, "load"),
+        (with_rest(&rest[..1]), None, "one vertex"),
+        (zero_tangent, Some(0), "zero tangent"),
     ];
-    expect_invalid(
-        go(
-            &StrandProblem {
-                pins: &pins,
-                ..base
-            },
-            None,
-        ),
-        Some(3),
-        "duplicate pin",
-    );
-    let pins = [Pin {
-        vertex: 4,
-        position: [f64::NAN, 0.0, 0.0],
-    }];
-    expect_invalid(
-        go(
-            &StrandProblem {
-                pins: &pins,
-                ..base
-            },
-            None,
-        ),
-        Some(4),
-        "NaN pin",
-    );
-
-    let mut bad = rest.clone();
-    bad[3][1] = f64::INFINITY;
-    expect_invalid(
-        go(&StrandProblem { rest: &bad, ..base }, None),
-        Some(3),
-        "non-finite rest",
-    );
+    for (p, vertex, what) in &cases {
+        expect_invalid(go(p, None), *vertex, what);
+    }
     let mut bad = rest.clone();
     bad[6] = bad[5];
     let r = go(&StrandProblem { rest: &bad, ..base }, None);
@@ -565,63 +502,6 @@ fn bad_input_is_an_error_naming_strand_and_vertex() {
             })
         ),
         "zero-length segment: {r:?}"
-    );
-    let radii = [1e-5; 9];
-    expect_invalid(
-        go(
-            &StrandProblem {
-                radii: Some(&radii),
-                ..base
-            },
-            None,
-        ),
-        None,
-        "radii count",
-    );
-    expect_invalid(
-        go(
-            &StrandProblem {
-                units_per_meter: 0.0,
-                ..base
-            },
-            None,
-        ),
-        None,
-        "units",
-    );
-    expect_invalid(
-        go(
-            &StrandProblem {
-                load: Load {
-                    gravity: [0.0, f64::NAN, 0.0],
-                    factor: 1.0,
-                },
-                ..base
-            },
-            None,
-        ),
-        None,
-        "load",
-    );
-    expect_invalid(
-        go(
-            &StrandProblem {
-                rest: &rest[..1],
-                ..base
-            },
-            None,
-        ),
-        None,
-        "one vertex",
-    );
-    let clamp = Clamp {
-        root: rest[0],
-        tangent: [0.0; 3],
-    };
-    expect_invalid(
-        go(&StrandProblem { clamp, ..base }, None),
-        Some(0),
-        "zero tangent",
     );
 
     let warm = StrandState {
@@ -650,16 +530,7 @@ fn bad_input_is_an_error_naming_strand_and_vertex() {
 
 #[test]
 fn backend_names_and_state_layout() {
-    let der = settle_backend(
-        ModelKind::Der,
-        Material::default(),
-        NewtonSettings::default(),
-    );
-    let ms = settle_backend(
-        ModelKind::MassSpring,
-        Material::default(),
-        NewtonSettings::default(),
-    );
+    let [der, ms] = both_models(NewtonSettings::default());
     assert_eq!(der.name(), "newton/der");
     assert_eq!(ms.name(), "newton/mass-spring");
     let rest = cantilever(12);
