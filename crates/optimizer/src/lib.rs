@@ -305,6 +305,20 @@ pub enum VerifyStart {
     Rest,
 }
 
+/// Per vertex of one strand, the distance of `settled` from `goal` over the goal's polyline
+/// length: the residual [`verify`] judges (a strand's residual is the largest of them) and
+/// figures colour by. Dividing each distance by the length gives the same largest value, bit for
+/// bit, as dividing the largest distance (rounding is monotone).
+pub fn strand_residuals<'a>(
+    goal: &'a [[f64; 3]],
+    settled: &'a [[f64; 3]],
+) -> impl Iterator<Item = f64> + 'a {
+    let length = preload_groom::polyline_length(goal);
+    goal.iter()
+        .zip(settled)
+        .map(move |(a, b)| preload_math::vec3::distance(*a, *b) / length)
+}
+
 /// How [`verify_with`] settles a groom and judges its strands.
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct VerifySettings {
@@ -472,16 +486,14 @@ pub fn verify_with(
             });
         }
         let length = preload_groom::polyline_length(goal);
-        let mut worst: f64 = 0.0;
-        for (a, b) in goal.iter().zip(x) {
-            let d = preload_math::vec3::distance(*a, *b);
-            worst = if d.is_nan() || worst.is_nan() {
+        // NaN must not hide behind max(): a NaN vertex makes the strand's residual NaN.
+        let residual = strand_residuals(goal, x).fold(0.0, |worst: f64, r| {
+            if r.is_nan() || worst.is_nan() {
                 f64::NAN
             } else {
-                worst.max(d)
-            };
-        }
-        let residual = worst / length;
+                worst.max(r)
+            }
+        });
         let status = result.report.status;
         solver_iterations += u64::from(result.report.solver_iterations);
         // Released map vertices sag by design: such a strand is judged only by its settle.

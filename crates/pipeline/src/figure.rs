@@ -10,23 +10,22 @@ use preload_render::{ColliderShape, Panel};
 use preload_settle::{Pins, Settled};
 
 /// Per-vertex distance of `groom.points` to `reference.points`, over each strand's reference
-/// length (the residual `verify` judges, per vertex instead of per strand).
+/// length: the residual `verify` judges, per vertex instead of per strand (one function,
+/// [`preload_optimizer::strand_residuals`], computes both).
 pub fn residuals(groom: &Groom, reference: &Groom) -> Result<Vec<f64>, PipelineError> {
     if groom.curve_vertex_counts != reference.curve_vertex_counts {
         return Err(PipelineError::ReferenceMismatch);
     }
-    let mut out = vec![0.0; groom.vertex_count()];
-    for (s, range) in reference.strand_ranges().into_iter().enumerate() {
-        let length = reference.strand_length(s);
-        for i in range {
-            let d: f64 = (0..3)
-                .map(|k| (groom.points[i][k] - reference.points[i][k]).powi(2))
-                .sum::<f64>()
-                .sqrt();
-            out[i] = d / length;
-        }
-    }
-    Ok(out)
+    Ok(reference
+        .strand_ranges()
+        .into_iter()
+        .flat_map(|range| {
+            preload_optimizer::strand_residuals(
+                &reference.points[range.clone()],
+                &groom.points[range],
+            )
+        })
+        .collect())
 }
 
 /// The largest of `values` (0 when empty): the figure's "max residual".
