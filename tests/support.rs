@@ -25,9 +25,7 @@ pub fn single_strand(style: Style, points: usize, length: f64) -> Groom {
 /// The one place tests, benches and `cargo xtask compare` turn a load parameter into gravity, so
 /// that their cases mean the same β bit for bit.
 pub fn gravity_for_load_parameter(material: &Material, length: f64, beta: f64) -> f64 {
-    let section = material.section(material.radius);
-    let q = beta * section.bend / length.powi(3);
-    q / section.mass_per_length
+    material.gravity_for_load_parameter(length, beta)
 }
 
 /// The load (gravity along -Y, full factor) that gives a strand of `length` metres the

@@ -70,6 +70,16 @@ impl Material {
             density, radius, youngs_modulus, shear_modulus)
     }
 
+    /// The gravity magnitude (m/s²) that gives a strand of `length` metres of this material (at
+    /// its radius [`Material::radius`]) the self-weight load parameter `beta` = qL³/EI, `q` the
+    /// weight per length. The one place tests, benches and `cargo xtask compare` turn a load
+    /// parameter into gravity, so that their cases mean the same β bit for bit.
+    pub fn gravity_for_load_parameter(&self, length: f64, beta: f64) -> f64 {
+        let section = self.section(self.radius);
+        let q = beta * section.bend / length.powi(3);
+        q / section.mass_per_length
+    }
+
     /// The section constants for radius `radius` (m).
     pub fn section(&self, radius: f64) -> Section {
         let area = PI * radius * radius;

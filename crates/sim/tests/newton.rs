@@ -15,9 +15,7 @@ use preload_sim::{
 const LENGTH: f64 = 0.1;
 
 fn gravity_for(beta: f64, length: f64) -> f64 {
-    let m = Material::default();
-    let s = m.section(m.radius);
-    beta * s.bend / (s.mass_per_length * length.powi(3))
+    Material::default().gravity_for_load_parameter(length, beta)
 }
 
 fn der() -> NewtonSettle<Der> {

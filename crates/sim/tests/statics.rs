@@ -12,9 +12,7 @@ const POINTS: usize = 101;
 /// The gravity (m/s²) that gives load parameter `beta = q L³ / EI` to a strand of the default
 /// material and length `LENGTH`: q = ρ A g.
 fn gravity_for(beta: f64) -> f64 {
-    let m = Material::default();
-    let s = m.section(m.radius);
-    beta * s.bend / (s.mass_per_length * LENGTH.powi(3))
+    Material::default().gravity_for_load_parameter(LENGTH, beta)
 }
 
 fn settle_cantilever<M: RodModel>(settle: &NewtonSettle<M>, beta: f64) -> StrandSettled {

@@ -20,9 +20,7 @@ pub fn straight(n: usize) -> Vec<[f64; 3]> {
 /// The gravity (m/s²) that gives load parameter `beta = q L³ / EI` to a strand of the default
 /// material and length [`LENGTH`].
 pub fn gravity_for(beta: f64) -> f64 {
-    let m = Material::default();
-    let s = m.section(m.radius);
-    beta * s.bend / (s.mass_per_length * LENGTH.powi(3))
+    Material::default().gravity_for_load_parameter(LENGTH, beta)
 }
 
 /// A strand problem in metres, loaded by `beta` along -y, clamped by its own first segment.
