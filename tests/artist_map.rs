@@ -8,7 +8,7 @@ use preload_optimizer::{
 };
 use preload_settle::{Load, Settle};
 use preload_sim::{Material, ModelKind, NewtonSettings, settle_backend};
-use preload_tests::{gravity_for, single_strand};
+use preload_tests::{gravity_for, max_distance_over, single_strand};
 
 fn bundled_example() -> Groom {
     let path = concat!(
@@ -39,13 +39,7 @@ fn max_distance_over_length(goal: &Groom, a: &[[f64; 3]], b: &[[f64; 3]]) -> f64
     let shortest = (0..goal.strand_count())
         .map(|s| goal.strand_length(s))
         .fold(f64::INFINITY, f64::min);
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| {
-            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-        })
-        .fold(0.0, f64::max)
-        / shortest
+    max_distance_over(a, b, shortest)
 }
 
 /// Settle the result's rest shape under `load` with no pins, from the groom; the largest
@@ -160,23 +154,15 @@ fn map_zero_is_the_groom_and_map_one_is_no_map() {
         NewtonSettings::default(),
     );
     for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
-        let zero = run(
-            &goal,
-            backend.as_ref(),
-            load,
-            &settings,
-            Some(&constant_map(&goal, 0.0)),
-        );
+        let with_map = |c: f64| {
+            let map = constant_map(&goal, c);
+            run(&goal, backend.as_ref(), load, &settings, Some(&map))
+        };
+        let zero = with_map(0.0);
         assert_eq!(zero.rest_points, goal.points, "{:?}", settings.method);
         assert!(zero.pinned.iter().all(|p| !p));
         assert!(zero.compensation[1..].iter().all(|&c| c == 0.0));
-        let one = run(
-            &goal,
-            backend.as_ref(),
-            load,
-            &settings,
-            Some(&constant_map(&goal, 1.0)),
-        );
+        let one = with_map(1.0);
         let none = run(&goal, backend.as_ref(), load, &settings, None);
         assert_eq!(one.rest_points, none.rest_points, "{:?}", settings.method);
         assert_eq!(one.pinned, none.pinned);

@@ -9,7 +9,7 @@ use preload_baseline::{
 use preload_groom::Groom;
 use preload_settle::{Load, Pins};
 use preload_sim::{Material, ModelKind, NewtonSettings, settle_backend};
-use preload_tests::gravity_for;
+use preload_tests::{gravity_for, max_distance_over};
 use support::*;
 
 /// Largest verify residual (cold-start settle of the rest points under `load`) over strand

@@ -100,14 +100,3 @@ pub fn relative_error(a: &[f64], b: &[f64]) -> f64 {
         .fold(0.0f64, |m, (x, y)| m.max((x - y).abs()))
         / scale
 }
-
-/// The largest distance between corresponding points of two point lists, over `length`.
-pub fn max_distance_over(a: &[[f64; 3]], b: &[[f64; 3]], length: f64) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| {
-            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-        })
-        .fold(0.0, f64::max)
-        / length
-}
