@@ -163,21 +163,20 @@ impl Triptych {
         let totals = &self.preload.report.totals;
         let caption =
             |view: &SettledView| format!("max residual {} L", fmt_num(view.max_residual()));
+        let mut with_preload = Panel::new("settled, preloaded rest", &self.with_preload.groom)
+            .with_caption(caption(&self.with_preload))
+            .with_caption(format!(
+                "{} fail-safe pins, {} settles",
+                totals.failsafe_pins, totals.settle_calls
+            ));
+        if totals.map_held > 0 {
+            // The map's vertices are released here: the sag shown is the artist's.
+            with_preload =
+                with_preload.with_caption(format!("map: {} vertices released", totals.map_held));
+        }
         let panels = vec![
             Panel::new(format!("{name}: groom"), &self.goal).with_caption("the goal shape"),
-            Panel::new("settled, preloaded rest", &self.with_preload.groom)
-                .with_caption(caption(&self.with_preload))
-                .with_caption(if totals.map_held > 0 {
-                    format!(
-                        "{} fail-safe pins, {} map vertices released, {} settles",
-                        totals.failsafe_pins, totals.map_held, totals.settle_calls
-                    )
-                } else {
-                    format!(
-                        "{} fail-safe pins, {} settles",
-                        totals.failsafe_pins, totals.settle_calls
-                    )
-                }),
+            with_preload,
             Panel::new("settled, groom as rest", &self.without_preload.groom)
                 .with_caption(caption(&self.without_preload))
                 .with_caption(format!(
