@@ -34,7 +34,7 @@ impl<M: RodModel> NewtonSettle<M> {
         let set = &self.settings;
         let pattern = st.pattern;
         let n = it.q.len();
-        let noise = st.energy_noise(&it.frames, &it.q);
+        let noise = st.energy_noise_with(&it.frames, &it.q, &it.grad);
         let mut hp = vec![0.0; n];
         let mut trial = vec![0.0; n];
         let mut trial_grad = vec![0.0; n];
@@ -170,7 +170,7 @@ impl<M: RodModel> NewtonSettle<M> {
         report: &mut StrandReport,
     ) -> bool {
         let set = &self.settings;
-        let noise = st.energy_noise(&it.frames, &it.q);
+        let noise = st.energy_noise_with(&it.frames, &it.q, &it.grad);
         let mut alpha = 1.0;
         let mut trial = vec![0.0; it.q.len()];
         let mut trial_grad = vec![0.0; it.q.len()];

@@ -46,9 +46,44 @@ impl<M: RodModel> StrandSystem<'_, M> {
     }
 
     /// The rounding level of the total energy at `q`: below it, energies cannot rank points.
+    /// Evaluates the gradient; [`StrandSystem::energy_noise_with`] takes the one at hand.
     pub fn energy_noise(&self, frames: &M::Frames, q: &[f64]) -> f64 {
-        let internal = self.model.energy(&self.rest, frames, q).abs();
-        64.0 * f64::EPSILON * (internal + self.external_energy(q).1)
+        let mut grad = vec![0.0; q.len()];
+        let _ = self.gradient(frames, q, &mut grad);
+        self.energy_noise_with(frames, q, &grad)
+    }
+
+    /// The rounding level of the total energy at `q`, given its gradient `grad` (`∇E_int − f`
+    /// at `q`, every DOF): `64 ε (|E_int| + Σ_i |f_i q_i| + Σ_e |∂E_int/∂e_e · e_e|)`.
+    ///
+    /// The first two terms are the rounding of the sums themselves. The last is the rounding
+    /// of the edge lengths the internal energy is computed from: a length `|e|` carries a
+    /// relative error of a few ε, and the energy's sensitivity to it is the edge's axial
+    /// force `∂E_int/∂e · t`, so each edge adds `|∂E_int/∂e · e|`. That term is what dominates
+    /// a taut strand (a span clamped at the root and pinned at its rest length away, which
+    /// can only sag by stretching): its tension is many times its weight while its energy is
+    /// tiny, and energy differences of ~1e3 times `ε |E|` are pure rounding there (measured:
+    /// the exact Newton step that cut the residual 20-fold was rejected 30 times over).
+    ///
+    /// `∂E_int/∂e` comes from the vertex gradients: the internal energy is translation
+    /// invariant and the root is clamped, so it is a function of the edge vectors, and the
+    /// derivative along edge `e = x_{j+1} − x_j` is `Σ_{i > j} ∂E_int/∂x_i` (the internal
+    /// force carried across that edge, pin reactions included).
+    pub fn energy_noise_with(&self, frames: &M::Frames, q: &[f64], grad: &[f64]) -> f64 {
+        let model = self.model;
+        let internal = model.energy(&self.rest, frames, q).abs();
+        let mut carried = [0.0; 3];
+        let mut lengths = 0.0;
+        for i in (1..self.n_vertices).rev() {
+            let (a, b) = (model.vertex_dof(i - 1), model.vertex_dof(i));
+            let mut axial = 0.0;
+            for c in 0..3 {
+                carried[c] += grad[b + c] + self.force[b + c];
+                axial += carried[c] * (q[b + c] - q[a + c]);
+            }
+            lengths += axial.abs();
+        }
+        64.0 * f64::EPSILON * (internal + self.external_energy(q).1 + lengths)
     }
 
     /// Inf-norm of the net force `net` over the free DOFs, relative to their scales.
