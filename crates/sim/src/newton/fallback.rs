@@ -29,6 +29,7 @@ impl<M: RodModel> NewtonSettle<M> {
         sigma: &mut f64,
         rhs: &mut [f64],
         step: &mut [f64],
+        bounds: &[f64],
         report: &mut StrandReport,
     ) -> bool {
         let set = &self.settings;
@@ -56,9 +57,10 @@ impl<M: RodModel> NewtonSettle<M> {
             let accept = if !e.is_finite() {
                 false
             } else if predicted <= noise && actual.abs() <= noise {
-                // Below the energy's rounding: accept if the forces do not grow.
+                // Below the energy's rounding: accept if the forces do not grow (each against
+                // its tolerance or rounding floor, see `StrandSystem::bounded_residual`).
                 let _ = st.gradient(&frames, &trial, &mut trial_grad);
-                st.residual_norm(&trial_grad) <= st.residual_norm(&it.grad)
+                st.bounded_residual(&trial_grad, bounds) <= st.bounded_residual(&it.grad, bounds)
             } else {
                 actual >= 1e-4 * predicted
             };
@@ -111,6 +113,7 @@ impl<M: RodModel> NewtonSettle<M> {
         step: &mut [f64],
         max_move: f64,
         max_reductions: u32,
+        bounds: &[f64],
         report: &mut StrandReport,
     ) -> bool {
         let cap = self.settings.max_step * st.length;
@@ -121,7 +124,7 @@ impl<M: RodModel> NewtonSettle<M> {
         let slope: f64 = step.iter().zip(&it.grad).map(|(a, b)| a * b).sum();
         // A positive definite system's step is a descent direction unless the gradient
         // vanished in rounding.
-        slope < 0.0 && self.line_search(st, it, step, slope, max_reductions, report)
+        slope < 0.0 && self.line_search(st, it, step, slope, max_reductions, bounds, report)
     }
 
     /// Factor the projected Hessian in `band`, shifting the diagonal until every pivot is
@@ -167,6 +170,7 @@ impl<M: RodModel> NewtonSettle<M> {
         step: &[f64],
         slope: f64,
         max_reductions: u32,
+        bounds: &[f64],
         report: &mut StrandReport,
     ) -> bool {
         let set = &self.settings;
@@ -181,9 +185,10 @@ impl<M: RodModel> NewtonSettle<M> {
             } else if e <= it.energy + set.armijo * alpha * slope {
                 true
             } else if (alpha * slope).abs() <= noise && e - it.energy <= noise {
-                // The energy cannot resolve this step: accept it if the forces do not grow.
+                // The energy cannot resolve this step: accept it if the forces do not grow,
+                // each against its tolerance or rounding floor (`StrandSystem::bounded_residual`).
                 let _ = st.gradient(&frames, &trial, &mut trial_grad);
-                st.residual_norm(&trial_grad) <= st.residual_norm(&it.grad)
+                st.bounded_residual(&trial_grad, bounds) <= st.bounded_residual(&it.grad, bounds)
             } else {
                 false
             };

@@ -152,6 +152,9 @@ impl<M: RodModel> NewtonSettle<M> {
             // bend, would send it far); otherwise Levenberg–Marquardt on the exact Hessian, then
             // the projected one.
             let cap = set.max_step * st.length;
+            // Where energies cannot rank two points, a step is judged by its forces, each
+            // against what convergence asks of it here (see `StrandSystem::bounded_residual`).
+            let bounds = st.residual_bounds(&exact_band, &it.q, set.tolerance);
             let cautious = set.cautious_modified_steps && !exact_pd;
             // A modified step moving a vertex by many strand lengths comes from a nearly
             // singular direction, not from the physics: do not follow it, even scaled down.
@@ -169,6 +172,7 @@ impl<M: RodModel> NewtonSettle<M> {
                     } else {
                         set.max_line_search_steps
                     },
+                    &bounds,
                     &mut report,
                 );
             if !moved && set.exact_hessian_first && exact.is_ok() && !exact_pd {
@@ -180,6 +184,7 @@ impl<M: RodModel> NewtonSettle<M> {
                     &mut lm_sigma,
                     &mut rhs,
                     &mut step,
+                    &bounds,
                     &mut report,
                 );
             }
@@ -199,6 +204,7 @@ impl<M: RodModel> NewtonSettle<M> {
                     &mut step,
                     max_move,
                     set.max_line_search_steps,
+                    &bounds,
                     &mut report,
                 );
             }

@@ -135,6 +135,44 @@ impl<M: RodModel> StrandSystem<'_, M> {
         check
     }
 
+    /// What convergence asks of each free DOF's net force, N (N m for internal DOFs): the
+    /// larger of `tolerance` times its scale and its rounding floor
+    /// `16 ε (|f_i| + Σ_j |H_ij| |q_j|)` (`hess` the exact Hessian at `q`); zero on held DOFs.
+    /// [`StrandSystem::bounded_residual`] measures a net force against it: at most 1 is what
+    /// [`ResidualCheck::within_floor`] means.
+    pub fn residual_bounds(&self, hess: &Band, q: &[f64], tolerance: f64) -> Vec<f64> {
+        let bw = hess.bandwidth();
+        let n = q.len();
+        let mut bounds = vec![0.0; n];
+        for &d in &self.free {
+            let lo = d.saturating_sub(bw);
+            let hi = (d + bw).min(n - 1);
+            let mut row = self.force[d].abs();
+            for (j, qj) in q.iter().enumerate().take(hi + 1).skip(lo) {
+                row += hess.get(d, j).abs() * qj.abs();
+            }
+            bounds[d] = (tolerance * self.scale[d]).max(16.0 * f64::EPSILON * row);
+        }
+        bounds
+    }
+
+    /// The largest ratio of a free DOF's net force `net` to its bound in `bounds` (from
+    /// [`StrandSystem::residual_bounds`]).
+    ///
+    /// Why not [`StrandSystem::residual_norm`] where energies cannot rank two points: on a
+    /// taut span the axial forces sit at their rounding floor, far above the tolerance and
+    /// jittering by an ulp from step to step, while the transverse forces are still a few
+    /// times the tolerance above theirs; the plain inf-norm is the axial jitter, so a Newton
+    /// step that removes the transverse forces looks like no progress and is cut to nothing
+    /// (measured: 200 iterations, 4,230 step reductions at a residual of 2.9e-8, the
+    /// transverse forces held at 3e-9 of the weight).
+    pub fn bounded_residual(&self, net: &[f64], bounds: &[f64]) -> f64 {
+        self.free
+            .iter()
+            .map(|&d| net[d].abs() / bounds[d])
+            .fold(0.0, f64::max)
+    }
+
     /// Largest vertex displacement of the DOF step `d`, m.
     pub fn max_displacement(&self, d: &[f64]) -> f64 {
         (0..self.n_vertices)

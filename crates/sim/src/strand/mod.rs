@@ -184,11 +184,18 @@ impl<'a, M: RodModel> StrandSystem<'a, M> {
     /// then the non-position DOFs in DOF order, see [`load_warm_start`]); with the clamp at its
     /// rest values and the pins met by moving the free vertices with them (`pins::place_pinned`).
     ///
-    /// A warm start with a held prefix is also re-chained from the prefix with the rest edge
-    /// lengths ([`rebuild_with_rest_lengths`]); the re-chained start is kept when its total
-    /// energy is lower (a real equilibrium of the same rest shape stays untouched) and
-    /// `keep_rebuilt(rebuilt, warm)` agrees (a backend's own condition, e.g. no deeper into a
-    /// collider).
+    /// A warm start is also re-chained with the rest edge lengths
+    /// ([`rebuild_with_rest_lengths`]) from the end of the pins' leading run `1..=k` (`k = 0`
+    /// without one); the re-chained start is kept when its total energy is lower (a real
+    /// equilibrium of the same rest shape stays untouched) and `keep_rebuilt(rebuilt, warm)`
+    /// agrees (a backend's own condition, e.g. no deeper into a collider). With a held prefix
+    /// the two candidates are compared as they are; with pins after a free vertex (a map that
+    /// falls towards the tip holds a suffix) re-chaining moves those pinned vertices, so both
+    /// candidates are first placed on the pins and compared placed. Why there too: the preload
+    /// update changes the rest lengths by about 1 %, and a warm span held at both ends carries
+    /// that strain into its start (measured on a clamped span pinned at the tip: a start
+    /// residual of 1e5 times the weight, and 74 iterations on an indefinite Hessian before
+    /// Newton's quadratic phase).
     pub fn start(
         &self,
         warm: Option<&StrandState>,
@@ -197,18 +204,38 @@ impl<'a, M: RodModel> StrandSystem<'a, M> {
         let model = self.model;
         let rest_q = model.rest_dofs(&self.rest);
         let mut q = rest_q.clone();
-        if let Some(w) = warm {
-            let to_si = |p: &[f64; 3]| self.frame.to_si(p);
-            load_warm_start(model, self.strand, w, &to_si, &self.is_position, &mut q)?;
-            if let Some(prefix) = self.held_prefix {
-                let mut rebuilt = q.clone();
-                rebuild_with_rest_lengths(model, &rest_q, &mut rebuilt, self.n_vertices, prefix);
-                if self.start_energy(&rebuilt) < self.start_energy(&q) && keep_rebuilt(&rebuilt, &q)
-                {
-                    q = rebuilt;
-                }
+        let Some(w) = warm else {
+            self.meet_pins(&mut q, &rest_q);
+            return Ok(q);
+        };
+        let to_si = |p: &[f64; 3]| self.frame.to_si(p);
+        load_warm_start(model, self.strand, w, &to_si, &self.is_position, &mut q)?;
+        if let Some(prefix) = self.held_prefix {
+            let mut rebuilt = q.clone();
+            rebuild_with_rest_lengths(model, &rest_q, &mut rebuilt, self.n_vertices, prefix);
+            if self.start_energy(&rebuilt) < self.start_energy(&q) && keep_rebuilt(&rebuilt, &q) {
+                q = rebuilt;
             }
+            self.meet_pins(&mut q, &rest_q);
+            return Ok(q);
         }
+        let leading = (1..self.n_vertices)
+            .take_while(|&i| self.pins[i].is_some())
+            .count();
+        let mut rebuilt = q.clone();
+        rebuild_with_rest_lengths(model, &rest_q, &mut rebuilt, self.n_vertices, leading);
+        self.meet_pins(&mut q, &rest_q);
+        self.meet_pins(&mut rebuilt, &rest_q);
+        if self.start_energy(&rebuilt) < self.start_energy(&q) && keep_rebuilt(&rebuilt, &q) {
+            q = rebuilt;
+        }
+        Ok(q)
+    }
+
+    /// Put the clamped DOFs of `q` at their rest values and meet the pins by moving the free
+    /// vertices with them (`pins::place_pinned`).
+    fn meet_pins(&self, q: &mut [f64], rest_q: &[f64]) {
+        let model = self.model;
         for &d in &self.clamped {
             q[d] = rest_q[d];
         }
@@ -234,7 +261,6 @@ impl<'a, M: RodModel> StrandSystem<'a, M> {
                 }
             }
         }
-        Ok(q)
     }
 
     /// Total energy of a candidate start, with model frames built from scratch.
