@@ -57,10 +57,9 @@ impl<M: RodModel> NewtonSettle<M> {
             let accept = if !e.is_finite() {
                 false
             } else if predicted <= noise && actual.abs() <= noise {
-                // Below the energy's rounding: accept if the forces do not grow (each against
-                // its tolerance or rounding floor, see `StrandSystem::bounded_residual`).
+                // Below the energy's rounding: accept if the forces do not grow.
                 let _ = st.gradient(&frames, &trial, &mut trial_grad);
-                st.bounded_residual(&trial_grad, bounds) <= st.bounded_residual(&it.grad, bounds)
+                st.forces_do_not_grow(&trial_grad, &it.grad, bounds)
             } else {
                 actual >= 1e-4 * predicted
             };
@@ -185,10 +184,9 @@ impl<M: RodModel> NewtonSettle<M> {
             } else if e <= it.energy + set.armijo * alpha * slope {
                 true
             } else if (alpha * slope).abs() <= noise && e - it.energy <= noise {
-                // The energy cannot resolve this step: accept it if the forces do not grow,
-                // each against its tolerance or rounding floor (`StrandSystem::bounded_residual`).
+                // The energy cannot resolve this step: accept it if the forces do not grow.
                 let _ = st.gradient(&frames, &trial, &mut trial_grad);
-                st.bounded_residual(&trial_grad, bounds) <= st.bounded_residual(&it.grad, bounds)
+                st.forces_do_not_grow(&trial_grad, &it.grad, bounds)
             } else {
                 false
             };

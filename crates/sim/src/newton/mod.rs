@@ -30,8 +30,11 @@
 //!
 //! Trial points follow an arc-length preserving curve ([`NewtonSettings::arc_length_steps`]),
 //! so that rotating stiff edges does not stretch them; when the predicted energy decrease is
-//! below the energy's rounding level, a step is accepted if it does not increase the force
-//! residual. Pins far from the start are met by a rigid turn of each span between held vertices
+//! below the energy's rounding level (which counts the rounding of every edge length times its
+//! axial force, see [`StrandSystem::energy_noise_with`]: a taut span's tension dwarfs its
+//! energy), a step is accepted if it does not increase the force residual (on a span held at
+//! both ends, each force measured against its tolerance or rounding floor, see
+//! [`StrandSystem::forces_do_not_grow`]). Pins far from the start are met by a rigid turn of each span between held vertices
 //! (bowed if it must shorten) before the first iteration.
 //!
 //! # Convergence

@@ -173,6 +173,40 @@ impl<M: RodModel> StrandSystem<'_, M> {
             .fold(0.0, f64::max)
     }
 
+    /// Whether the free DOF with the largest relative net force (the one
+    /// [`StrandSystem::residual_norm`] reports) is within its bound in `bounds`: where that
+    /// force is above the tolerance, it is then at its rounding floor, and that norm measures
+    /// rounding, not progress.
+    pub fn worst_at_floor(&self, net: &[f64], bounds: &[f64]) -> bool {
+        let mut worst: Option<(usize, f64)> = None;
+        for &d in &self.free {
+            let r = net[d].abs() / self.scale[d];
+            if worst.is_none_or(|(_, w)| r > w) {
+                worst = Some((d, r));
+            }
+        }
+        worst.is_some_and(|(d, _)| net[d].abs() <= bounds[d])
+    }
+
+    /// The test of a step that energies cannot rank: the net force `trial` there is no larger
+    /// than `current` here. Measured with [`StrandSystem::residual_norm`], except on a span
+    /// held at both ends (pins after a free vertex, no [`StrandSystem::held_prefix`]) whose
+    /// largest force is at its rounding floor ([`StrandSystem::worst_at_floor`]): there the
+    /// forces are measured each against its tolerance or floor
+    /// ([`StrandSystem::bounded_residual`]).
+    ///
+    /// Why only there: the bounded measure is the better one wherever the largest force is
+    /// rounding, but on strands with a free tip it changes which near-converged steps are
+    /// taken (the quick comparison table's settle counts moved by up to 1.3 %, results
+    /// unchanged), and those are left as they were; a taut span cannot do without it.
+    pub fn forces_do_not_grow(&self, trial: &[f64], current: &[f64], bounds: &[f64]) -> bool {
+        if self.held_prefix.is_none() && self.worst_at_floor(current, bounds) {
+            self.bounded_residual(trial, bounds) <= self.bounded_residual(current, bounds)
+        } else {
+            self.residual_norm(trial) <= self.residual_norm(current)
+        }
+    }
+
     /// Largest vertex displacement of the DOF step `d`, m.
     pub fn max_displacement(&self, d: &[f64]) -> f64 {
         (0..self.n_vertices)
