@@ -105,6 +105,7 @@ impl<M: RodModel> NewtonSettle<M> {
 
     /// Cap `step` (largest vertex motion `max_move`) at `max_step` strand lengths and line
     /// search along it; false if it is no descent direction or the search fails.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn search_along(
         &self,
         st: &Strand<'_, M>,
@@ -162,6 +163,10 @@ impl<M: RodModel> NewtonSettle<M> {
     }
 
     /// Backtracking (Armijo) line search along `step`; updates `it` and returns true on success.
+    /// A step the energy cannot rank is taken if the forces do not grow
+    /// ([`crate::strand::StrandSystem::forces_do_not_grow`], with `bounds` from
+    /// [`crate::strand::StrandSystem::residual_bounds`] at `it`).
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn line_search(
         &self,
         st: &Strand<'_, M>,
