@@ -29,12 +29,13 @@ impl<M: RodModel> NewtonSettle<M> {
         sigma: &mut f64,
         rhs: &mut [f64],
         step: &mut [f64],
+        bounds: &[f64],
         report: &mut StrandReport,
     ) -> bool {
         let set = &self.settings;
         let pattern = st.pattern;
         let n = it.q.len();
-        let noise = st.energy_noise(&it.frames, &it.q);
+        let noise = st.energy_noise_with(&it.frames, &it.q, &it.grad);
         let mut hp = vec![0.0; n];
         let mut trial = vec![0.0; n];
         let mut trial_grad = vec![0.0; n];
@@ -58,7 +59,7 @@ impl<M: RodModel> NewtonSettle<M> {
             } else if predicted <= noise && actual.abs() <= noise {
                 // Below the energy's rounding: accept if the forces do not grow.
                 let _ = st.gradient(&frames, &trial, &mut trial_grad);
-                st.residual_norm(&trial_grad) <= st.residual_norm(&it.grad)
+                st.forces_do_not_grow(&trial_grad, &it.grad, bounds)
             } else {
                 actual >= 1e-4 * predicted
             };
@@ -104,6 +105,7 @@ impl<M: RodModel> NewtonSettle<M> {
 
     /// Cap `step` (largest vertex motion `max_move`) at `max_step` strand lengths and line
     /// search along it; false if it is no descent direction or the search fails.
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn search_along(
         &self,
         st: &Strand<'_, M>,
@@ -111,6 +113,7 @@ impl<M: RodModel> NewtonSettle<M> {
         step: &mut [f64],
         max_move: f64,
         max_reductions: u32,
+        bounds: &[f64],
         report: &mut StrandReport,
     ) -> bool {
         let cap = self.settings.max_step * st.length;
@@ -121,7 +124,7 @@ impl<M: RodModel> NewtonSettle<M> {
         let slope: f64 = step.iter().zip(&it.grad).map(|(a, b)| a * b).sum();
         // A positive definite system's step is a descent direction unless the gradient
         // vanished in rounding.
-        slope < 0.0 && self.line_search(st, it, step, slope, max_reductions, report)
+        slope < 0.0 && self.line_search(st, it, step, slope, max_reductions, bounds, report)
     }
 
     /// Factor the projected Hessian in `band`, shifting the diagonal until every pivot is
@@ -160,6 +163,10 @@ impl<M: RodModel> NewtonSettle<M> {
     }
 
     /// Backtracking (Armijo) line search along `step`; updates `it` and returns true on success.
+    /// A step the energy cannot rank is taken if the forces do not grow
+    /// ([`crate::strand::StrandSystem::forces_do_not_grow`], with `bounds` from
+    /// [`crate::strand::StrandSystem::residual_bounds`] at `it`).
+    #[allow(clippy::too_many_arguments)]
     pub(super) fn line_search(
         &self,
         st: &Strand<'_, M>,
@@ -167,10 +174,11 @@ impl<M: RodModel> NewtonSettle<M> {
         step: &[f64],
         slope: f64,
         max_reductions: u32,
+        bounds: &[f64],
         report: &mut StrandReport,
     ) -> bool {
         let set = &self.settings;
-        let noise = st.energy_noise(&it.frames, &it.q);
+        let noise = st.energy_noise_with(&it.frames, &it.q, &it.grad);
         let mut alpha = 1.0;
         let mut trial = vec![0.0; it.q.len()];
         let mut trial_grad = vec![0.0; it.q.len()];
@@ -183,7 +191,7 @@ impl<M: RodModel> NewtonSettle<M> {
             } else if (alpha * slope).abs() <= noise && e - it.energy <= noise {
                 // The energy cannot resolve this step: accept it if the forces do not grow.
                 let _ = st.gradient(&frames, &trial, &mut trial_grad);
-                st.residual_norm(&trial_grad) <= st.residual_norm(&it.grad)
+                st.forces_do_not_grow(&trial_grad, &it.grad, bounds)
             } else {
                 false
             };

@@ -46,9 +46,44 @@ impl<M: RodModel> StrandSystem<'_, M> {
     }
 
     /// The rounding level of the total energy at `q`: below it, energies cannot rank points.
+    /// Evaluates the gradient; [`StrandSystem::energy_noise_with`] takes the one at hand.
     pub fn energy_noise(&self, frames: &M::Frames, q: &[f64]) -> f64 {
-        let internal = self.model.energy(&self.rest, frames, q).abs();
-        64.0 * f64::EPSILON * (internal + self.external_energy(q).1)
+        let mut grad = vec![0.0; q.len()];
+        let _ = self.gradient(frames, q, &mut grad);
+        self.energy_noise_with(frames, q, &grad)
+    }
+
+    /// The rounding level of the total energy at `q`, given its gradient `grad` (`∇E_int − f`
+    /// at `q`, every DOF): `64 ε (|E_int| + Σ_i |f_i q_i| + Σ_e |∂E_int/∂e_e · e_e|)`.
+    ///
+    /// The first two terms are the rounding of the sums themselves. The last is the rounding
+    /// of the edge lengths the internal energy is computed from: a length `|e|` carries a
+    /// relative error of a few ε, and the energy's sensitivity to it is the edge's axial
+    /// force `∂E_int/∂e · t`, so each edge adds `|∂E_int/∂e · e|`. That term is what dominates
+    /// a taut strand (a span clamped at the root and pinned at its rest length away, which
+    /// can only sag by stretching): its tension is many times its weight while its energy is
+    /// tiny, and energy differences of ~1e3 times `ε |E|` are pure rounding there (measured:
+    /// the exact Newton step that cut the residual 20-fold was rejected 30 times over).
+    ///
+    /// `∂E_int/∂e` comes from the vertex gradients: the internal energy is translation
+    /// invariant and the root is clamped, so it is a function of the edge vectors, and the
+    /// derivative along edge `e = x_{j+1} − x_j` is `Σ_{i > j} ∂E_int/∂x_i` (the internal
+    /// force carried across that edge, pin reactions included).
+    pub fn energy_noise_with(&self, frames: &M::Frames, q: &[f64], grad: &[f64]) -> f64 {
+        let model = self.model;
+        let internal = model.energy(&self.rest, frames, q).abs();
+        let mut carried = [0.0; 3];
+        let mut lengths = 0.0;
+        for i in (1..self.n_vertices).rev() {
+            let (a, b) = (model.vertex_dof(i - 1), model.vertex_dof(i));
+            let mut axial = 0.0;
+            for c in 0..3 {
+                carried[c] += grad[b + c] + self.force[b + c];
+                axial += carried[c] * (q[b + c] - q[a + c]);
+            }
+            lengths += axial.abs();
+        }
+        64.0 * f64::EPSILON * (internal + self.external_energy(q).1 + lengths)
     }
 
     /// Inf-norm of the net force `net` over the free DOFs, relative to their scales.
@@ -98,6 +133,78 @@ impl<M: RodModel> StrandSystem<'_, M> {
             }
         }
         check
+    }
+
+    /// What convergence asks of each free DOF's net force, N (N m for internal DOFs): the
+    /// larger of `tolerance` times its scale and its rounding floor
+    /// `16 ε (|f_i| + Σ_j |H_ij| |q_j|)` (`hess` the exact Hessian at `q`); zero on held DOFs.
+    /// [`StrandSystem::bounded_residual`] measures a net force against it: at most 1 is what
+    /// [`ResidualCheck::within_floor`] means.
+    pub fn residual_bounds(&self, hess: &Band, q: &[f64], tolerance: f64) -> Vec<f64> {
+        let bw = hess.bandwidth();
+        let n = q.len();
+        let mut bounds = vec![0.0; n];
+        for &d in &self.free {
+            let lo = d.saturating_sub(bw);
+            let hi = (d + bw).min(n - 1);
+            let mut row = self.force[d].abs();
+            for (j, qj) in q.iter().enumerate().take(hi + 1).skip(lo) {
+                row += hess.get(d, j).abs() * qj.abs();
+            }
+            bounds[d] = (tolerance * self.scale[d]).max(16.0 * f64::EPSILON * row);
+        }
+        bounds
+    }
+
+    /// The largest ratio of a free DOF's net force `net` to its bound in `bounds` (from
+    /// [`StrandSystem::residual_bounds`]).
+    ///
+    /// Why not [`StrandSystem::residual_norm`] where energies cannot rank two points: on a
+    /// taut span the axial forces sit at their rounding floor, far above the tolerance and
+    /// jittering by an ulp from step to step, while the transverse forces are still a few
+    /// times the tolerance above theirs; the plain inf-norm is the axial jitter, so a Newton
+    /// step that removes the transverse forces looks like no progress and is cut to nothing
+    /// (measured: 200 iterations, 4,230 step reductions at a residual of 2.9e-8, the
+    /// transverse forces held at 3e-9 of the weight).
+    pub fn bounded_residual(&self, net: &[f64], bounds: &[f64]) -> f64 {
+        self.free
+            .iter()
+            .map(|&d| net[d].abs() / bounds[d])
+            .fold(0.0, f64::max)
+    }
+
+    /// Whether the free DOF with the largest relative net force (the one
+    /// [`StrandSystem::residual_norm`] reports) is within its bound in `bounds`: where that
+    /// force is above the tolerance, it is then at its rounding floor, and that norm measures
+    /// rounding, not progress.
+    pub fn worst_at_floor(&self, net: &[f64], bounds: &[f64]) -> bool {
+        let mut worst: Option<(usize, f64)> = None;
+        for &d in &self.free {
+            let r = net[d].abs() / self.scale[d];
+            if worst.is_none_or(|(_, w)| r > w) {
+                worst = Some((d, r));
+            }
+        }
+        worst.is_some_and(|(d, _)| net[d].abs() <= bounds[d])
+    }
+
+    /// The test of a step that energies cannot rank: the net force `trial` there is no larger
+    /// than `current` here. Measured with [`StrandSystem::residual_norm`], except on a span
+    /// held at both ends (pins after a free vertex, no [`StrandSystem::held_prefix`]) whose
+    /// largest force is at its rounding floor ([`StrandSystem::worst_at_floor`]): there the
+    /// forces are measured each against its tolerance or floor
+    /// ([`StrandSystem::bounded_residual`]).
+    ///
+    /// Why only there: the bounded measure is the better one wherever the largest force is
+    /// rounding, but on strands with a free tip it changes which near-converged steps are
+    /// taken (the quick comparison table's settle counts moved by up to 1.3 %, results
+    /// unchanged), and those are left as they were; a taut span cannot do without it.
+    pub fn forces_do_not_grow(&self, trial: &[f64], current: &[f64], bounds: &[f64]) -> bool {
+        if self.held_prefix.is_none() && self.worst_at_floor(current, bounds) {
+            self.bounded_residual(trial, bounds) <= self.bounded_residual(current, bounds)
+        } else {
+            self.residual_norm(trial) <= self.residual_norm(current)
+        }
     }
 
     /// Largest vertex displacement of the DOF step `d`, m.
