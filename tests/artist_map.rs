@@ -229,16 +229,24 @@ fn verify_holds_map_vertices_only_when_asked() {
                 },
             )
             .unwrap();
-            assert!(
-                held_check.passed && held_check.partial_strands == 0,
-                "{what}"
-            );
-            assert_eq!(held_check.pinned_vertices, held, "{what}");
-            assert!(
-                held_check.max_residual <= 1e-5,
-                "{what}: {}",
-                held_check.max_residual
-            );
+            if name == "rising" {
+                // The optimizer held the frozen root segment: --hold-map reproduces that.
+                assert!(
+                    held_check.passed && held_check.partial_strands == 0,
+                    "{what}"
+                );
+                assert_eq!(held_check.pinned_vertices, held, "{what}");
+                assert!(
+                    held_check.max_residual <= 1e-5,
+                    "{what}: {}",
+                    held_check.max_residual
+                );
+            } else {
+                // The frozen tip hung from the free part in the optimizer too: nothing to hold,
+                // and the released verify judged the strand up to its tip.
+                assert_eq!(held_check.pinned_vertices, 0, "{what}");
+                assert!(released.strands[0].free_residual.is_some(), "{what}");
+            }
         }
     }
 }

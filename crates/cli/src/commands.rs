@@ -264,8 +264,8 @@ pub struct PreloadArgs {
     /// or `fast` (accelerated).
     #[arg(long, value_parser = ["paper", "fast"])]
     pub method: Option<String>,
-    /// Per-vertex primvar in [0, 1], non-decreasing root to tip: how much gravity each vertex
-    /// compensates.
+    /// Per-vertex primvar in [0, 1] (it may rise or fall along a strand): how much gravity each
+    /// vertex compensates.
     #[arg(long, value_name = "NAME")]
     pub map: Option<String>,
 }
@@ -348,6 +348,16 @@ fn preload_settings(
 
 /// `preload run`.
 pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
+    // A result the output cannot hold would be computed and then lost: refuse up front.
+    let format = preload_groom::Format::from_path(&args.output)?;
+    if !format.holds_preload() {
+        bail!(
+            "{}: .{} cannot hold a preload result (rest points, fail-safe pins, compensation); \
+             write .usda or .json",
+            args.output.display(),
+            format.extension()
+        );
+    }
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), Some(args))?;
@@ -558,8 +568,17 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
             }
         }
         if let Some(name) = &args.map {
-            let values = preload_pipeline::primvar(groom, name)
-                .with_context(|| format!("{}: --map {name}", file.display()))?;
+            // A preload that compensated everything writes no compensation primvar: all 1.
+            let all_compensated;
+            let values = if name == preload_optimizer::COMPENSATION_PRIMVAR
+                && !groom.primvars.contains_key(name)
+            {
+                all_compensated = vec![1.0; groom.vertex_count()];
+                &all_compensated[..]
+            } else {
+                preload_pipeline::primvar(groom, name)
+                    .with_context(|| file.display().to_string())?
+            };
             let (lo, hi) = values
                 .iter()
                 .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {

@@ -330,6 +330,26 @@ fn the_artist_map_compensates_and_does_not_pin() {
             stdout(&o)
         );
     }
+    // A format that cannot hold the result is refused before computing, and nothing is written.
+    for lossy in ["out.hair", "out.obj"] {
+        let o = run(&[
+            "run",
+            &path("c.json"),
+            "-o",
+            &path(lossy),
+            "--method",
+            "fast",
+            "--map",
+            "map",
+        ]);
+        assert_eq!(o.status.code(), Some(2), "{lossy}");
+        assert!(
+            stderr(&o).contains("cannot hold a preload result"),
+            "{}",
+            stderr(&o)
+        );
+        assert!(!dir.path().join(lossy).exists(), "{lossy}");
+    }
     let o = run(&[
         "render",
         &path("out.usda"),

@@ -34,6 +34,12 @@ impl Format {
         Format::Json,
     ];
 
+    /// Whether a written file of this format keeps a preload result: rest points at full
+    /// precision, per-vertex pinned flags and primvars (`.usda`, `.json`).
+    pub fn holds_preload(self) -> bool {
+        matches!(self, Format::Usda | Format::Json)
+    }
+
     /// The format of a file extension without the dot, case-insensitive (`"USDA"` is `Usda`).
     pub fn from_extension(extension: &str) -> Option<Format> {
         let e = extension.to_ascii_lowercase();

@@ -113,7 +113,8 @@ pub(crate) fn validate_groom(groom: &Groom, check_rest: bool) -> Result<(), Prel
 ///
 /// At ramp step `i` of `steps` the paper holds a vertex whose value `m` is below `i / steps`;
 /// the returned `last_free` is the largest `i` with `i / steps <= m` (computed with the same
-/// floating-point division, so both tests agree exactly), `steps` without a map.
+/// floating-point division, so both tests agree exactly; `m` read up to single-precision
+/// rounding), `steps` without a map.
 pub(crate) fn last_free_steps(
     groom: &Groom,
     map: Option<&[f64]>,
@@ -145,6 +146,10 @@ pub(crate) fn last_free_steps(
                     message: format!("value {m} is not in [0, 1]"),
                 });
             }
+            // A value within single-precision rounding below a step boundary reaches it: maps
+            // often come through f32 (USD `float[]`, Cem Yuksel's `.hair`), where 0.7 reads as
+            // 0.69999998 and would otherwise lose a whole ramp step.
+            let m = m + m * f64::from(f32::EPSILON);
             let mut i = ((m * n).floor().max(0.0) as usize).min(steps);
             while i < steps && ((i + 1) as f64) / n <= m {
                 i += 1;

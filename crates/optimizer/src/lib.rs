@@ -427,11 +427,24 @@ pub fn verify_with(
     input::validate_groom(groom, true)?;
     let compensation = compensation(groom)?;
     let partly_compensated = |i: usize| compensation.is_some_and(|c| c[i] < 1.0);
+    let ranges = groom.strand_ranges();
+    // Per strand, the last vertex after the root the map left fully compensated (0: none). The
+    // optimizer held the map's vertices before it and let those beyond it hang (see
+    // `run::StrandRun::evaluate`); the root's value does not count (the clamp holds it).
+    let last_full: Vec<usize> = ranges
+        .iter()
+        .map(|r| {
+            (1..r.len())
+                .rev()
+                .find(|&local| !partly_compensated(r.start + local))
+                .unwrap_or(0)
+        })
+        .collect();
     let mut pins = Pins::from_groom_flags(groom);
     if settings.hold_map {
-        for (s, range) in groom.strand_ranges().into_iter().enumerate() {
+        for (s, range) in ranges.iter().enumerate() {
             let strand_pins = &mut pins.per_strand[s];
-            for (local, global) in range.enumerate().skip(1) {
+            for (local, global) in range.clone().enumerate().take(last_full[s]).skip(1) {
                 if partly_compensated(global) && !strand_pins.iter().any(|p| p.vertex == local) {
                     strand_pins.push(preload_settle::Pin {
                         vertex: local,
@@ -496,8 +509,24 @@ pub fn verify_with(
         });
         let status = result.report.status;
         solver_iterations += u64::from(result.report.solver_iterations);
-        // Released map vertices sag by design: such a strand is judged only by its settle.
-        let partial = !settings.hold_map && range.clone().any(partly_compensated);
+        // Released map vertices sag by design. Where the map froze only a tip segment (no
+        // partly compensated vertex before a fully compensated one), the optimizer let that tip
+        // hang too, so the fully compensated vertices must still sit on the goal: they are
+        // judged. Otherwise the strand is judged only by its settle.
+        let partial_at = |local: usize| partly_compensated(range.start + local);
+        let first_partial = (1..goal.len()).find(|&j| partial_at(j));
+        let partial = !settings.hold_map && first_partial.is_some();
+        let free_residual = match first_partial {
+            Some(first) if partial && first > last_full[s] => {
+                Some(strand_residuals(goal, x).take(first).fold(0.0, f64::max))
+            }
+            _ => None,
+        };
+        let judged = if partial {
+            free_residual
+        } else {
+            Some(residual)
+        };
         strands.push(StrandVerify {
             strand: s,
             residual,
@@ -505,7 +534,8 @@ pub fn verify_with(
             pinned: pins.per_strand[s].len(),
             status,
             partial,
-            passed: status.is_converged() && (partial || residual <= tolerance),
+            free_residual,
+            passed: status.is_converged() && judged.is_none_or(|r| r <= tolerance),
         });
     }
     let failed_strands = strands.iter().filter(|s| !s.passed).count();
@@ -537,7 +567,7 @@ pub fn verify_with(
         pinned_vertices: pins.count(),
         partial_strands,
         max_partial_sag,
-        hold_map: settings.hold_map,
+        hold_map: settings.hold_map && compensation.is_some(),
         max_residual,
         worst_strand,
         solver_iterations,

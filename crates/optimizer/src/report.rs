@@ -370,7 +370,13 @@ pub struct StrandVerify {
     /// The artist map left vertices of this strand partly compensated and verify released them
     /// (see [`crate::VerifySettings::hold_map`]): `residual` is the artist's sag, not judged.
     pub partial: bool,
-    /// Settle converged, and residual within the tolerance (for a partial strand: converged).
+    /// A partial strand whose map froze only a tip segment: the largest residual over strand
+    /// length of its fully compensated vertices (root to the first partly compensated one),
+    /// judged by the tolerance — they must still sit on the goal, as the optimizer left them
+    /// with the tip hanging. `None` for other strands.
+    pub free_residual: Option<f64>,
+    /// Settle converged, and the judged residual within the tolerance (`residual`; for a
+    /// partial strand `free_residual` where there is one, else nothing more is judged).
     pub passed: bool,
 }
 
@@ -401,7 +407,8 @@ pub struct VerifyReport {
     pub partial_strands: usize,
     /// Largest sag over strand length of the partial strands (0 without any).
     pub max_partial_sag: f64,
-    /// Whether map vertices were held at the goal ([`crate::VerifySettings::hold_map`]).
+    /// Whether map vertices were held at the goal ([`crate::VerifySettings::hold_map`] on a
+    /// groom with a compensation primvar).
     pub hold_map: bool,
     /// Largest residual over strand length of the judged (not partial) strands.
     pub max_residual: f64,

@@ -142,16 +142,22 @@ impl<'a> StrandRun<'a> {
             .collect()
     }
 
-    /// Settle the current rest shape at ramp position `t` with every vertex but the root and
-    /// `free` pinned at the goal.
+    /// Settle the current rest shape at ramp position `t` with `free` (ascending) free and the
+    /// other vertices pinned at the goal — except the map-frozen vertices beyond the last free
+    /// one, which hang from it as they will in a simulation. Holding them too would turn the
+    /// free part into a span held at both ends (a map falling towards the tip), whose rest
+    /// shape the closed-box update cannot pin down: the pin reaction, not the rest shape,
+    /// would carry the tip. Frozen vertices before a free one are held: the free part beyond
+    /// them is preloaded relative to the goal, as the paper's map does.
     fn evaluate(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
         free: &[usize],
     ) -> Result<Evaluation, PreloadError> {
+        let held_up_to = free.last().copied().unwrap_or(0).max(self.failsafe);
         let mut free_iter = free.iter().peekable();
-        let pins: Vec<Pin> = (1..self.vertex_count())
+        let pins: Vec<Pin> = (1..=held_up_to.min(self.vertex_count() - 1))
             .filter(|&j| {
                 let is_free = free_iter.next_if_eq(&&j).is_some();
                 !is_free
@@ -481,7 +487,9 @@ impl<'a> StrandRun<'a> {
 
     /// Paper method, outer step `i` (1-based).
     pub fn paper_step(&mut self, ctx: &Context<'_>, i: usize) {
-        if !self.active() {
+        // Once the map has frozen every vertex the rest shape is final: later steps would only
+        // settle it again (and overwrite the residual of the step that fixed it).
+        if !self.active() || i as f64 > self.final_position {
             return;
         }
         match self.solve_with_failsafe(ctx, i as f64, ctx.settings.tolerance, false) {
@@ -500,22 +508,24 @@ impl<'a> StrandRun<'a> {
     fn fast_ramp(&mut self, ctx: &Context<'_>) -> Result<(), PreloadError> {
         let s = ctx.settings;
         let n = ctx.steps();
-        // Mandatory, tight stops: the last free step of every map value, and full load, so that
+        // The ramp ends where the map has frozen every vertex (full load without a map).
+        let end = n.min(self.final_position);
+        // Mandatory, tight stops: the last free step of every map value, and the end, so that
         // map-held vertices freeze exactly where the paper freezes them.
         let mut stops: Vec<f64> = self.last_free[1..]
             .iter()
             .copied()
-            .filter(|&v| v > 0.0 && v < n)
+            .filter(|&v| v > 0.0 && v < end)
             .collect();
-        stops.push(n);
+        stops.push(end);
         stops.sort_by(f64::total_cmp);
         stops.dedup();
         let mut t = 0.0;
         let mut dt = (s.fast.initial_step * n).max(1.0);
         // The last accepted ramp position and its rest shape (for the predictor).
         let mut previous: Option<(f64, Vec<[f64; 3]>)> = None;
-        while t < n && self.active() {
-            let next_stop = stops.iter().copied().find(|&v| v > t).unwrap_or(n);
+        while t < end && self.active() {
+            let next_stop = stops.iter().copied().find(|&v| v > t).unwrap_or(end);
             let target = (t + dt).min(next_stop);
             let tolerance = if target == next_stop {
                 s.tolerance

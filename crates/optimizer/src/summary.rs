@@ -198,19 +198,39 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
             "no rest points (the goal settled as its own rest shape)"
         }
     );
+    let partial_passed = report
+        .strands
+        .iter()
+        .filter(|s| s.partial && s.passed)
+        .count();
     let _ = writeln!(
         out,
-        "strands {}: passed {}, failed {}; pinned strands {} ({} vertices)",
+        "strands {}: passed {}{}, failed {}; pinned strands {} ({} vertices)",
         report.strands.len(),
         report.strands.len() - report.failed_strands,
+        if partial_passed > 0 {
+            format!(" ({partial_passed} of them partial)")
+        } else {
+            String::new()
+        },
         report.failed_strands,
         report.pinned_strands,
         report.pinned_vertices
     );
     if report.partial_strands > 0 {
+        let judged_tips = report
+            .strands
+            .iter()
+            .filter(|s| s.free_residual.is_some())
+            .count();
+        let judged = if judged_tips > 0 {
+            format!("; {judged_tips} with a hanging tip judged up to it")
+        } else {
+            String::new()
+        };
         let _ = writeln!(
             out,
-            "partial strands {} (artist map released, sag not judged): max sag/L {}",
+            "partial strands {} (artist map released, sag not judged): max sag/L {}{judged}",
             report.partial_strands,
             round_sci(report.max_partial_sag)
         );
@@ -231,9 +251,14 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
         "max residual/L {max_residual}{worst}: {}",
         if report.passed { "PASS" } else { "FAIL" }
     );
+    // Failures first, then judged strands by residual, then partial ones by sag.
     let rows = pick_rows(&mut out, "worst", report.strands.len(), max_rows, |i| {
         let r = &report.strands[i];
-        (u8::from(!r.passed), residual_key(r.residual))
+        (
+            u8::from(!r.passed),
+            u8::from(!r.partial),
+            residual_key(r.residual),
+        )
     });
     let _ = writeln!(
         out,

@@ -421,6 +421,23 @@ fn bad_maps_are_rejected_with_strand_and_vertex() {
 }
 
 #[test]
+fn map_values_read_through_f32_keep_their_ramp_step() {
+    // USD stores maps as float[]: 0.7 reads back as 0.69999998, which must still freeze at
+    // step 70 of 100, not 69.
+    let groom = groom_of(&[horizontal([0.0; 3], 4, 0.1)]);
+    let through_f32 = f64::from(0.7f32);
+    assert!(through_f32 < 0.7);
+    let map = [1.0, through_f32, through_f32, through_f32];
+    let result = run(
+        &groom,
+        &SagBox::new(2e-4),
+        &PreloadSettings::paper(),
+        Some(&map),
+    );
+    assert_eq!(result.compensation, vec![1.0, 0.7, 0.7, 0.7]);
+}
+
+#[test]
 fn a_map_that_falls_towards_the_tip_holds_the_tip_and_compensates_its_fraction() {
     // The artist's usual map: full compensation near the root, less towards the tip.
     let groom = groom_of(&[horizontal([0.0; 3], 8, 0.1)]);
@@ -455,8 +472,16 @@ fn a_map_that_falls_towards_the_tip_holds_the_tip_and_compensates_its_fraction()
             hold_map: true,
             ..VerifySettings::default()
         };
+        // The fully compensated vertices 1 and 2 sit on the goal with the tip hanging: judged.
+        let tip = &released.strands[0];
+        assert!(
+            tip.free_residual.is_some_and(|r| r <= h),
+            "{method:?}: {tip:?}"
+        );
+        // The optimizer let the frozen tip hang (nothing before vertex 2 is frozen), so holding
+        // the map holds nothing and verify judges the whole strand again.
         let check = verify_with(&written, &sag, gravity(), &held).unwrap();
-        assert!(check.passed && check.pinned_vertices == 5 && check.max_residual <= h);
+        assert!(!check.passed && check.pinned_vertices == 0 && check.partial_strands == 0);
     }
 }
 
