@@ -142,6 +142,16 @@ impl<'a> StrandRun<'a> {
             .collect()
     }
 
+    /// The vertex a new fail-safe pin holds at ramp position `t`: the first after the fail-safe
+    /// prefix that is not held already (free, or frozen beyond the last free vertex and
+    /// hanging); `None` when the settle holds every vertex.
+    fn next_failsafe_pin(&self, t: f64) -> Option<usize> {
+        let free = self.free_vertices(t);
+        let last_free = free.last().copied().unwrap_or(0);
+        (self.failsafe + 1..self.vertex_count())
+            .find(|&j| j > last_free || free.binary_search(&j).is_ok())
+    }
+
     /// Settle the current rest shape at ramp position `t` with `free` (ascending) free and the
     /// other vertices pinned at the goal — except the map-frozen vertices beyond the last free
     /// one, which hang from it as they will in a simulation. Holding them too would turn the
@@ -258,7 +268,11 @@ impl<'a> StrandRun<'a> {
             {
                 return Ok(Attempt::Failed(FailureReason::NonFinite));
             }
-            self.residual = ev.residual;
+            // With nothing free the residual is vacuous: keep the one of the step that fixed
+            // the rest shape.
+            if !free.is_empty() {
+                self.residual = ev.residual;
+            }
             if ev.residual <= tolerance {
                 self.warm = Some(ev.settled.state);
                 return Ok(Attempt::Converged);
@@ -319,7 +333,9 @@ impl<'a> StrandRun<'a> {
                 && ev.residual.is_finite()
                 && ev.settled.state.positions.iter().all(|p| is_finite(*p));
             if usable && ev.residual <= tolerance {
-                self.residual = ev.residual;
+                if !free.is_empty() {
+                    self.residual = ev.residual;
+                }
                 self.warm = Some(ev.settled.state);
                 return Ok(Attempt::Converged);
             }
@@ -388,8 +404,8 @@ impl<'a> StrandRun<'a> {
                     Attempt::Failed(reason) => self.inner_failures.record(reason),
                 }
             }
-            let Some(&first_free) = self.free_vertices(t).first() else {
-                // Every free vertex is pinned and the settle still fails.
+            let Some(next_pin) = self.next_failsafe_pin(t) else {
+                // Every vertex is held and the settle still fails.
                 self.failed = true;
                 return Ok(());
             };
@@ -398,7 +414,7 @@ impl<'a> StrandRun<'a> {
             {
                 return Ok(());
             }
-            self.failsafe = first_free;
+            self.failsafe = next_pin;
             self.rest.clone_from(&saved_rest);
             self.warm.clone_from(&saved_warm);
         }
@@ -419,12 +435,11 @@ impl<'a> StrandRun<'a> {
         saved_rest: &[[f64; 3]],
         saved_warm: &Option<StrandState>,
     ) -> Result<bool, PreloadError> {
-        // Pins beyond the last free vertex change nothing (the map holds the rest), and pins
-        // below the first free one are already held.
-        let free = self.free_vertices(t);
-        let (Some(&first_free), Some(&last)) = (free.first(), free.last()) else {
+        // Pins below the first vertex a pin would add are held already.
+        let Some(next_pin) = self.next_failsafe_pin(t) else {
             return Ok(false);
         };
+        let last = self.vertex_count() - 1;
         let base = self.failsafe;
         let attempt = |run: &mut Self, pins: usize| -> Result<bool, PreloadError> {
             run.failsafe = pins;
@@ -439,7 +454,7 @@ impl<'a> StrandRun<'a> {
             }
         };
         // Galloping: `failed` fails, `ok` converges.
-        let mut failed = (first_free - 1).max(base);
+        let mut failed = (next_pin - 1).max(base);
         let mut step = 1;
         let mut ok = loop {
             let pins = (failed + step).min(last);
@@ -487,9 +502,7 @@ impl<'a> StrandRun<'a> {
 
     /// Paper method, outer step `i` (1-based).
     pub fn paper_step(&mut self, ctx: &Context<'_>, i: usize) {
-        // Once the map has frozen every vertex the rest shape is final: later steps would only
-        // settle it again (and overwrite the residual of the step that fixed it).
-        if !self.active() || i as f64 > self.final_position {
+        if !self.active() {
             return;
         }
         match self.solve_with_failsafe(ctx, i as f64, ctx.settings.tolerance, false) {
@@ -508,24 +521,25 @@ impl<'a> StrandRun<'a> {
     fn fast_ramp(&mut self, ctx: &Context<'_>) -> Result<(), PreloadError> {
         let s = ctx.settings;
         let n = ctx.steps();
-        // The ramp ends where the map has frozen every vertex (full load without a map).
-        let end = n.min(self.final_position);
-        // Mandatory, tight stops: the last free step of every map value, and the end, so that
+        // The ramp goes on to full load after the map has frozen every vertex: the rest shape
+        // no longer changes, but those settles (released, from the groom) certify that the
+        // strand stands there, and call the fail-safe where it does not, as verify would find.
+        // Mandatory, tight stops: the last free step of every map value, and full load, so that
         // map-held vertices freeze exactly where the paper freezes them.
         let mut stops: Vec<f64> = self.last_free[1..]
             .iter()
             .copied()
-            .filter(|&v| v > 0.0 && v < end)
+            .filter(|&v| v > 0.0 && v < n)
             .collect();
-        stops.push(end);
+        stops.push(n);
         stops.sort_by(f64::total_cmp);
         stops.dedup();
         let mut t = 0.0;
         let mut dt = (s.fast.initial_step * n).max(1.0);
         // The last accepted ramp position and its rest shape (for the predictor).
         let mut previous: Option<(f64, Vec<[f64; 3]>)> = None;
-        while t < end && self.active() {
-            let next_stop = stops.iter().copied().find(|&v| v > t).unwrap_or(end);
+        while t < n && self.active() {
+            let next_stop = stops.iter().copied().find(|&v| v > t).unwrap_or(n);
             let target = (t + dt).min(next_stop);
             let tolerance = if target == next_stop {
                 s.tolerance
