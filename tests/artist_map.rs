@@ -219,6 +219,9 @@ fn verify_holds_map_vertices_only_when_asked() {
                 "{what}: {}",
                 released.strands[0].residual
             );
+            // The fully compensated part is judged, in the optimizer's configuration.
+            let judged = released.strands[0].free_residual;
+            assert!(judged.is_some_and(|r| r <= 1e-5), "{what}: {judged:?}");
             let held_check = verify_with(
                 &written,
                 backend.as_ref(),
@@ -232,7 +235,7 @@ fn verify_holds_map_vertices_only_when_asked() {
             if name == "rising" {
                 // The optimizer held the frozen root segment: --hold-map reproduces that.
                 assert!(
-                    held_check.passed && held_check.partial_strands == 0,
+                    held_check.passed && held_check.partial_strands == 1,
                     "{what}"
                 );
                 assert_eq!(held_check.pinned_vertices, held, "{what}");
@@ -245,7 +248,7 @@ fn verify_holds_map_vertices_only_when_asked() {
                 // The frozen tip hung from the free part in the optimizer too: nothing to hold,
                 // and the released verify judged the strand up to its tip.
                 assert_eq!(held_check.pinned_vertices, 0, "{what}");
-                assert!(released.strands[0].free_residual.is_some(), "{what}");
+                assert_eq!(held_check.max_residual, released.max_residual, "{what}");
             }
         }
     }

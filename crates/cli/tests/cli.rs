@@ -324,8 +324,9 @@ fn the_artist_map_compensates_and_does_not_pin() {
         );
         let o = run(&["verify", &path(out), "--hold-map"]);
         assert_eq!(o.status.code(), Some(0), "{out}: {}", stderr(&o));
+        // Held as the optimizer held them: the map's vertices are pinned, the strand judged.
         assert!(
-            stdout(&o).contains("PASS") && !stdout(&o).contains("partial"),
+            stdout(&o).contains("PASS") && !stdout(&o).contains("pinned strands 0"),
             "{}",
             stdout(&o)
         );

@@ -327,11 +327,11 @@ pub struct VerifySettings {
     pub tolerance: f64,
     /// Where the settle starts. Default [`VerifyStart::Groom`].
     pub start: VerifyStart,
-    /// Hold the vertices the artist map held (compensation below 1, see
-    /// [`COMPENSATION_PRIMVAR`]) at the goal, as the optimizer did, and judge their strands by
-    /// the tolerance like any other: reproduces the configuration the optimizer converged in,
-    /// for debugging. Default false: they are released, as a simulation releases them, and
-    /// their strands are reported as partial (their sag), not judged.
+    /// Settle once, in the configuration the optimizer converged in: the map's frozen vertices
+    /// (compensation below 1, see [`COMPENSATION_PRIMVAR`]) before a strand's last fully
+    /// compensated vertex held at the goal; for debugging. Default false: the main settle
+    /// releases them, as a simulation does, and reports each partial strand's sag, and a second
+    /// settle in the optimizer's configuration judges its fully compensated part.
     pub hold_map: bool,
 }
 
@@ -408,6 +408,42 @@ fn compensation(groom: &Groom) -> Result<Option<&[f64]>, PreloadError> {
     Ok(Some(values))
 }
 
+/// `settle` on `groom`, checked for the shape of its answer (one state per strand, one position
+/// per vertex): a backend that breaks it is an error, not a verdict.
+fn checked_settle(
+    settle: &dyn Settle,
+    groom: &Groom,
+    load: &Load,
+    pins: &Pins,
+    warm: Option<&preload_settle::Settled>,
+) -> Result<preload_settle::Settled, PreloadError> {
+    let settled = settle.settle(groom, load, pins, warm)?;
+    let ranges = groom.strand_ranges();
+    if settled.strands.len() != ranges.len() {
+        return Err(PreloadError::Backend {
+            strand: settled.strands.len().min(ranges.len()),
+            message: format!(
+                "returned {} strands for a groom of {}",
+                settled.strands.len(),
+                ranges.len()
+            ),
+        });
+    }
+    for (s, (range, result)) in ranges.iter().zip(&settled.strands).enumerate() {
+        if result.state.positions.len() != range.len() {
+            return Err(PreloadError::Backend {
+                strand: s,
+                message: format!(
+                    "returned {} positions for a strand of {} vertices",
+                    result.state.positions.len(),
+                    range.len()
+                ),
+            });
+        }
+    }
+    Ok(settled)
+}
+
 /// [`verify`] with every setting chosen.
 pub fn verify_with(
     groom: &Groom,
@@ -440,10 +476,13 @@ pub fn verify_with(
                 .unwrap_or(0)
         })
         .collect();
-    let mut pins = Pins::from_groom_flags(groom);
-    if settings.hold_map {
+    let released_pins = Pins::from_groom_flags(groom);
+    // The optimizer's final configuration: the fail-safe pins and the map's frozen vertices
+    // before the last fully compensated one.
+    let mut held_pins = released_pins.clone();
+    if compensation.is_some() {
         for (s, range) in ranges.iter().enumerate() {
-            let strand_pins = &mut pins.per_strand[s];
+            let strand_pins = &mut held_pins.per_strand[s];
             for (local, global) in range.clone().enumerate().take(last_full[s]).skip(1) {
                 if partly_compensated(global) && !strand_pins.iter().any(|p| p.vertex == local) {
                     strand_pins.push(preload_settle::Pin {
@@ -471,33 +510,31 @@ pub fn verify_with(
                 .collect(),
         }),
     };
-    let settled = settle.settle(groom, &load, &pins, warm.as_ref())?;
-    let ranges = groom.strand_ranges();
-    if settled.strands.len() != ranges.len() {
-        return Err(PreloadError::Backend {
-            strand: settled.strands.len().min(ranges.len()),
-            message: format!(
-                "returned {} strands for a groom of {}",
-                settled.strands.len(),
-                ranges.len()
-            ),
-        });
-    }
+    let pins = if settings.hold_map {
+        &held_pins
+    } else {
+        &released_pins
+    };
+    let settled = checked_settle(settle, groom, &load, pins, warm.as_ref())?;
+    // A strand the map froze is judged in the configuration the optimizer converged in (its
+    // fully compensated part must sit on the goal there); the main settle gives its sag.
+    let in_optimizer_configuration = if compensation.is_some() && !settings.hold_map {
+        Some(checked_settle(
+            settle,
+            groom,
+            &load,
+            &held_pins,
+            warm.as_ref(),
+        )?)
+    } else {
+        None
+    };
+    let judged_settle = in_optimizer_configuration.as_ref().unwrap_or(&settled);
     let mut strands = Vec::with_capacity(ranges.len());
     let mut solver_iterations = 0;
     for (s, (range, result)) in ranges.iter().zip(&settled.strands).enumerate() {
         let goal = &groom.points[range.clone()];
         let x = &result.state.positions;
-        if x.len() != goal.len() {
-            return Err(PreloadError::Backend {
-                strand: s,
-                message: format!(
-                    "returned {} positions for a strand of {} vertices",
-                    x.len(),
-                    goal.len()
-                ),
-            });
-        }
         let length = preload_groom::polyline_length(goal);
         // NaN must not hide behind max(): a NaN vertex makes the strand's residual NaN.
         let residual = strand_residuals(goal, x).fold(0.0, |worst: f64, r| {
@@ -509,24 +546,26 @@ pub fn verify_with(
         });
         let status = result.report.status;
         solver_iterations += u64::from(result.report.solver_iterations);
-        // Released map vertices sag by design. Where the map froze only a tip segment (no
-        // partly compensated vertex before a fully compensated one), the optimizer let that tip
-        // hang too, so the fully compensated vertices must still sit on the goal: they are
-        // judged. Otherwise the strand is judged only by its settle.
-        let partial_at = |local: usize| partly_compensated(range.start + local);
-        let first_partial = (1..goal.len()).find(|&j| partial_at(j));
-        let partial = !settings.hold_map && first_partial.is_some();
-        let free_residual = match first_partial {
-            Some(first) if partial && first > last_full[s] => {
-                Some(strand_residuals(goal, x).take(first).fold(0.0, f64::max))
-            }
-            _ => None,
-        };
-        let judged = if partial {
-            free_residual
+        // The map's frozen vertices sag by design (the main settle's residual is their sag):
+        // such a strand is judged on its fully compensated part, root to the last fully
+        // compensated vertex, in the optimizer's configuration.
+        let partial = range.clone().skip(1).any(partly_compensated);
+        let (free_residual, judged_converged) = if partial {
+            let judged = &judged_settle.strands[s];
+            let worst = strand_residuals(goal, &judged.state.positions)
+                .take(last_full[s] + 1)
+                .fold(0.0, |worst: f64, r| {
+                    if r.is_nan() || worst.is_nan() {
+                        f64::NAN
+                    } else {
+                        worst.max(r)
+                    }
+                });
+            (Some(worst), judged.report.status.is_converged())
         } else {
-            Some(residual)
+            (None, true)
         };
+        let judged = free_residual.unwrap_or(residual);
         strands.push(StrandVerify {
             strand: s,
             residual,
@@ -535,11 +574,19 @@ pub fn verify_with(
             status,
             partial,
             free_residual,
-            passed: status.is_converged() && judged.is_none_or(|r| r <= tolerance),
+            passed: status.is_converged() && judged_converged && judged <= tolerance,
         });
     }
+    if let Some(second) = &in_optimizer_configuration {
+        solver_iterations += second
+            .strands
+            .iter()
+            .map(|r| u64::from(r.report.solver_iterations))
+            .sum::<u64>();
+    }
     let failed_strands = strands.iter().filter(|s| !s.passed).count();
-    // The pass metric covers the judged strands; partial strands' sag is reported apart.
+    // The pass metric is the judged residual (a partial strand's fully compensated part); the
+    // partial strands' sag is reported apart.
     let mut max_residual: f64 = 0.0;
     let mut worst_strand = None;
     let mut max_partial_sag: f64 = 0.0;
@@ -550,8 +597,10 @@ pub fn verify_with(
             if report::worse(s.residual, max_partial_sag) {
                 max_partial_sag = s.residual;
             }
-        } else if worst_strand.is_none() || report::worse(s.residual, max_residual) {
-            max_residual = s.residual;
+        }
+        let judged = s.free_residual.unwrap_or(s.residual);
+        if worst_strand.is_none() || report::worse(judged, max_residual) {
+            max_residual = judged;
             worst_strand = Some(s.strand);
         }
     }

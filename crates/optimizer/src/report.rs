@@ -367,16 +367,15 @@ pub struct StrandVerify {
     pub pinned: usize,
     /// The settle's status.
     pub status: SettleStatus,
-    /// The artist map left vertices of this strand partly compensated and verify released them
-    /// (see [`crate::VerifySettings::hold_map`]): `residual` is the artist's sag, not judged.
+    /// The artist map left vertices of this strand partly compensated: `residual` is their sag
+    /// (the artist's, not judged), `free_residual` what is judged.
     pub partial: bool,
-    /// A partial strand whose map froze only a tip segment: the largest residual over strand
-    /// length of its fully compensated vertices (root to the first partly compensated one),
-    /// judged by the tolerance — they must still sit on the goal, as the optimizer left them
-    /// with the tip hanging. `None` for other strands.
+    /// A partial strand: the largest residual over strand length of its fully compensated part
+    /// (root to the last fully compensated vertex), settled in the configuration the optimizer
+    /// converged in (see [`crate::VerifySettings::hold_map`]). `None` for other strands.
     pub free_residual: Option<f64>,
-    /// Settle converged, and the judged residual within the tolerance (`residual`; for a
-    /// partial strand `free_residual` where there is one, else nothing more is judged).
+    /// Every settle of the strand converged and its judged residual (`free_residual` for a
+    /// partial strand, else `residual`) is within the tolerance.
     pub passed: bool,
 }
 
@@ -410,9 +409,9 @@ pub struct VerifyReport {
     /// Whether map vertices were held at the goal ([`crate::VerifySettings::hold_map`] on a
     /// groom with a compensation primvar).
     pub hold_map: bool,
-    /// Largest residual over strand length of the judged (not partial) strands.
+    /// Largest judged residual over strand length (a partial strand's `free_residual`).
     pub max_residual: f64,
-    /// The judged strand with the largest residual (`None` without judged strands).
+    /// The strand with the largest judged residual (`None` without strands).
     pub worst_strand: Option<usize>,
     /// Solver iterations of the verify settle, all strands.
     pub solver_iterations: u64,

@@ -218,19 +218,10 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
         report.pinned_vertices
     );
     if report.partial_strands > 0 {
-        let judged_tips = report
-            .strands
-            .iter()
-            .filter(|s| s.free_residual.is_some())
-            .count();
-        let judged = if judged_tips > 0 {
-            format!("; {judged_tips} with a hanging tip judged up to it")
-        } else {
-            String::new()
-        };
         let _ = writeln!(
             out,
-            "partial strands {} (artist map released, sag not judged): max sag/L {}{judged}",
+            "partial strands {} (artist map: sag reported, fully compensated part judged): max \
+             sag/L {}",
             report.partial_strands,
             round_sci(report.max_partial_sag)
         );
@@ -241,14 +232,10 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
         .worst_strand
         .map(|w| format!(" (strand {w})"))
         .unwrap_or_default();
-    let max_residual = if report.worst_strand.is_none() && report.partial_strands > 0 {
-        "- (every strand partial)".to_string()
-    } else {
-        round_sci(report.max_residual)
-    };
     let _ = writeln!(
         out,
-        "max residual/L {max_residual}{worst}: {}",
+        "max residual/L {}{worst}: {}",
+        round_sci(report.max_residual),
         if report.passed { "PASS" } else { "FAIL" }
     );
     // Failures first, then judged strands by residual, then partial ones by sag.
@@ -274,10 +261,11 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
             r.status.label(),
             round_sci(r.residual),
             r.pinned,
-            match (r.passed, r.partial) {
-                (true, true) => "partial",
-                (true, false) => "yes",
-                (false, _) => "NO",
+            match (r.passed, r.free_residual) {
+                (true, Some(judged)) => format!("partial, judged {}", round_sci(judged)),
+                (true, None) => "yes".to_string(),
+                (false, Some(judged)) => format!("NO (partial, judged {})", round_sci(judged)),
+                (false, None) => "NO".to_string(),
             }
         );
     }

@@ -317,8 +317,8 @@ fn map_holds_vertices_and_they_compensate_their_fraction() {
             },
         )
         .unwrap();
-        assert!(held_check.passed && held_check.partial_strands == 0);
-        assert!(held_check.max_residual <= h);
+        assert!(held_check.passed && held_check.partial_strands == 2);
+        assert!(held_check.max_residual <= h && held_check.pinned_vertices == 4);
         // ... and the default verify releases them, as a simulation does: the artist's partial
         // sag, reported, not failed. In strand 0, vertex j with value m sags by the
         // uncompensated fraction 1 − floor(100 m)/100 of its full sag (the sag box moves
@@ -479,9 +479,10 @@ fn a_map_that_falls_towards_the_tip_holds_the_tip_and_compensates_its_fraction()
             "{method:?}: {tip:?}"
         );
         // The optimizer let the frozen tip hang (nothing before vertex 2 is frozen), so holding
-        // the map holds nothing and verify judges the whole strand again.
+        // the map holds nothing, and the strand is judged up to vertex 2 as before.
         let check = verify_with(&written, &sag, gravity(), &held).unwrap();
-        assert!(!check.passed && check.pinned_vertices == 0 && check.partial_strands == 0);
+        assert!(check.passed && check.pinned_vertices == 0 && check.partial_strands == 1);
+        assert!(check.max_residual <= h);
     }
 }
 
