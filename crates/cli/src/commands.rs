@@ -1,7 +1,7 @@
 //! The subcommands.
 
 use crate::SimArgs;
-use crate::output::{Outcome, Progress, Verbosity, fmt_num, write_json_atomic};
+use crate::output::{Outcome, Progress, Verbosity, fmt_num, out, outln, write_json_atomic};
 use anyhow::{Context, Result, bail};
 use preload_groom::Groom;
 use preload_pipeline::{BackendKind, Config, PreloadOverrides, SimContext, max_residual};
@@ -52,10 +52,10 @@ pub fn info(file: &Path, json: bool, read: ReadArgs) -> Result<Outcome> {
     let groom = load_groom(file, read, Verbosity::Normal)?;
     let summary = groom.summary();
     if json {
-        println!("{}", serde_json::to_string_pretty(&summary)?);
+        outln!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
-        println!("{}", file.display());
-        print!("{summary}");
+        outln!("{}", file.display());
+        out!("{summary}");
     }
     Ok(Outcome::Success)
 }
@@ -146,7 +146,7 @@ pub fn generate(args: &GenerateArgs, verbosity: Verbosity) -> Result<Outcome> {
 /// `preload config`.
 pub fn print_config(config: Option<&Path>, overrides: &[String]) -> Result<Outcome> {
     let config = Config::load(config, overrides)?;
-    print!("{}", config.to_toml());
+    out!("{}", config.to_toml());
     Ok(Outcome::Success)
 }
 
@@ -226,21 +226,22 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
         .map(|(i, s)| (i, s.report.status.label()))
         .collect();
     if verbosity.normal() {
-        println!("settle  {}  ->  {}", input.display(), output.display());
-        println!("  backend            {}", ctx.backend.name());
-        println!(
+        outln!("settle  {}  ->  {}", input.display(), output.display());
+        outln!("  backend            {}", ctx.backend.name());
+        outln!(
             "  strands            {} ({} converged)",
-            totals.strands, totals.converged
+            totals.strands,
+            totals.converged
         );
-        println!(
+        outln!(
             "  solver iterations  {} ({} per strand)",
             totals.solver_iterations,
             fmt_num(totals.solver_iterations as f64 / totals.strands.max(1) as f64)
         );
-        println!("  factorisations     {}", totals.factorizations);
-        println!("  saddle escapes     {}", totals.saddle_escapes);
-        println!("  max force residual {}", fmt_num(totals.max_residual));
-        println!("  wall time          {} s", fmt_num(wall));
+        outln!("  factorisations     {}", totals.factorizations);
+        outln!("  saddle escapes     {}", totals.saddle_escapes);
+        outln!("  max force residual {}", fmt_num(totals.max_residual));
+        outln!("  wall time          {} s", fmt_num(wall));
     }
     for (i, label) in failed
         .iter()
@@ -379,12 +380,12 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         write_json_atomic(&report, path)?;
     }
     if verbosity.normal() {
-        println!(
+        outln!(
             "run  {}  ->  {}",
             args.input.display(),
             args.output.display()
         );
-        print!(
+        out!(
             "{}",
             preload_optimizer::format_summary(
                 &result.report,
@@ -443,8 +444,8 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
         write_json_atomic(&report, path)?;
     }
     if verbosity.normal() {
-        println!("verify  {}", args.file.display());
-        print!(
+        outln!("verify  {}", args.file.display());
+        out!(
             "{}",
             preload_optimizer::format_verify_summary(
                 &report,
@@ -617,7 +618,7 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
     let count = panels.len();
     let (w, h) = draw(panels, &args.image, args.colliders.as_deref())?;
     if verbosity.normal() {
-        println!(
+        outln!(
             "render  {count} panel(s)  ->  {} ({w}x{h}, {} view)",
             args.image.output.display(),
             args.image.view.name()
@@ -663,18 +664,18 @@ pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
     let (w, h) = draw(panels, &args.image, args.sim.colliders.as_deref())?;
     if verbosity.normal() {
         let report = &triptych.preload.report;
-        println!(
+        outln!(
             "figure  {}  ->  {} ({w}x{h})",
             args.input.display(),
             args.image.output.display()
         );
-        println!(
+        outln!(
             "  with preload     max residual {} L ({} settle calls, {} s)",
             fmt_num(triptych.with_preload.max_residual()),
             report.totals.settle_calls,
             fmt_num(report.wall_seconds)
         );
-        println!(
+        outln!(
             "  without preload  max residual {} L",
             fmt_num(triptych.without_preload.max_residual())
         );

@@ -267,6 +267,37 @@ fn generate_writes_lengths_and_positions_in_the_given_units() {
 }
 
 #[test]
+fn a_closed_stdout_ends_quietly_and_output_files_are_complete() {
+    // The read end is closed before the child starts, so its first write to stdout fails with
+    // EPIPE (Rust ignores SIGPIPE): `println!` panicked there (exit 101).
+    let dir = tempfile::tempdir().unwrap();
+    let sintel = shared("grooms/sintel/sintel_hair.tfx");
+    let out = dir.path().join("s.json");
+    let cases: [Vec<&str>; 3] = [
+        vec!["info", sintel.to_str().unwrap()],
+        vec!["config"],
+        vec!["convert", sintel.to_str().unwrap(), out.to_str().unwrap()],
+    ];
+    for args in cases {
+        let (reader, writer) = std::io::pipe().unwrap();
+        drop(reader);
+        let o = bin()
+            .args(&args)
+            .stdout(writer)
+            .stderr(std::process::Stdio::piped())
+            .output()
+            .unwrap();
+        assert_eq!(o.status.code(), Some(0), "{args:?}: {}", stderr(&o));
+        assert!(!stderr(&o).contains("panicked"), "{args:?}: {}", stderr(&o));
+    }
+    assert_eq!(
+        preload_groom::read(&out).unwrap().strand_count(),
+        228,
+        "the output file is complete"
+    );
+}
+
+#[test]
 fn the_artist_map_compensates_and_does_not_pin() {
     let dir = tempfile::tempdir().unwrap();
     let path = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
