@@ -47,6 +47,43 @@ fn warn_unstorable(groom: &Groom, output: &Path, verbosity: Verbosity) {
     }
 }
 
+/// Where `path` is or would be: its canonical form, or for a file that does not exist yet its
+/// folder's canonical form joined with its name (so `o.json` and `./o.json` compare equal).
+fn resolved(path: &Path) -> PathBuf {
+    if let Ok(p) = path.canonicalize() {
+        return p;
+    }
+    let folder = match path.parent() {
+        Some(f) if !f.as_os_str().is_empty() => f,
+        _ => Path::new("."),
+    };
+    match (folder.canonicalize(), path.file_name()) {
+        (Ok(f), Some(name)) => f.join(name),
+        _ => path.to_path_buf(),
+    }
+}
+
+/// Refuse a command whose paths (input, output, report, figure; `None` where not given) name
+/// the same file twice: an output would overwrite the input or another output.
+fn refuse_same_files(paths: &[(&str, Option<&Path>)]) -> Result<()> {
+    let given: Vec<(&str, &Path, PathBuf)> = paths
+        .iter()
+        .filter_map(|&(role, p)| p.map(|p| (role, p, resolved(p))))
+        .collect();
+    for (i, (role_a, path_a, a)) in given.iter().enumerate() {
+        for (role_b, path_b, b) in &given[i + 1..] {
+            if a == b {
+                bail!(
+                    "the {role_a} {} and the {role_b} {} are the same file: refusing to overwrite it",
+                    path_a.display(),
+                    path_b.display()
+                );
+            }
+        }
+    }
+    Ok(())
+}
+
 /// `preload info`.
 pub fn info(file: &Path, json: bool, read: ReadArgs) -> Result<Outcome> {
     let groom = load_groom(file, read, Verbosity::Normal)?;
@@ -67,6 +104,7 @@ pub fn convert(
     read: ReadArgs,
     verbosity: Verbosity,
 ) -> Result<Outcome> {
+    refuse_same_files(&[("input", Some(input)), ("output", Some(output))])?;
     let groom = load_groom(input, read, verbosity)?;
     warn_unstorable(&groom, output, verbosity);
     preload_groom::write(&groom, output)?;
@@ -184,6 +222,11 @@ struct SettleReport<'a> {
 
 /// `preload settle`.
 pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) -> Result<Outcome> {
+    refuse_same_files(&[
+        ("input", Some(input)),
+        ("output", Some(output)),
+        ("report", sim.report.as_deref()),
+    ])?;
     let mut groom = load_groom(input, sim.read, verbosity)?;
     let ctx = sim_context(sim, &mut groom)?;
     let pins = Pins::from_groom_flags(&groom);
@@ -349,6 +392,12 @@ fn preload_settings(
 
 /// `preload run`.
 pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
+    // Also: a run that fails can never replace its input with its failed result.
+    refuse_same_files(&[
+        ("input", Some(&args.input)),
+        ("output", Some(&args.output)),
+        ("report", args.sim.report.as_deref()),
+    ])?;
     // A result the output cannot hold would be computed and then lost: refuse up front.
     let format = preload_groom::Format::from_path(&args.output)?;
     if !format.holds_preload() {
@@ -420,6 +469,10 @@ pub struct VerifyArgs {
 
 /// `preload verify`.
 pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
+    refuse_same_files(&[
+        ("input", Some(&args.file)),
+        ("report", args.sim.report.as_deref()),
+    ])?;
     let mut groom = load_groom(&args.file, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     if groom.rest_points.is_none() && verbosity.normal() {
@@ -528,6 +581,9 @@ fn draw(
 
 /// `preload render`.
 pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
+    for file in args.files.iter().chain(&args.reference) {
+        refuse_same_files(&[("input", Some(file)), ("output", Some(&args.image.output))])?;
+    }
     let grooms: Vec<Groom> = args
         .files
         .iter()
@@ -652,6 +708,11 @@ pub struct FigureArgs {
 
 /// `preload figure`: groom, settled with preload, settled without, with residuals.
 pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
+    refuse_same_files(&[
+        ("input", Some(&args.input)),
+        ("figure", Some(&args.image.output)),
+        ("report", args.sim.report.as_deref()),
+    ])?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     let method = args.preload.method.as_deref().unwrap_or("fast");

@@ -267,6 +267,63 @@ fn generate_writes_lengths_and_positions_in_the_given_units() {
 }
 
 #[test]
+fn two_paths_of_one_command_naming_the_same_file_are_refused_and_nothing_is_touched() {
+    let dir = tempfile::tempdir().unwrap();
+    let groom = dir.path().join("g.json");
+    std::fs::copy(example(), dir.path().join("g.usda")).unwrap();
+    let o = run(&[
+        "convert",
+        dir.path().join("g.usda").to_str().unwrap(),
+        groom.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let before = std::fs::read(&groom).unwrap();
+    let g = groom.to_str().unwrap();
+    // The same file spelled another way (through `.`) is still the same file.
+    let dotted = dir.path().join(".").join("g.json");
+    let other = dir.path().join("o.json");
+    let cases: [Vec<&str>; 6] = [
+        vec![
+            "run",
+            g,
+            "-o",
+            other.to_str().unwrap(),
+            "--method",
+            "fast",
+            "--report",
+            g,
+        ],
+        vec!["run", g, "-o", dotted.to_str().unwrap(), "--method", "fast"],
+        vec!["settle", g, "-o", g],
+        vec!["verify", g, "--report", g],
+        vec!["convert", g, dotted.to_str().unwrap()],
+        vec![
+            "run",
+            g,
+            "-o",
+            other.to_str().unwrap(),
+            "--report",
+            other.to_str().unwrap(),
+        ],
+    ];
+    for args in cases {
+        let o = run(&args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("are the same file"),
+            "{args:?}: {}",
+            stderr(&o)
+        );
+        assert_eq!(
+            std::fs::read(&groom).unwrap(),
+            before,
+            "{args:?} touched the input"
+        );
+        assert!(!other.exists(), "{args:?} wrote an output");
+    }
+}
+
+#[test]
 fn a_closed_stdout_ends_quietly_and_output_files_are_complete() {
     // The read end is closed before the child starts, so its first write to stdout fails with
     // EPIPE (Rust ignores SIGPIPE): `println!` panicked there (exit 101).
