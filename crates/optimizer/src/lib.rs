@@ -408,6 +408,18 @@ fn compensation(groom: &Groom) -> Result<Option<&[f64]>, PreloadError> {
     Ok(Some(values))
 }
 
+/// The largest of `residuals` (0 when empty). NaN must not hide behind `max()`: one NaN makes
+/// the result NaN.
+fn largest(residuals: impl Iterator<Item = f64>) -> f64 {
+    residuals.fold(0.0, |worst: f64, r| {
+        if r.is_nan() || worst.is_nan() {
+            f64::NAN
+        } else {
+            worst.max(r)
+        }
+    })
+}
+
 /// `settle` on `groom`, checked for the shape of its answer (one state per strand, one position
 /// per vertex): a backend that breaks it is an error, not a verdict.
 fn checked_settle(
@@ -536,14 +548,7 @@ pub fn verify_with(
         let goal = &groom.points[range.clone()];
         let x = &result.state.positions;
         let length = preload_groom::polyline_length(goal);
-        // NaN must not hide behind max(): a NaN vertex makes the strand's residual NaN.
-        let residual = strand_residuals(goal, x).fold(0.0, |worst: f64, r| {
-            if r.is_nan() || worst.is_nan() {
-                f64::NAN
-            } else {
-                worst.max(r)
-            }
-        });
+        let residual = largest(strand_residuals(goal, x));
         let status = result.report.status;
         solver_iterations += u64::from(result.report.solver_iterations);
         // The map's frozen vertices sag by design (the main settle's residual is their sag):
@@ -552,15 +557,8 @@ pub fn verify_with(
         let partial = range.clone().skip(1).any(partly_compensated);
         let (free_residual, judged_converged) = if partial {
             let judged = &judged_settle.strands[s];
-            let worst = strand_residuals(goal, &judged.state.positions)
-                .take(last_full[s] + 1)
-                .fold(0.0, |worst: f64, r| {
-                    if r.is_nan() || worst.is_nan() {
-                        f64::NAN
-                    } else {
-                        worst.max(r)
-                    }
-                });
+            let worst =
+                largest(strand_residuals(goal, &judged.state.positions).take(last_full[s] + 1));
             (Some(worst), judged.report.status.is_converged())
         } else {
             (None, true)
