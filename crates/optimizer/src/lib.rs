@@ -530,7 +530,9 @@ pub fn verify_with(
     let settled = checked_settle(settle, groom, &load, pins, warm.as_ref())?;
     // A strand the map froze is judged in the configuration the optimizer converged in (its
     // fully compensated part must sit on the goal there); the main settle gives its sag.
-    let in_optimizer_configuration = if compensation.is_some() && !settings.hold_map {
+    // Where the optimizer held nothing the main settle released (a map that only froze tips),
+    // that configuration is the main settle's: no second settle.
+    let in_optimizer_configuration = if !settings.hold_map && held_pins != released_pins {
         Some(checked_settle(
             settle,
             groom,
