@@ -84,6 +84,63 @@ fn refuse_same_files(paths: &[(&str, Option<&Path>)]) -> Result<()> {
     Ok(())
 }
 
+/// What a command writes at an output path, so that the path is checked before any work.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Output {
+    /// A groom; `holds_preload`: the result has rest points, pins or compensation, so the
+    /// format must hold them.
+    Groom { holds_preload: bool },
+    /// A JSON report.
+    Report,
+    /// A PNG image.
+    Image,
+}
+
+/// Check every output of a command before it computes anything: the extension names a format
+/// that can hold what will be written, and the folder exists and takes new files. A long run
+/// must not end in "cannot write" (or write one output and then fail on the next).
+fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
+    for &(role, path, kind) in outputs {
+        let Some(path) = path else { continue };
+        match kind {
+            Output::Groom { holds_preload } => {
+                let format = preload_groom::Format::from_path(path)?;
+                if !format.can_write() {
+                    bail!(
+                        "{}: the {role} cannot be written as {format}; write .usda, .json, \
+                         .hair or .obj",
+                        path.display()
+                    );
+                }
+                if holds_preload && !format.holds_preload() {
+                    bail!(
+                        "{}: .{} cannot hold the {role}'s rest points, fail-safe pins and \
+                         compensation; write .usda or .json (and `preload convert` it later)",
+                        path.display(),
+                        format.extension()
+                    );
+                }
+            }
+            Output::Image => {
+                let png = path
+                    .extension()
+                    .and_then(|e| e.to_str())
+                    .is_some_and(|e| e.eq_ignore_ascii_case("png"));
+                if !png {
+                    bail!(
+                        "{}: the {role} is written as PNG: name it .png",
+                        path.display()
+                    );
+                }
+            }
+            Output::Report => {}
+        }
+        preload_groom::check_output_path(path)
+            .with_context(|| format!("the {role} cannot be written"))?;
+    }
+    Ok(())
+}
+
 /// `preload info`.
 pub fn info(file: &Path, json: bool, read: ReadArgs) -> Result<Outcome> {
     let groom = load_groom(file, read, Verbosity::Normal)?;
@@ -105,6 +162,13 @@ pub fn convert(
     verbosity: Verbosity,
 ) -> Result<Outcome> {
     refuse_same_files(&[("input", Some(input)), ("output", Some(output))])?;
+    check_outputs(&[(
+        "output",
+        Some(output),
+        Output::Groom {
+            holds_preload: false,
+        },
+    )])?;
     let groom = load_groom(input, read, verbosity)?;
     warn_unstorable(&groom, output, verbosity);
     preload_groom::write(&groom, output)?;
@@ -153,6 +217,13 @@ pub fn generate(args: &GenerateArgs, verbosity: Verbosity) -> Result<Outcome> {
     if !(units.is_finite() && units > 0.0) {
         bail!("--units-per-meter must be finite and positive, got {units}");
     }
+    check_outputs(&[(
+        "output",
+        Some(&args.output),
+        Output::Groom {
+            holds_preload: false,
+        },
+    )])?;
     let defaults = preload_groom::GenerateParams::for_style(args.style);
     let params = preload_groom::GenerateParams {
         strands: args.strands.unwrap_or(defaults.strands),
@@ -226,6 +297,17 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
         ("input", Some(input)),
         ("output", Some(output)),
         ("report", sim.report.as_deref()),
+    ])?;
+    // The settled groom keeps its rest shape and pins beside the settled points.
+    check_outputs(&[
+        (
+            "output",
+            Some(output),
+            Output::Groom {
+                holds_preload: true,
+            },
+        ),
+        ("report", sim.report.as_deref(), Output::Report),
     ])?;
     let mut groom = load_groom(input, sim.read, verbosity)?;
     let ctx = sim_context(sim, &mut groom)?;
@@ -399,15 +481,16 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         ("report", args.sim.report.as_deref()),
     ])?;
     // A result the output cannot hold would be computed and then lost: refuse up front.
-    let format = preload_groom::Format::from_path(&args.output)?;
-    if !format.holds_preload() {
-        bail!(
-            "{}: .{} cannot hold a preload result (rest points, fail-safe pins, compensation); \
-             write .usda or .json",
-            args.output.display(),
-            format.extension()
-        );
-    }
+    check_outputs(&[
+        (
+            "output",
+            Some(&args.output),
+            Output::Groom {
+                holds_preload: true,
+            },
+        ),
+        ("report", args.sim.report.as_deref(), Output::Report),
+    ])?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), Some(args))?;
@@ -473,6 +556,7 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
         ("input", Some(&args.file)),
         ("report", args.sim.report.as_deref()),
     ])?;
+    check_outputs(&[("report", args.sim.report.as_deref(), Output::Report)])?;
     let mut groom = load_groom(&args.file, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     if groom.rest_points.is_none() && verbosity.normal() {
@@ -584,6 +668,7 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
     for file in args.files.iter().chain(&args.reference) {
         refuse_same_files(&[("input", Some(file)), ("output", Some(&args.image.output))])?;
     }
+    check_outputs(&[("image", Some(&args.image.output), Output::Image)])?;
     let grooms: Vec<Groom> = args
         .files
         .iter()
@@ -713,6 +798,10 @@ pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
         ("figure", Some(&args.image.output)),
         ("report", args.sim.report.as_deref()),
     ])?;
+    check_outputs(&[
+        ("figure", Some(&args.image.output), Output::Image),
+        ("report", args.sim.report.as_deref(), Output::Report),
+    ])?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     let method = args.preload.method.as_deref().unwrap_or("fast");
@@ -721,6 +810,17 @@ pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
         ctx.preload(&groom, &settings, args.preload.map.as_deref(), progress)
     })?;
     let triptych = ctx.triptych(&groom, preload)?;
+    if let Some(path) = &args.sim.report {
+        let report = RunReport {
+            command: "figure",
+            input: args.input.display().to_string(),
+            output: args.image.output.display().to_string(),
+            map: args.preload.map.as_deref(),
+            config: &ctx.config,
+            preload: &triptych.preload.report,
+        };
+        write_json_atomic(&report, path)?;
+    }
     let panels = triptych.panels(&file_name(&args.input), args.credit.as_deref());
     let (w, h) = draw(panels, &args.image, args.sim.colliders.as_deref())?;
     if verbosity.normal() {

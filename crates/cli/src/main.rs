@@ -3,7 +3,8 @@
 //!
 //! Exit codes: 0 success; 1 a numerical outcome failed (a strand did not converge, a residual is
 //! above tolerance); 2 bad input or usage (message on stderr). Outputs are written to a temporary
-//! file and renamed, so a failure never leaves a partial output.
+//! file and renamed, so a failure never leaves a partial output. Ctrl-C (SIGINT) and SIGTERM
+//! print one line, remove the temporary files of writes in progress and exit 130 and 143.
 
 mod commands;
 mod output;
@@ -101,9 +102,64 @@ enum Command {
     Figure(commands::FigureArgs),
 }
 
+impl Command {
+    /// The command and its first file, for the line an interruption prints.
+    fn describe(&self) -> String {
+        let (name, file) = match self {
+            Command::Info { file, .. } => ("info", Some(file)),
+            Command::Convert { input, .. } => ("convert", Some(input)),
+            Command::Generate(args) => ("generate", Some(&args.output)),
+            Command::Config { .. } => ("config", None),
+            Command::Settle { input, .. } => ("settle", Some(input)),
+            Command::Run(args) => ("run", Some(&args.input)),
+            Command::Verify(args) => ("verify", Some(&args.file)),
+            Command::Render(args) => ("render", args.files.first()),
+            Command::Figure(args) => ("figure", Some(&args.input)),
+        };
+        match file {
+            Some(f) => format!("{name} {}", f.display()),
+            None => name.to_string(),
+        }
+    }
+}
+
+/// On SIGINT or SIGTERM: say what was interrupted, delete the temporary files of the writes in
+/// progress (the process ends without running destructors, which would otherwise leave them),
+/// and exit 128 + the signal number, as shells report it. Outputs already renamed into place
+/// are complete; no partial file is left.
+#[cfg(unix)]
+fn end_cleanly_on_interrupt(what: String) {
+    use signal_hook::consts::{SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+        // Without the handler the default action (end at once) still applies; the next write
+        // of the same output removes what it left (see `preload_groom::write_atomically`).
+        return;
+    };
+    std::thread::spawn(move || {
+        if let Some(signal) = signals.forever().next() {
+            let removed = preload_groom::remove_temporary_files();
+            let name = if signal == SIGINT {
+                "SIGINT"
+            } else {
+                "SIGTERM"
+            };
+            let cleaned = match removed {
+                0 => String::new(),
+                n => format!(" ({n} temporary file(s) of unfinished writes removed)"),
+            };
+            eprintln!(
+                "\npreload {what}: interrupted by {name}; no partial output is left{cleaned}"
+            );
+            std::process::exit(128 + signal);
+        }
+    });
+}
+
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let verbosity = output::Verbosity::from_flags(cli.quiet, cli.verbose);
+    #[cfg(unix)]
+    end_cleanly_on_interrupt(cli.command.describe());
     let result = match cli.command {
         Command::Info { file, json, read } => commands::info(&file, json, read),
         Command::Convert {
@@ -126,8 +182,25 @@ fn main() -> ExitCode {
     match result {
         Ok(outcome) => outcome.exit_code(),
         Err(err) => {
-            eprintln!("error: {err:#}");
+            eprintln!("error: {}", error_message(&err));
             ExitCode::from(2)
         }
     }
+}
+
+/// The error and its causes joined by `: `, leaving out a cause whose text is already in the
+/// message: many errors print their source in their own text, and `{:#}` would print it twice.
+fn error_message(err: &anyhow::Error) -> String {
+    let mut message = String::new();
+    for cause in err.chain() {
+        let text = cause.to_string();
+        if text.is_empty() || message.contains(&text) {
+            continue;
+        }
+        if !message.is_empty() {
+            message.push_str(": ");
+        }
+        message.push_str(&text);
+    }
+    message
 }

@@ -599,3 +599,173 @@ fn render_draws_one_panel_per_input() {
     let o = run(&["render", e, "-o", png.to_str().unwrap(), "--size", "10x10"]);
     assert_eq!(o.status.code(), Some(2));
 }
+
+/// The names in `dir` (sorted), to show a refused command wrote nothing, not even a temporary.
+fn names_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn every_output_path_is_checked_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        // A result the format cannot hold (issue 13, defect 1): run and settle alike.
+        (
+            vec!["settle".into(), "-o".into(), d("s.obj")],
+            "cannot hold the output's rest points",
+        ),
+        (
+            vec!["settle".into(), "-o".into(), d("s.hair")],
+            "cannot hold the output's rest points",
+        ),
+        (
+            vec![
+                "run".into(),
+                "-o".into(),
+                d("r.obj"),
+                "--method".into(),
+                "fast".into(),
+            ],
+            "cannot hold the output's rest points",
+        ),
+        (
+            vec!["run".into(), "-o".into(), d("r.tfx")],
+            "cannot be written",
+        ),
+        // A report into a folder that does not exist (defect 4): found before the groom
+        // output is written, not after.
+        (
+            vec![
+                "run".into(),
+                "-o".into(),
+                d("r.json"),
+                "--report".into(),
+                d("nodir/report.json"),
+            ],
+            "does not exist",
+        ),
+        (
+            vec![
+                "settle".into(),
+                "-o".into(),
+                d("s.json"),
+                "--report".into(),
+                d("nodir/x.json"),
+            ],
+            "does not exist",
+        ),
+        (
+            vec!["verify".into(), "--report".into(), d("nodir/v.json")],
+            "does not exist",
+        ),
+        (
+            vec!["figure".into(), "-o".into(), d("f.jpg")],
+            "name it .png",
+        ),
+        (
+            vec!["render".into(), "-o".into(), d("x.jpg")],
+            "name it .png",
+        ),
+        (
+            vec!["figure".into(), "-o".into(), d("nodir/f.png")],
+            "does not exist",
+        ),
+        (vec!["convert".into(), d("nodir/c.json")], "does not exist"),
+    ];
+    let example = example();
+    for (mut args, expected) in cases {
+        args.insert(1, example.to_str().unwrap().to_string());
+        let o = bin().args(&args).output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+        // Refused before computing: no progress line, no summary.
+        assert!(
+            !err.contains("strands") && stdout(&o).is_empty(),
+            "{args:?}: {err}"
+        );
+        assert!(
+            names_in(dir.path()).is_empty(),
+            "{args:?} wrote {:?}",
+            names_in(dir.path())
+        );
+    }
+}
+
+#[test]
+fn figure_writes_the_report_it_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let image = dir.path().join("f.png");
+    let report = dir.path().join("f.json");
+    let o = run_on_example(
+        "figure",
+        &image,
+        &["--size", "300x120", "--report", report.to_str().unwrap()],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["command"], "figure");
+    assert_eq!(r["strands"].as_array().unwrap().len(), 24);
+}
+
+/// Start a long preload (the paper method on Sintel takes minutes), send `signal` once it has
+/// started, and return its exit code, stderr and the files left in its output folder.
+#[cfg(unix)]
+fn interrupt_a_long_run(signal: &str) -> (Option<i32>, String, Vec<String>) {
+    let dir = tempfile::tempdir().unwrap();
+    let sintel = shared("grooms/sintel/sintel_hair.tfx");
+    let out = dir.path().join("out.usda");
+    let child = bin()
+        .args(["run", sintel.to_str().unwrap(), "-o", out.to_str().unwrap()])
+        .args(["--set", "scene.units_per_meter=100", "--method", "paper"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    (o.status.code(), stderr(&o), names_in(dir.path()))
+}
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_and_sigterm_say_what_was_interrupted_and_leave_nothing_behind() {
+    for (signal, code, name) in [("-INT", 130, "SIGINT"), ("-TERM", 143, "SIGTERM")] {
+        let (status, err, left) = interrupt_a_long_run(signal);
+        assert_eq!(status, Some(code), "{err}");
+        let line = format!(
+            "preload run {}",
+            shared("grooms/sintel/sintel_hair.tfx").display()
+        );
+        assert!(
+            err.contains(&line) && err.contains(&format!("interrupted by {name}")),
+            "{err}"
+        );
+        assert!(left.is_empty(), "left behind: {left:?}");
+    }
+}
+
+#[test]
+fn an_error_prints_each_cause_once() {
+    let o = run(&["info", "/nonexistent/groom.json"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.json");
+    let o = run_on_example("run", &out, &["--set", "material.radius=1e-200"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert_eq!(err.matches("must be positive").count(), 1, "{err}");
+}

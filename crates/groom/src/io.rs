@@ -339,21 +339,23 @@ pub fn write(groom: &Groom, path: &Path) -> Result<()> {
 /// Write `bytes` to `path` through a temporary file in the same directory and a rename, so a
 /// failure never leaves a partial file; the result gets the usual permissions of a new file.
 /// Used for every output of the workspace (grooms, reports, images).
+///
+/// The temporary file is `.NAME.PID.XXXXXX.tmp` beside the target. While it exists it is listed
+/// for [`remove_temporary_files`] (a signal handler's cleanup), and before it is created the
+/// temporary files of the same target left behind by processes that no longer run (killed
+/// with SIGKILL, a power cut) are removed: see [`remove_stale_temporary_files`].
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     let io_error = |source| GroomError::Io {
         path: path.to_path_buf(),
         source,
     };
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
+    let dir = output_folder(path);
+    let name = path
+        .file_name()
+        .map_or("groom".into(), |n| n.to_string_lossy().into_owned());
+    remove_stale_temporary_files(dir, &name);
     let mut builder = tempfile::Builder::new();
-    let prefix = format!(
-        ".{}.",
-        path.file_name()
-            .map_or("groom".into(), |n| n.to_string_lossy())
-    );
+    let prefix = format!(".{name}.{}.", std::process::id());
     builder.prefix(&prefix).suffix(".tmp");
     // Temporary files are private (0600) by default; the output should get the usual
     // permissions of a new file (0666 less the umask).
@@ -364,10 +366,139 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     // On any error below the temporary file is dropped, which deletes it.
     let mut tmp = builder.tempfile_in(dir).map_err(io_error)?;
+    let _listed = InFlight::list(tmp.path());
     tmp.write_all(bytes).map_err(io_error)?;
     tmp.as_file().sync_all().map_err(io_error)?;
     tmp.persist(path).map_err(|e| io_error(e.error))?;
     Ok(())
+}
+
+/// The folder an output path is written in (`.` for a bare file name).
+fn output_folder(path: &Path) -> &Path {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+/// Check, before any work, that `path` can be written: its folder exists and is a folder this
+/// process can create files in (tested by creating and removing a temporary file), and `path`
+/// is not itself a folder. The error names the path and says what is wrong, so a command can
+/// refuse a bad output path before a long computation instead of after it.
+pub fn check_output_path(path: &Path) -> Result<()> {
+    let invalid = |message: String| GroomError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::new(std::io::ErrorKind::InvalidInput, message),
+    };
+    if path.file_name().is_none() {
+        return Err(invalid("not a file name".into()));
+    }
+    if path.is_dir() {
+        return Err(invalid("is a folder, not a file".into()));
+    }
+    let dir = output_folder(path);
+    if !dir.is_dir() {
+        return Err(invalid(format!(
+            "folder {} does not exist{}",
+            dir.display(),
+            if dir.exists() { " (it is a file)" } else { "" }
+        )));
+    }
+    tempfile::Builder::new()
+        .prefix(".preload-write-check.")
+        .tempfile_in(dir)
+        .map_err(|e| {
+            invalid(format!(
+                "cannot create files in folder {}: {e}",
+                dir.display()
+            ))
+        })?;
+    Ok(())
+}
+
+/// The temporary files [`write_atomically`] has open, for [`remove_temporary_files`].
+static IN_FLIGHT: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// A temporary file's entry in [`IN_FLIGHT`], removed when the write ends (either way).
+struct InFlight(PathBuf);
+
+impl InFlight {
+    fn list(path: &Path) -> InFlight {
+        let mut list = IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+        list.push(path.to_path_buf());
+        InFlight(path.to_path_buf())
+    }
+}
+
+impl Drop for InFlight {
+    fn drop(&mut self) {
+        let mut list = IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+        if let Some(i) = list.iter().position(|p| *p == self.0) {
+            list.swap_remove(i);
+        }
+    }
+}
+
+/// Delete the temporary files of every [`write_atomically`] still in progress and return how
+/// many were deleted. For a signal handler that is about to end the process (which runs no
+/// destructors): without it an interrupted write of a large groom leaves its temporary file
+/// behind. The interrupted writes then fail, so no target is replaced.
+pub fn remove_temporary_files() -> usize {
+    let list = IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+    list.iter()
+        .filter(|p| std::fs::remove_file(p).is_ok())
+        .count()
+}
+
+/// Delete the temporary files `.NAME.PID.XXXXXX.tmp` of target `name` in `dir` whose process
+/// `PID` no longer runs (it was killed before it could clean up); returns how many. A process
+/// that still runs keeps its file, so two writers of one target never delete each other's
+/// work. Where liveness cannot be told (no `/proc`), only files untouched for a day are removed.
+/// Errors (a folder that cannot be listed, a file already gone) are ignored: this is cleanup.
+pub fn remove_stale_temporary_files(dir: &Path, name: &str) -> usize {
+    let Ok(entries) = std::fs::read_dir(dir) else {
+        return 0;
+    };
+    let prefix = format!(".{name}.");
+    let own = std::process::id();
+    let have_proc = Path::new("/proc/self").exists();
+    let mut removed = 0;
+    for entry in entries.flatten() {
+        let file_name = entry.file_name();
+        let Some(file_name) = file_name.to_str() else {
+            continue;
+        };
+        let Some(middle) = file_name
+            .strip_prefix(&prefix)
+            .and_then(|rest| rest.strip_suffix(".tmp"))
+        else {
+            continue;
+        };
+        // `PID.XXXXXX`: anything else is not one of ours.
+        let Some(pid) = middle
+            .split_once('.')
+            .filter(|(_, random)| random.len() == 6 && !random.contains('.'))
+            .and_then(|(pid, _)| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        let stale = if pid == own {
+            false
+        } else if have_proc {
+            !Path::new("/proc").join(pid.to_string()).exists()
+        } else {
+            entry
+                .metadata()
+                .and_then(|m| m.modified())
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|age| age > std::time::Duration::from_secs(24 * 3600))
+        };
+        if stale && std::fs::remove_file(entry.path()).is_ok() {
+            removed += 1;
+        }
+    }
+    removed
 }
 
 /// What of `groom` the format cannot store, one short phrase each (empty: nothing is lost).

@@ -158,3 +158,59 @@ fn written_files_get_ordinary_permissions() {
     let mode = |p: &Path| std::fs::metadata(p).unwrap().permissions().mode() & 0o777;
     assert_eq!(mode(&ours), mode(&plain));
 }
+
+#[test]
+fn a_write_removes_the_temporary_files_of_killed_writers_of_its_target() {
+    let dir = tempfile::tempdir().unwrap();
+    let target = dir.path().join("out.json");
+    // PIDs above the kernel's limit (2^22) never run; our own PID runs.
+    let dead = dir.path().join(".out.json.4194999.a1B2c3.tmp");
+    let running = dir
+        .path()
+        .join(format!(".out.json.{}.zZ9yY8.tmp", std::process::id()));
+    let other_target = dir.path().join(".other.json.4194999.a1B2c3.tmp");
+    let not_ours = dir.path().join(".out.json.notapid.tmp");
+    for p in [&dead, &running, &other_target, &not_ours] {
+        std::fs::write(p, "partial").unwrap();
+    }
+    write(&common::small_full_groom(), &target).unwrap();
+    assert!(!dead.exists(), "a dead writer's temporary file stays");
+    for kept in [&running, &other_target, &not_ours] {
+        assert!(kept.exists(), "{} was removed", kept.display());
+    }
+    assert_eq!(
+        preload_groom::remove_stale_temporary_files(dir.path(), "out.json"),
+        0
+    );
+}
+
+#[test]
+fn output_paths_are_checked_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let check = |p: &Path| preload_groom::check_output_path(p).map_err(|e| e.to_string());
+    check(&dir.path().join("fine.json")).unwrap();
+    let missing = dir.path().join("nodir/out.json");
+    let e = check(&missing).unwrap_err();
+    assert!(e.contains("does not exist") && e.contains("nodir"), "{e}");
+    let e = check(dir.path()).unwrap_err();
+    assert!(e.contains("is a folder"), "{e}");
+    let file = dir.path().join("file");
+    std::fs::write(&file, "x").unwrap();
+    let e = check(&file.join("out.json")).unwrap_err();
+    assert!(e.contains("it is a file"), "{e}");
+    // The check leaves nothing behind.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt;
+        let locked = dir.path().join("locked");
+        std::fs::create_dir(&locked).unwrap();
+        std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o500)).unwrap();
+        // root can write anywhere: only an ordinary user sees the refusal.
+        if std::fs::write(locked.join("probe"), "x").is_err() {
+            let e = check(&locked.join("out.json")).unwrap_err();
+            assert!(e.contains("cannot create files"), "{e}");
+        }
+        std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o700)).unwrap();
+    }
+}
