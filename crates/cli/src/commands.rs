@@ -268,7 +268,11 @@ pub fn sim_context(sim: &SimArgs, groom: &mut Groom) -> Result<SimContext> {
     } else if sim.colliders.is_some() {
         config.settle.backend = BackendKind::Qp;
     }
-    Ok(SimContext::new(config, sim.colliders.as_deref(), groom)?)
+    let ctx = SimContext::new(config, sim.colliders.as_deref(), groom)?;
+    for warning in &ctx.warnings {
+        eprintln!("warning: {warning}");
+    }
+    Ok(ctx)
 }
 
 /// Per-strand line of a settle report.

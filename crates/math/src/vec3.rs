@@ -58,6 +58,17 @@ pub fn norm(a: Vec3) -> f64 {
     dot(a, a).sqrt()
 }
 
+/// The Euclidean norm `|a|` without overflow or underflow of the squares: scaled by the largest
+/// component first (`norm` of `[1e200, 0, 0]` is infinite, this one is 1e200). For checks on
+/// input of any magnitude; the solvers' hot loops use [`norm`].
+pub fn norm_scaled(a: Vec3) -> f64 {
+    let largest = a.iter().fold(0.0f64, |m, c| m.max(c.abs()));
+    if largest == 0.0 || !largest.is_finite() {
+        return largest;
+    }
+    largest * norm(scale(a, 1.0 / largest))
+}
+
 /// The distance `|a - b|` (symmetric, bitwise: negating a vector does not change its norm).
 #[inline]
 pub fn distance(a: Vec3, b: Vec3) -> f64 {

@@ -101,17 +101,22 @@ pub struct SimContext {
     pub backend: Backend,
     /// Full gravity for the groom the context was made for.
     pub load: Load,
+    /// What the configuration silently does to this groom, for the user to read (see
+    /// [`Config::check_physical`]).
+    pub warnings: Vec<String>,
 }
 
 impl SimContext {
     /// The context for `groom`: applies `scene.units_per_meter` to it, reads the collider scene
-    /// (`qp` only: `newton` with colliders is an error), builds the backend and the full load.
+    /// (`qp` only: `newton` with colliders is an error), checks the physical quantities the
+    /// settle derives ([`Config::check_physical`]), builds the backend and the full load.
     pub fn new(
         config: Config,
         colliders: Option<&Path>,
         groom: &mut Groom,
     ) -> Result<SimContext, PipelineError> {
         config.apply_units(groom);
+        let warnings = config.check_physical(groom)?;
         let scene = match (config.settle.backend, colliders) {
             (BackendKind::Newton, Some(path)) => {
                 return Err(PipelineError::CollidersNeedQp {
@@ -127,6 +132,7 @@ impl SimContext {
             config,
             backend,
             load,
+            warnings,
         })
     }
 

@@ -110,6 +110,12 @@ impl Default for SettleConfig {
     }
 }
 
+/// The range, in SI units, every physical quantity a settle derives (lengths, radius, mass and
+/// weight per length, stiffnesses) must lie in: the settle multiplies up to three of them and
+/// squares forces, and 1e±100 keeps every such product far inside f64 (1e±308). Real hair is
+/// around 1e-5 (radius, m) to 1e3 (stretch stiffness, N).
+pub const PHYSICAL_RANGE: (f64, f64) = (1e-100, 1e100);
+
 /// The whole configuration file.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -194,6 +200,140 @@ impl Config {
         Ok(())
     }
 
+    /// Check that the physical quantities the settle derives from this configuration and
+    /// `groom` (its units already applied) are in the range the solver can compute in, and say
+    /// what the configuration will silently do. Every quantity — strand and segment lengths in
+    /// metres, fibre radius, mass and weight per length, stretch and bend stiffness — must be
+    /// finite and within [`PHYSICAL_RANGE`]: the settle multiplies and squares them (a squared
+    /// force norm of a weight of 1e155 N is infinite, and every residual relative to it is 0, a
+    /// false "converged"; a radius of 1e-200 m gives a mass of 0). The error names the strand,
+    /// the quantity, and the settings it derives from. Returns the warnings (e.g.
+    /// `material.use_widths` on a groom without widths).
+    pub fn check_physical(&self, groom: &Groom) -> Result<Vec<String>, ConfigError> {
+        let mut warnings = Vec::new();
+        let material = self.material.material();
+        let widths = match (&groom.widths, self.material.use_widths) {
+            (Some(w), true) => Some(w.as_slice()),
+            (None, true) => {
+                warnings.push(format!(
+                    "material.use_widths is set but the groom has no widths: every fibre has \
+                     material.radius = {} m",
+                    exact(material.radius)
+                ));
+                None
+            }
+            (_, false) => None,
+        };
+        let upm = groom.units_per_meter;
+        let units = match self.scene.units_per_meter {
+            Some(u) => format!("scene.units_per_meter = {}", exact(u)),
+            None => format!(
+                "the file's units ({} per metre; scene.units_per_meter overrides)",
+                exact(upm)
+            ),
+        };
+        let g = self.gravity(groom.up_axis.vector());
+        let g_norm = preload_math::vec3::norm_scaled(g);
+        let gravity = format!("scene.gravity = [{}] m/s²", g.map(exact).join(", "));
+        let rest = groom.rest_or_points();
+        let in_range = |v: f64| v.is_finite() && (PHYSICAL_RANGE.0..=PHYSICAL_RANGE.1).contains(&v);
+        for (s, range) in groom.strand_ranges().into_iter().enumerate() {
+            let refuse = |what: &str, value: f64, unit: &str, from: String| {
+                Err(ConfigError::Physical {
+                    strand: s,
+                    message: format!(
+                        "{what} {value:.3e} {unit} is outside the range the solver computes in \
+                         ({:e} to {:e}); it follows from {from}",
+                        PHYSICAL_RANGE.0, PHYSICAL_RANGE.1
+                    ),
+                })
+            };
+            let (shortest, length) = rest[range.clone()]
+                .windows(2)
+                .map(|w| preload_math::vec3::norm_scaled(preload_math::vec3::sub(w[1], w[0])) / upm)
+                .fold((f64::INFINITY, 0.0), |(lo, sum), l| (lo.min(l), sum + l));
+            for (what, value) in [
+                ("the strand length", length),
+                ("the shortest segment", shortest),
+            ] {
+                if !in_range(value) {
+                    return refuse(what, value, "m", format!("its coordinates and {units}"));
+                }
+            }
+            let radii: Vec<f64> = match widths {
+                Some(w) => w[range.clone()].iter().map(|d| 0.5 * d / upm).collect(),
+                None => vec![material.radius],
+            };
+            let thinnest = radii.iter().copied().fold(f64::INFINITY, f64::min);
+            let thickest = radii.iter().copied().fold(0.0, f64::max);
+            for r in [thinnest, thickest] {
+                let radius = match widths {
+                    Some(_) => format!("the groom's widths (material.use_widths) and {units}"),
+                    None => format!("material.radius = {}", exact(r)),
+                };
+                let section = material.section(r);
+                let weight = section.mass_per_length * g_norm;
+                let (rho, e, shear) = (
+                    exact(material.density),
+                    exact(material.youngs_modulus),
+                    exact(material.shear_modulus),
+                );
+                let quantities = [
+                    ("the fibre radius", r, "m", String::new()),
+                    (
+                        "the mass per length",
+                        section.mass_per_length,
+                        "kg/m",
+                        format!("material.density = {rho}"),
+                    ),
+                    (
+                        "the stretch stiffness EA",
+                        section.stretch,
+                        "N",
+                        format!("material.youngs_modulus = {e}"),
+                    ),
+                    (
+                        "the bend stiffness EI",
+                        section.bend,
+                        "N·m²",
+                        format!("material.youngs_modulus = {e}"),
+                    ),
+                    (
+                        "the twist stiffness GJ",
+                        section.twist,
+                        "N·m²",
+                        format!("material.shear_modulus = {shear}"),
+                    ),
+                    (
+                        "the weight per length",
+                        weight,
+                        "N/m",
+                        format!("{gravity}, material.density = {rho}"),
+                    ),
+                    (
+                        "the strand weight",
+                        weight * length,
+                        "N",
+                        format!("{gravity}, material.density = {rho}, its length and {units}"),
+                    ),
+                ];
+                for (what, value, unit, from) in quantities {
+                    // Zero gravity is a valid load (the settle keeps the rest shape).
+                    let weightless = g_norm == 0.0 && what.contains("weight");
+                    if !weightless && !in_range(value) {
+                        let from = if from.is_empty() {
+                            radius
+                        } else {
+                            format!("{from} and {radius}")
+                        };
+                        return refuse(what, value, unit, from);
+                    }
+                }
+            }
+        }
+        Ok(warnings)
+    }
+
     /// Apply `scene.units_per_meter` (when set) to `groom`, whose file may carry no units.
     pub fn apply_units(&self, groom: &mut Groom) {
         if let Some(u) = self.scene.units_per_meter {
@@ -232,12 +372,29 @@ impl Config {
     }
 }
 
+/// A setting's value as the user would write it, exactly: plain where that is short, else in
+/// scientific notation (`5e-5`, not 0.00005 spelled out to 200 digits).
+fn exact(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() || (1e-3..1e6).contains(&v.abs()) {
+        format!("{v}")
+    } else {
+        format!("{v:e}")
+    }
+}
+
 /// Set `key.path=value` in `table`; the value is TOML when it parses as TOML, else a string (so
 /// that `material.model=mass-spring` needs no quotes).
 fn apply_override(table: &mut toml::Table, item: &str) -> Result<(), ConfigError> {
     let Some((key, raw)) = item.split_once('=') else {
         return Err(ConfigError::OverrideSyntax { item: item.into() });
     };
+    // A value pasted with its line break would be cut at it by the TOML parse and the rest
+    // dropped without a word.
+    if item.contains(['\n', '\r']) {
+        return Err(ConfigError::OverrideLineBreak {
+            item: item.escape_debug().to_string(),
+        });
+    }
     let key = key.trim();
     let raw = raw.trim();
     let value: toml::Value = toml::from_str::<toml::Table>(&format!("v = {raw}"))
@@ -311,5 +468,106 @@ mod tests {
         let path = dir.path().join("c.toml");
         std::fs::write(&path, c.to_toml()).unwrap();
         assert_eq!(Config::load(Some(&path), &[]).unwrap(), c);
+    }
+
+    /// A 25 cm strand of 26 vertices along +Y, in a groom of `units_per_meter`.
+    fn strand_groom(units_per_meter: f64) -> Groom {
+        let points: Vec<[f64; 3]> = (0..26)
+            .map(|i| [0.0, 0.01 * i as f64 * units_per_meter, 0.0])
+            .collect();
+        let mut g = Groom::from_curves(vec![26], points);
+        g.units_per_meter = units_per_meter;
+        g
+    }
+
+    fn physical(groom: &Groom, overrides: &[&str]) -> Result<Vec<String>, String> {
+        let overrides: Vec<String> = overrides.iter().map(|s| s.to_string()).collect();
+        let config = Config::load(None, &overrides).map_err(|e| e.to_string())?;
+        config.check_physical(groom).map_err(|e| e.to_string())
+    }
+
+    #[test]
+    fn real_hair_is_in_range_in_metres_centimetres_and_millimetres() {
+        for units in [1.0, 100.0, 1000.0] {
+            let g = strand_groom(units);
+            assert_eq!(physical(&g, &[]), Ok(vec![]), "units {units}");
+            // Thick, stiff, light and heavy fibres and weak gravity stay in range.
+            for set in [
+                "material.radius=1e-3",
+                "material.radius=1e-6",
+                "material.youngs_modulus=1e6",
+                "scene.gravity=[0, -1e-3, 0]",
+                "scene.gravity=[0, 0, 0]",
+            ] {
+                assert_eq!(physical(&g, &[set]), Ok(vec![]), "units {units}, {set}");
+            }
+        }
+    }
+
+    #[test]
+    fn derived_quantities_out_of_range_are_refused_naming_the_setting() {
+        let g = strand_groom(100.0);
+        let cases = [
+            (
+                "scene.gravity=[0, -1e155, 0]",
+                "the weight per length",
+                "scene.gravity = [0, -1e155, 0]",
+            ),
+            (
+                "material.radius=1e-200",
+                "the fibre radius",
+                "material.radius = 1e-200",
+            ),
+            (
+                "material.density=1e-300",
+                "the mass per length",
+                "material.density = 1e-300",
+            ),
+            (
+                "material.youngs_modulus=1e300",
+                "the stretch stiffness",
+                "material.youngs_modulus = 1e300",
+            ),
+            (
+                "scene.units_per_meter=1e300",
+                "the strand length",
+                "scene.units_per_meter = 1e300",
+            ),
+            (
+                "scene.units_per_meter=1e-300",
+                "the strand length",
+                "scene.units_per_meter = 1e-300",
+            ),
+        ];
+        for (set, quantity, setting) in cases {
+            let mut g = g.clone();
+            let config = Config::load(None, &[set.to_string()]).unwrap();
+            config.apply_units(&mut g);
+            let e = config.check_physical(&g).unwrap_err().to_string();
+            assert!(
+                e.starts_with("strand 0: ") && e.contains(quantity) && e.contains(setting),
+                "{set}: {e}"
+            );
+        }
+        // Widths taken as fibre diameters are checked as radii.
+        let mut thin = g.clone();
+        thin.widths = Some(vec![1e-250; 26]);
+        let e = physical(&thin, &["material.use_widths=true"]).unwrap_err();
+        assert!(e.contains("fibre radius") && e.contains("widths"), "{e}");
+    }
+
+    #[test]
+    fn use_widths_without_widths_says_so() {
+        let warnings = physical(&strand_groom(1.0), &["material.use_widths=true"]).unwrap();
+        assert_eq!(warnings.len(), 1);
+        assert!(warnings[0].contains("no widths"), "{warnings:?}");
+    }
+
+    #[test]
+    fn an_override_with_a_line_break_is_refused() {
+        let e = Config::load(None, &["material.radius=4e-5\nmaterial.density=1".into()])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("line break"), "{e}");
     }
 }

@@ -37,6 +37,12 @@ pub enum ConfigError {
         /// The item as given.
         item: String,
     },
+    /// A `--set` item with a line break (its value would be cut at it).
+    #[error("--set {item}: a value cannot contain a line break (give one --set per key)")]
+    OverrideLineBreak {
+        /// The item, escaped.
+        item: String,
+    },
     /// A `--set` key with an empty segment (`a..b`, `.a`).
     #[error("--set {item}: empty key segment")]
     EmptyKeySegment {
@@ -60,6 +66,15 @@ pub enum ConfigError {
         /// The key, e.g. `scene.gravity`.
         key: &'static str,
         /// What is wrong, e.g. `must be finite, got [...]`.
+        message: String,
+    },
+    /// A physical quantity derived from the settings and the groom is out of range (see
+    /// [`crate::Config::check_physical`]); the message names the settings it derives from.
+    #[error("strand {strand}: {message}")]
+    Physical {
+        /// The strand.
+        strand: usize,
+        /// The quantity, its value and the settings it derives from.
         message: String,
     },
     /// A `preload.*` setting is out of range (the message names the field).
