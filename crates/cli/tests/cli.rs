@@ -769,3 +769,51 @@ fn an_error_prints_each_cause_once() {
     let err = stderr(&o);
     assert_eq!(err.matches("must be positive").count(), 1, "{err}");
 }
+
+#[test]
+fn roots_inside_a_collider_are_refused_alike_by_both_methods_and_settle() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    // Straight strands of 5 cm on a scalp sphere of radius 0.1 m.
+    let o = run(&[
+        "generate", "--style", "straight", "--strands", "4", "--points", "8", "--length",
+        "0.05", "-o", &p("g.json"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let sphere = |radius: f64| {
+        format!("[[collider]]\nkind = \"sphere\"\ncenter = [0.0, 0.0, 0.0]\nradius = {radius}\n")
+    };
+    // 2 cm inside (40 % of the length): refused up front, the same way, by every command.
+    std::fs::write(p("deep.toml"), sphere(0.12)).unwrap();
+    for args in [
+        vec!["run", "--method", "fast", "-o", "r.json"],
+        vec!["run", "--method", "paper", "-o", "r.json"],
+        vec!["settle", "-o", "s.json"],
+    ] {
+        let mut full: Vec<String> = args
+            .iter()
+            .map(|a| if a.ends_with(".json") { p(a) } else { a.to_string() })
+            .collect();
+        full.insert(1, p("g.json"));
+        full.extend(["--colliders".into(), p("deep.toml")]);
+        let o = bin().args(&full).output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{full:?}: {err}");
+        assert!(
+            err.contains("strand 0: its root is 2.000e-2 inside collider 0 (sphere)"),
+            "{full:?}: {err}"
+        );
+    }
+    // 0.4 mm inside (0.8 %, as a head collider leaves some roots): both methods preload it
+    // and their results verify.
+    std::fs::write(p("skin.toml"), sphere(0.1004)).unwrap();
+    for method in ["fast", "paper"] {
+        let o = run(&[
+            "run", &p("g.json"), "-o", &p("r.json"), "--method", method, "--colliders",
+            &p("skin.toml"),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{method}: {}", stderr(&o));
+        let o = run(&["verify", &p("r.json"), "--colliders", &p("skin.toml")]);
+        assert_eq!(o.status.code(), Some(0), "{method}: {}", stderr(&o));
+    }
+}

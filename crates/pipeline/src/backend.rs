@@ -126,6 +126,7 @@ impl SimContext {
             (BackendKind::Qp, Some(path)) => Scene::load(path)?,
             (_, None) => Scene::default(),
         };
+        check_roots_outside(&scene, groom)?;
         let backend = BackendSpec::from_config(&config, scene).build()?;
         let load = config.load_for(groom.up_axis.vector());
         Ok(SimContext {
@@ -173,6 +174,37 @@ impl SimContext {
             &physical, backend, self.load, settings,
         )?)
     }
+}
+
+/// How deep a strand's root may lie inside a collider, relative to the strand's length: roots
+/// sit on the scalp, and a collider modelled on the head (a sphere, a mesh of the bust) leaves
+/// some a little inside it (Sintel's bust: 5 of 228 roots, at most 0.47 % of their length).
+pub const ROOT_DEPTH_TOLERANCE: f64 = 0.01;
+
+/// Refuse a groom whose roots lie deeper inside a collider than [`ROOT_DEPTH_TOLERANCE`]. A
+/// root is held (it gets no collider constraint), so such a strand starts inside the body: its
+/// goal cannot be settled onto, and what the methods make of it (pins, an unusable rest shape)
+/// says nothing useful. Both methods and every command refuse it the same way, up front.
+pub fn check_roots_outside(scene: &Scene, groom: &Groom) -> Result<(), PipelineError> {
+    if scene.is_empty() {
+        return Ok(());
+    }
+    for (strand, range) in groom.strand_ranges().into_iter().enumerate() {
+        let root = groom.points[range.start];
+        let length = preload_groom::polyline_length(&groom.points[range]);
+        if let Some((collider, d)) = scene.closest(root)
+            && d.distance < -ROOT_DEPTH_TOLERANCE * length
+        {
+            return Err(PipelineError::RootInsideCollider {
+                strand,
+                depth: -d.distance,
+                length,
+                collider,
+                kind: scene.colliders[collider].kind(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The per-vertex primvar `name` of `groom` (an artist map, `preload:compensation`, ...); the

@@ -104,6 +104,26 @@ pub enum PipelineError {
         /// The collider scene.
         path: PathBuf,
     },
+    /// A strand's root lies inside a collider (see [`crate::check_roots_outside`]).
+    #[error(
+        "strand {strand}: its root is {depth:.3e} inside collider {collider} ({kind}), {:.2} % of \
+         the strand's length {length:.3e} (groom units; at most {:.0} % is accepted): move the \
+         collider or shrink it (or its offset) so the roots lie on or outside it",
+        100.0 * depth / length,
+        100.0 * crate::ROOT_DEPTH_TOLERANCE
+    )]
+    RootInsideCollider {
+        /// The strand.
+        strand: usize,
+        /// How deep the root is inside, in groom units.
+        depth: f64,
+        /// The strand's length, in groom units.
+        length: f64,
+        /// The collider's index in the scene (0-based, in file order).
+        collider: usize,
+        /// The collider's kind (`sphere`, `capsule`, `plane`, `mesh`).
+        kind: &'static str,
+    },
     /// The collider scene cannot be read or is not valid.
     #[error(transparent)]
     Scene(#[from] preload_qp::SceneError),

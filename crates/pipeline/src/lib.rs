@@ -18,8 +18,10 @@ mod error;
 mod figure;
 mod settings;
 
-pub use backend::{Backend, BackendSpec, SimContext, Solver, primvar};
-pub use config::{BackendKind, Config, MaterialConfig, SceneConfig, SettleConfig};
+pub use backend::{
+    Backend, BackendSpec, ROOT_DEPTH_TOLERANCE, SimContext, Solver, check_roots_outside, primvar,
+};
+pub use config::{BackendKind, Config, MaterialConfig, PHYSICAL_RANGE, SceneConfig, SettleConfig};
 pub use error::{ConfigError, PipelineError};
 pub use figure::{SettledView, Triptych, collider_shapes, fmt_num, max_residual, residuals};
 pub use settings::PreloadOverrides;
