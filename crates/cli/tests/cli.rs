@@ -776,8 +776,17 @@ fn roots_inside_a_collider_are_refused_alike_by_both_methods_and_settle() {
     let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
     // Straight strands of 5 cm on a scalp sphere of radius 0.1 m.
     let o = run(&[
-        "generate", "--style", "straight", "--strands", "4", "--points", "8", "--length",
-        "0.05", "-o", &p("g.json"),
+        "generate",
+        "--style",
+        "straight",
+        "--strands",
+        "4",
+        "--points",
+        "8",
+        "--length",
+        "0.05",
+        "-o",
+        &p("g.json"),
     ]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     let sphere = |radius: f64| {
@@ -792,7 +801,13 @@ fn roots_inside_a_collider_are_refused_alike_by_both_methods_and_settle() {
     ] {
         let mut full: Vec<String> = args
             .iter()
-            .map(|a| if a.ends_with(".json") { p(a) } else { a.to_string() })
+            .map(|a| {
+                if a.ends_with(".json") {
+                    p(a)
+                } else {
+                    a.to_string()
+                }
+            })
             .collect();
         full.insert(1, p("g.json"));
         full.extend(["--colliders".into(), p("deep.toml")]);
@@ -809,7 +824,13 @@ fn roots_inside_a_collider_are_refused_alike_by_both_methods_and_settle() {
     std::fs::write(p("skin.toml"), sphere(0.1004)).unwrap();
     for method in ["fast", "paper"] {
         let o = run(&[
-            "run", &p("g.json"), "-o", &p("r.json"), "--method", method, "--colliders",
+            "run",
+            &p("g.json"),
+            "-o",
+            &p("r.json"),
+            "--method",
+            method,
+            "--colliders",
             &p("skin.toml"),
         ]);
         assert_eq!(o.status.code(), Some(0), "{method}: {}", stderr(&o));

@@ -79,7 +79,9 @@ pub(crate) fn byte_count(factors: &[usize], what: &str) -> Result<usize> {
 }
 
 /// Fail if a point, width or primvar of `groom` lies outside the finite f32 range, which a
-/// format storing f32 would turn into infinity. `rest` includes the rest points.
+/// format storing f32 would turn into infinity, or if two consecutive points of a strand (rest
+/// points too, with `rest`) round to the same f32 point: the file would hold a zero-length
+/// segment, which its reader (ours included) rejects. `rest` includes the rest points.
 pub(crate) fn check_f32_range(groom: &crate::Groom, rest: bool) -> Result<()> {
     let fits = |x: f64| x.abs() <= f64::from(f32::MAX);
     let locate = |i: usize, what: String| {
@@ -125,6 +127,36 @@ pub(crate) fn check_f32_range(groom: &crate::Groom, rest: bool) -> Result<()> {
                     values[i]
                 ),
             ));
+        }
+    }
+    let f32_point = |p: &[f64; 3]| p.map(|x| f64::from(x as f32));
+    let arrays = std::iter::once(("point", &groom.points)).chain(
+        groom
+            .rest_points
+            .iter()
+            .filter(|_| rest)
+            .map(|r| ("rest point", r)),
+    );
+    for (what, points) in arrays {
+        let mut start = 0;
+        for (strand, &n) in groom.curve_vertex_counts.iter().enumerate() {
+            for v in 1..n {
+                let (p, q) = (&points[start + v - 1], &points[start + v]);
+                if crate::validate::is_zero_length(&f32_point(p), &f32_point(q))
+                    && !crate::validate::is_zero_length(p, q)
+                {
+                    return Err(GroomError::invalid(
+                        Some(strand),
+                        Some(v),
+                        format!(
+                            "{what} {q:?} rounds onto the previous one at the f32 precision of \
+                             the format (a zero-length segment its reader rejects); write .json, \
+                             which keeps f64"
+                        ),
+                    ));
+                }
+            }
+            start += n;
         }
     }
     Ok(())

@@ -214,3 +214,42 @@ fn output_paths_are_checked_before_any_work() {
         std::fs::set_permissions(&locked, std::fs::Permissions::from_mode(0o700)).unwrap();
     }
 }
+
+#[test]
+fn f32_formats_refuse_points_that_would_collapse_into_a_zero_length_segment() {
+    // Distinct in f64 (1e-9 apart at 1 m), the same point in f32 (whose step there is 6e-8).
+    let points = vec![
+        [0.0, 0.0, 0.0],
+        [0.0, 1.0, 0.0],
+        [0.0, 2.0, 0.0],
+        [1.0, 0.0, 0.0],
+        [1.0, 1.0, 0.0],
+        [1.0, 1.0 + 1e-9, 0.0],
+    ];
+    let g = Groom::from_curves(vec![3, 3], points);
+    g.validate().unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    for ext in ["usda", "hair"] {
+        let path = dir.path().join(format!("g.{ext}"));
+        let e = write(&g, &path).unwrap_err();
+        assert!(
+            matches!(
+                &e,
+                GroomError::Invalid {
+                    strand: Some(1),
+                    vertex: Some(2),
+                    ..
+                }
+            ),
+            "{ext}: {e}"
+        );
+        assert!(e.to_string().contains("f32 precision"), "{ext}: {e}");
+        assert!(!path.exists());
+    }
+    // f64 formats keep them apart, and read them back.
+    for ext in ["json", "obj"] {
+        let path = dir.path().join(format!("g.{ext}"));
+        write(&g, &path).unwrap();
+        assert_eq!(read(&path).unwrap().points, g.points, "{ext}");
+    }
+}
