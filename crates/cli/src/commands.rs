@@ -141,15 +141,39 @@ fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
     Ok(())
 }
 
-/// `preload info`.
+/// `preload info`: as the diagnostic command it describes a file with degenerate strands too
+/// (reading with the drop policy) and counts them, where every other command refuses the file
+/// unless `--drop-degenerate` is given.
 pub fn info(file: &Path, json: bool, read: ReadArgs) -> Result<Outcome> {
-    let groom = load_groom(file, read, Verbosity::Normal)?;
+    let options = preload_groom::ReadOptions {
+        drop_degenerate: true,
+        ..Default::default()
+    };
+    let (groom, report) = preload_groom::read_with(file, &options)?;
     let summary = groom.summary();
+    let degenerate = report.dropped.len();
     if json {
-        outln!("{}", serde_json::to_string_pretty(&summary)?);
+        let mut value = serde_json::to_value(&summary)?;
+        if let Some(object) = value.as_object_mut() {
+            object.insert("degenerate_strands".into(), degenerate.into());
+        }
+        outln!("{}", serde_json::to_string_pretty(&value)?);
     } else {
         outln!("{}", file.display());
         out!("{summary}");
+        if degenerate > 0 {
+            let first = &report.dropped[0];
+            outln!(
+                "degenerate strands {degenerate} (not counted above; e.g. strand {}: {}){}",
+                first.strand,
+                first.reason,
+                if read.drop_degenerate {
+                    ""
+                } else {
+                    "; other commands need --drop-degenerate"
+                }
+            );
+        }
     }
     Ok(Outcome::Success)
 }

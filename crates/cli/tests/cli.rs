@@ -87,11 +87,27 @@ fn info_tables_of_the_real_grooms() {
 }
 
 #[test]
-fn ratboy_needs_the_degenerate_policy() {
+fn ratboy_needs_the_degenerate_policy_and_info_counts_its_degenerate_strands() {
     let ratboy = shared("grooms/ratboy/ratboy_mohawk.tfx");
-    let o = run(&["info", ratboy.to_str().unwrap()]);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.json");
+    let o = run(&["convert", ratboy.to_str().unwrap(), out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--drop-degenerate"), "{}", stderr(&o));
+    // The diagnostic command describes the file and counts what the others refuse.
+    let o = run(&["info", ratboy.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("strands            2219")
+            && text.contains("degenerate strands 9 (")
+            && text.contains("other commands need --drop-degenerate"),
+        "{text}"
+    );
+    let o = run(&["info", ratboy.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["degenerate_strands"], 9);
+    assert_eq!(v["strands"], 2219);
 }
 
 #[test]
@@ -117,6 +133,11 @@ fn malformed_files_exit_2_without_output_and_without_panic() {
             ],
         ] {
             let o = bin().args(&args).output().unwrap();
+            // `info` describes a file whose only fault is degenerate strands, and counts them.
+            if args[0] == "info" && o.status.code() == Some(0) {
+                assert!(stdout(&o).contains("degenerate strands"), "{args:?}");
+                continue;
+            }
             assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
             let err = stderr(&o);
             assert!(err.starts_with("error: "), "{args:?}: {err}");
@@ -433,7 +454,7 @@ fn the_artist_map_compensates_and_does_not_pin() {
         ]);
         assert_eq!(o.status.code(), Some(2), "{lossy}");
         assert!(
-            stderr(&o).contains("cannot hold a preload result"),
+            stderr(&o).contains("cannot hold the output's rest points"),
             "{}",
             stderr(&o)
         );
@@ -767,7 +788,7 @@ fn an_error_prints_each_cause_once() {
     let o = run_on_example("run", &out, &["--set", "material.radius=1e-200"]);
     assert_eq!(o.status.code(), Some(2));
     let err = stderr(&o);
-    assert_eq!(err.matches("must be positive").count(), 1, "{err}");
+    assert_eq!(err.matches("material.radius = 1e-200").count(), 1, "{err}");
 }
 
 #[test]

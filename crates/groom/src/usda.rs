@@ -169,7 +169,17 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
     let meters_per_unit = match field(&data, &root, "metersPerUnit") {
         None => FALLBACK_METERS_PER_UNIT,
         Some(v) => {
-            scalar(&v).ok_or_else(|| malformed(format!("metersPerUnit {v:?} is not a number")))?
+            let m = scalar(&v)
+                .ok_or_else(|| malformed(format!("metersPerUnit {v:?} is not a number")))?;
+            // Checked here, where the file's own value is known: its reciprocal (0 → inf)
+            // would report a value the file does not contain.
+            if !(m.is_finite() && m > 0.0 && (1.0 / m).is_finite()) {
+                return Err(malformed(format!(
+                    "metersPerUnit must be finite and positive (with a finite reciprocal), got \
+                     {m:e}"
+                )));
+            }
+            m
         }
     };
 

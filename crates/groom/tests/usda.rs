@@ -450,3 +450,22 @@ fn update_file_rewrites_in_place_atomically() {
     let e = usda::update_file(&dir.path().join("missing.usda"), &g, &path).unwrap_err();
     assert!(e.to_string().contains("missing.usda"), "{e}");
 }
+
+#[test]
+fn metres_per_unit_out_of_range_is_reported_as_written() {
+    for (value, shown) in [
+        ("0", "got 0e0"),
+        ("-0.01", "got -1e-2"),
+        ("1e-320", "got 1e-320"),
+    ] {
+        let text = MINIMAL.replace(
+            "#usda 1.0\n",
+            &format!("#usda 1.0\n(\n    metersPerUnit = {value}\n)\n"),
+        );
+        let e = usda::read_str(&text).unwrap_err().to_string();
+        assert!(
+            e.contains("metersPerUnit must be finite and positive") && e.contains(shown),
+            "{value}: {e}"
+        );
+    }
+}

@@ -184,9 +184,22 @@ impl ColliderTable {
                 ));
             }
             if !is_present && required.contains(&key) {
+                let list = |keys: &[&str]| {
+                    keys.iter()
+                        .map(|k| format!("`{k}`"))
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                };
+                let mut optional_keys = optional.to_vec();
+                optional_keys.push("offset");
                 return Err((
                     key,
-                    format!("missing: kind = \"{}\" needs {}", kind.label(), known()),
+                    format!(
+                        "missing: kind = \"{}\" needs {} (optional: {})",
+                        kind.label(),
+                        list(required),
+                        list(&optional_keys)
+                    ),
                 ));
             }
         }

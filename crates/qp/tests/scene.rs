@@ -112,6 +112,11 @@ fn errors_name_the_table_and_the_key() {
         &one("kind = \"sphere\"\ncenter = [0, 0, 0]"),
         &["[[collider]] #2, key `radius`: missing"],
     );
+    // Required and optional keys are told apart.
+    error_mentions(
+        &one("kind = \"mesh\""),
+        &["key `path`: missing: kind = \"mesh\" needs `path` (optional: `orientation`, `offset`)"],
+    );
     error_mentions(
         &one("kind = \"plane\"\npoint = [0, 0, 0]\nnormal = [0, 1, 0]\nradius = 1"),
         &["[[collider]] #2, key `radius`: not a key of kind = \"plane\""],
