@@ -124,6 +124,25 @@ impl Band {
         }
     }
 
+    /// The quadratic form `xᵀ A x` and its rounding scale `|x|ᵀ |A| |x|` (entrywise absolute
+    /// values): the computed `xᵀ A x` is within a small multiple of `ε |x|ᵀ|A||x|` of the exact
+    /// one, so a curvature is numerically signed only beyond that (see
+    /// `newton::stability`). Both are exactly zero for `x = 0`.
+    pub fn quadratic_form(&self, x: &[f64]) -> (f64, f64) {
+        let mut form = 0.0;
+        let mut scale = 0.0;
+        for j in 0..self.n {
+            let lo = j.saturating_sub(self.bandwidth);
+            for i in lo..=j {
+                let v = self.data[self.slot(i, j)];
+                let w = if i == j { 1.0 } else { 2.0 };
+                form += w * v * x[i] * x[j];
+                scale += w * (v * x[i] * x[j]).abs();
+            }
+        }
+        (form, scale)
+    }
+
     /// The raw upper-band storage (see the type's documentation for the layout).
     pub fn raw(&self) -> &[f64] {
         &self.data

@@ -117,26 +117,28 @@ impl<M: RodModel> NewtonSettle<M> {
             if stationary {
                 match self.stability(pattern, &mut ws, &exact_band, exact, &mut report) {
                     Stability::Stable => break SettleStatus::Converged,
-                    Stability::Indefinite => {
+                    Stability::Indefinite(certified) => {
                         if report.saddle_escapes >= set.max_saddle_escapes
                             || iterations >= set.max_iterations
                         {
                             break SettleStatus::Unstable;
                         }
-                        let escaped =
-                            match self.escape_direction(st, &mut ws, &exact_band, &mut report) {
-                                Ok(v) => {
-                                    self.escape_along(st, &exact_band, &mut it, &v, &mut report)
-                                }
-                                Err(outcome) => outcome,
-                            };
+                        let escaped = match self.escape_direction(
+                            st,
+                            &mut ws,
+                            &exact_band,
+                            certified,
+                            &mut report,
+                        ) {
+                            Ok(v) => self.escape_along(st, &exact_band, &mut it, &v, &mut report),
+                            Err(outcome) => outcome,
+                        };
                         match escaped {
                             Escape::Moved => {
                                 report.saddle_escapes += 1;
                                 iterations += 1;
                                 continue;
                             }
-                            Escape::Stable => break SettleStatus::Converged,
                             Escape::Failed => break SettleStatus::Unstable,
                         }
                     }

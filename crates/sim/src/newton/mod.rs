@@ -46,12 +46,16 @@
 //! level of the force evaluation there, `16 ε Σ_j |H_ij| |q_j|`, below which no f64 iteration can
 //! go (for stiff hair this floor is typically 1e-8 to 1e-7 of `W`; the force error it leaves is a
 //! self-equilibrated pair along a stiff spring, which moves the vertices by about `ε L`) — **and**
-//! the exact Hessian there has no negative pivot. At a stationary point with a negative pivot
-//! (a saddle, e.g. an upright column above Greenhill's load started exactly straight), the
-//! settle steps along a direction of negative curvature (the eigenvector of the smallest
-//! eigenvalue for systems up to [`NewtonSettings::dense_eigen_limit`] DOFs, else `L⁻ᵀ e_k` from
-//! the negative pivot `k`) with a line search on the energy, counts a saddle escape and goes on
-//! to the stable equilibrium.
+//! the exact Hessian there has no direction of negative curvature: none whose `vᵀHv` is below
+//! `−100 ε |v|ᵀ|H||v|`, a rounding level of the direction's own entries, not of the whole
+//! matrix (candidates: the LDLᵀ pivot direction `L⁻ᵀ e_k` of the most negative pivot, and the
+//! dense lowest eigenvector; see `stability.rs` for why this makes the verdict independent of
+//! units and of the stretch/bend ratio). At a stationary point with such a direction (a
+//! saddle, e.g. an upright column above Greenhill's load started exactly straight), the settle
+//! steps along a direction of negative curvature (the eigenvector of the smallest eigenvalue
+//! for systems up to [`NewtonSettings::dense_eigen_limit`] DOFs when its curvature is certified
+//! too, else the certified pivot direction, refined by inverse iteration) with a line search on
+//! the energy, counts a saddle escape and goes on to the stable equilibrium.
 //!
 //! # State
 //!

@@ -1,4 +1,35 @@
 //! Stability at a stationary point, and the escape from a saddle.
+//!
+//! # The verdict, and why it does not depend on units or on the stretch/bend ratio
+//!
+//! A stationary point is a saddle when the exact Hessian has a direction `v` of negative
+//! curvature `vᵀHv < 0`. Hair is ~10⁷–10¹² times stiffer in stretch than in bending (the ratio
+//! grows as `(L/r)²`), so every *matrix-wide* scale (`‖H‖`, the largest diagonal entry) is a
+//! stretch scale, while the curvature of a buckling mode is a bending scale: a tolerance
+//! relative to such a scale (the former test `λ_min ≥ −1e3 ε ‖H‖` on the dense eigenvalue)
+//! called an upright column a few percent above Greenhill's load stable from `L/r ≈ 10⁴` on.
+//! Instead every candidate direction is judged against **its own** rounding level: the computed
+//! `vᵀHv` differs from the exact one by a small multiple of `ε |v|ᵀ|H||v|` (entrywise absolute
+//! values), and that scale contains only the entries the mode touches — a transverse mode of an
+//! upright column touches bending entries, not the stretch ones along the column. The ratio
+//! `vᵀHv / (ε |v|ᵀ|H||v|)` is dimensionless, invariant under a change of units and under
+//! scaling `v`, and along a bending mode independent of the stretch stiffness: a negative
+//! curvature counts when it is below `−CURVATURE_NOISE` (a *certificate*: the direction exists;
+//! an inaccurate candidate can only miss a saddle, never invent one).
+//!
+//! Candidates: the LDLᵀ pivot direction `L⁻ᵀ e_k` of the most negative pivot (`vᵀHv = D_k`; by
+//! Sylvester a negative eigenvalue shows as a negative pivot), also when that pivot is within
+//! the pivot tolerance of zero (relative to `|A_kk|`, which for a strand that is not along an
+//! axis is a stretch scale too), and, up to [`super::NewtonSettings::dense_eigen_limit`] free
+//! DOFs, the dense eigenvector of the smallest eigenvalue. Neither needs a factorisation beyond
+//! the iteration's own (the pivot modification of the Newton step changes `D`, not `L`).
+//!
+//! The limit is f64 itself: the Hessian is assembled in world coordinates, so for a strand
+//! *not* along an axis each stretch entry carries a rounding error `ε EA/l` that does not cancel
+//! along a transverse mode; its curvature is then resolved only to about `ε` times the stretch
+//! scale (measured: a column tilted off every axis at `L/r = 10⁵` and qL³/EI = 7.9 has
+//! `vᵀHv ≈ −10 ε |v|ᵀ|H||v|`, the same size as the rounding noise of a symmetry's zero mode;
+//! at `L/r = 10⁴` it is `−1000`).
 
 use preload_settle::StrandReport;
 
@@ -12,20 +43,26 @@ use crate::strand::Iterate;
 /// Inverse iterations refining the LDLᵀ pivot direction of a saddle escape.
 const INVERSE_ITERATIONS: usize = 8;
 
+/// A curvature `vᵀHv` is negative when below `−CURVATURE_NOISE · ε |v|ᵀ|H||v|` (see the module
+/// documentation). Measured: the zero modes of symmetries (the spin of a buckled column about
+/// its clamp axis) come out within ±10 of zero at the buckled equilibria of both models, and
+/// the saddles of upright columns within 0.07 of Greenhill's load (N = 31) at about −4·10⁷ for
+/// every L/r from 10² to 10⁵; 100 leaves a factor 10 over that noise.
+const CURVATURE_NOISE: f64 = 100.0;
+
 /// How the exact Hessian at a stationary point looks.
 pub(super) enum Stability {
-    /// No negative pivot (positive definite or semi-definite within the pivot tolerance).
+    /// No direction of negative curvature beyond rounding.
     Stable,
-    /// A negative pivot: the point is a saddle (or a maximum).
-    Indefinite,
+    /// A saddle (or a maximum): a direction over the free DOFs whose negative curvature is
+    /// certified (below `−CURVATURE_NOISE` in units of its rounding level).
+    Indefinite(Vec<f64>),
 }
 
 /// The outcome of a saddle escape.
 pub(super) enum Escape {
     /// A step along negative curvature was taken.
     Moved,
-    /// The dense eigenvalues show no negative curvature after all.
-    Stable,
     /// No direction or no step was found.
     Failed,
 }
@@ -43,9 +80,58 @@ fn curvature(band: &Band, free: &[usize], v_free: &[f64]) -> (Vec<f64>, f64) {
     (v, vhv)
 }
 
+/// The curvature of the free-DOF direction `v_free` for the matrix in `band`, in units of its
+/// own rounding level: `vᵀHv / (ε |v|ᵀ|H||v|)` (NaN for a zero or non-finite direction).
+fn relative_curvature(band: &Band, free: &[usize], v_free: &[f64]) -> f64 {
+    let mut v = vec![0.0; band.dim()];
+    for (&d, x) in free.iter().zip(v_free) {
+        v[d] = *x;
+    }
+    let (form, scale) = band.quadratic_form(&v);
+    if scale > 0.0 && scale.is_finite() {
+        form / (f64::EPSILON * scale)
+    } else {
+        f64::NAN
+    }
+}
+
+/// Whether the free-DOF direction `v_free` has certified negative curvature for `band`.
+fn certified_negative(band: &Band, free: &[usize], v_free: &[f64]) -> bool {
+    relative_curvature(band, free, v_free) < -CURVATURE_NOISE
+}
+
+/// The eigenvector of the smallest eigenvalue of the free-DOF block of `band` (dense, nalgebra),
+/// `None` if the eigenvalues are not finite.
+fn lowest_eigenvector(band: &Band, free: &[usize]) -> Option<Vec<f64>> {
+    let nf = free.len();
+    let mut m = nalgebra::DMatrix::<f64>::zeros(nf, nf);
+    for (a, &da) in free.iter().enumerate() {
+        for (b, &db) in free.iter().enumerate() {
+            m[(a, b)] = band.get(da, db);
+        }
+    }
+    let eig = nalgebra::SymmetricEigen::new(m);
+    let (k, lambda) =
+        eig.eigenvalues
+            .iter()
+            .copied()
+            .enumerate()
+            .fold(
+                (0, f64::INFINITY),
+                |b, (i, v)| if v < b.1 { (i, v) } else { b },
+            );
+    if !lambda.is_finite() {
+        return None;
+    }
+    Some(eig.eigenvectors.column(k).iter().copied().collect())
+}
+
 impl<M: RodModel> NewtonSettle<M> {
-    /// Whether the exact Hessian (in `band`, with factorisation result `exact`) has a negative
-    /// eigenvalue.
+    /// Whether the exact Hessian (in `band`, with factorisation result `exact`; `ws` holds that
+    /// factorisation, possibly with modified pivots) has a direction of negative curvature, as
+    /// the module documentation decides it. Factorises again (counted) only where the former
+    /// check did: to leave the exact factorisation in `ws` for the escape, and to shift a
+    /// singular matrix.
     pub(super) fn stability(
         &self,
         pattern: &ReducedPattern,
@@ -55,38 +141,74 @@ impl<M: RodModel> NewtonSettle<M> {
         report: &mut StrandReport,
     ) -> Stability {
         let set = &self.settings;
-        match exact {
-            Ok(inertia) if inertia.negative == 0 => Stability::Stable,
-            Ok(_) => {
-                // Leave the exact factorisation in `ws` for the escape direction.
-                ws.load(pattern, band, 0.0);
-                report.factorizations += 1;
-                let _ = ws.factor(pattern, set.pivot_tolerance);
-                Stability::Indefinite
-            }
+        let free = pattern.free_dofs();
+        let inertia = match exact {
+            // Every pivot positive (beyond rounding or not): by Sylvester no negative
+            // eigenvalue.
+            Ok(inertia) if inertia.min_ratio >= 0.0 => return Stability::Stable,
+            Ok(inertia) => inertia,
             Err(_) => {
                 // Singular: decide with a tiny shift whether a negative pivot hides behind the
-                // zero one.
+                // zero one (its direction is then judged on the unshifted matrix).
                 ws.load(pattern, band, 0.0);
                 let shift = set.pivot_tolerance * ws.max_abs_diagonal(pattern);
                 ws.load(pattern, band, shift);
                 report.factorizations += 1;
-                match ws.factor(pattern, set.pivot_tolerance) {
-                    Ok(i) if i.negative == 0 => Stability::Stable,
-                    _ => Stability::Indefinite,
-                }
+                return match ws.factor(pattern, set.pivot_tolerance) {
+                    Ok(i) if i.min_ratio >= 0.0 => Stability::Stable,
+                    Ok(i) => match ws.pivot_direction(pattern, i.min_index) {
+                        Some(v) if certified_negative(band, free, &v) => Stability::Indefinite(v),
+                        _ => self.dense_verdict(band, free),
+                    },
+                    Err(_) => self.dense_verdict(band, free),
+                };
             }
+        };
+        // The pivot modification of the Newton step left `L` as it was: `L⁻ᵀ e_k` is the exact
+        // factorisation's pivot direction.
+        let pivot = ws
+            .pivot_direction(pattern, inertia.min_index)
+            .filter(|v| certified_negative(band, free, v));
+        let verdict = match pivot {
+            Some(v) => Stability::Indefinite(v),
+            // A clearly negative pivot whose direction is not certified: ask the lowest
+            // eigenvector (a near-zero pivot alone is not worth a dense eigensolve).
+            None if inertia.negative > 0 => self.dense_verdict(band, free),
+            None => Stability::Stable,
+        };
+        if matches!(verdict, Stability::Indefinite(_)) {
+            // Leave the exact factorisation in `ws` for the escape direction.
+            ws.load(pattern, band, 0.0);
+            report.factorizations += 1;
+            let _ = ws.factor(pattern, set.pivot_tolerance);
+        }
+        verdict
+    }
+
+    /// The verdict of the dense eigenvector of the smallest eigenvalue (systems up to
+    /// `dense_eigen_limit` free DOFs; larger ones count as stable here).
+    fn dense_verdict(&self, band: &Band, free: &[usize]) -> Stability {
+        if free.len() > self.settings.dense_eigen_limit {
+            return Stability::Stable;
+        }
+        match lowest_eigenvector(band, free) {
+            Some(v) if certified_negative(band, free, &v) => Stability::Indefinite(v),
+            _ => Stability::Stable,
         }
     }
 
-    /// A direction of negative curvature of the exact Hessian in `band`, over the free DOFs
-    /// (the LDLᵀ of `ws` holds a factorisation of it, possibly shifted, with a negative pivot);
-    /// `Err` with the outcome when there is none ([`Escape::Stable`]) or none was found.
+    /// The direction of a saddle escape from the certified direction `certified` of
+    /// [`Stability::Indefinite`] (over the free DOFs; the LDLᵀ of `ws` holds the exact
+    /// factorisation, possibly shifted): the eigenvector of the smallest eigenvalue for systems
+    /// up to `dense_eigen_limit` DOFs when its negative curvature is certified too, else
+    /// `certified`, refined by inverse iteration on larger systems. `Err` when no direction was
+    /// found.
     pub(super) fn escape_direction(
         &self,
         st: &Strand<'_, M>,
         ws: &mut LdltWorkspace,
         band: &Band,
+        certified: Vec<f64>,
         report: &mut StrandReport,
     ) -> Result<Vec<f64>, Escape> {
         let set = &self.settings;
@@ -94,31 +216,19 @@ impl<M: RodModel> NewtonSettle<M> {
         let free = pattern.free_dofs();
         let nf = free.len();
         let direction = if nf <= set.dense_eigen_limit {
-            let mut m = nalgebra::DMatrix::<f64>::zeros(nf, nf);
-            for (a, &da) in free.iter().enumerate() {
-                for (b, &db) in free.iter().enumerate() {
-                    m[(a, b)] = band.get(da, db);
-                }
+            match lowest_eigenvector(band, free) {
+                Some(v) if certified_negative(band, free, &v) => v,
+                _ => certified,
             }
-            let norm = m.iter().map(|v| v.abs()).fold(0.0, f64::max);
-            let eig = nalgebra::SymmetricEigen::new(m);
-            let (k, lambda) = eig.eigenvalues.iter().copied().enumerate().fold(
-                (0, f64::INFINITY),
-                |b, (i, v)| if v < b.1 { (i, v) } else { b },
-            );
-            // Eigenvalues are accurate to about ε‖H‖: anything above that is not negative.
-            if lambda.is_nan() || lambda >= -1e3 * f64::EPSILON * norm {
-                return Err(Escape::Stable);
-            }
-            eig.eigenvectors.column(k).iter().copied().collect()
         } else {
             // The factor in `ws` has a negative pivot (that is why we are here).
             let Ok(inertia) = ws.factor(pattern, set.pivot_tolerance) else {
                 return Err(Escape::Failed);
             };
             report.factorizations += 1;
-            let Some(mut v) = ws.pivot_direction(pattern, inertia.min_index) else {
-                return Err(Escape::Failed);
+            let mut v = match ws.pivot_direction(pattern, inertia.min_index) {
+                Some(v) if inertia.min_ratio < 0.0 => v,
+                _ => certified,
             };
             // `L⁻ᵀ e_k` has negative curvature but may be far from the lowest mode; refine it
             // by inverse iteration with the shift 2 vᵀHv/vᵀv (below the curvature found, so the
