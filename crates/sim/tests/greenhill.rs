@@ -176,13 +176,17 @@ fn upright_columns_buckle_above_greenhill_whatever_the_slenderness_and_units() {
 fn a_column_off_every_axis_gets_the_same_verdict() {
     // In world coordinates the stretch entries of a tilted strand's Hessian carry rounding that
     // does not cancel along a bending mode, so the curvature is resolved only to about ε times
-    // the stretch scale: decided here up to L/r = 10³ for both models (at 10⁴ the verdicts are
-    // right but a mass-spring settle can take more than 200 iterations after the escape; at
-    // 10⁵ qL³/EI ≤ 8 is below what f64 resolves, see `newton/stability.rs`).
+    // the stretch scale (at L/r = 10⁴ a saddle's curvature is ~1000 times its rounding level,
+    // at 10⁵ ~10: qL³/EI ≤ 8 is there below what f64 resolves, see `newton/stability.rs`).
+    // Tested: DER up to L/r = 10⁴; mass-spring up to 10³ (at 10⁴ its verdicts are right too,
+    // but 2 of its 21 settles hit the 200-iteration cap after the escape).
     let up = unit([0.3, 0.9, 0.3]);
     let mut failures = Vec::new();
-    for kind in [ModelKind::Der, ModelKind::MassSpring] {
-        let tips = sweep(kind, &[1e2, 1e3], up, &mut failures);
+    for (kind, ratios) in [
+        (ModelKind::Der, &[1e2, 1e3, 1e4][..]),
+        (ModelKind::MassSpring, &[1e2, 1e3][..]),
+    ] {
+        let tips = sweep(kind, ratios, up, &mut failures);
         check_units_invariance(kind, &tips, &mut failures);
     }
     assert!(
