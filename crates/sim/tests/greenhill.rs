@@ -22,8 +22,8 @@ use common::{problem, straight};
 use preload_settle::{Load, Settle, SettleStatus, StrandProblem, StrandSettled};
 use preload_sim::linsolve::{LdltWorkspace, ReducedPattern};
 use preload_sim::{
-    Band, Der, MassSpring, Material, ModelKind, NewtonSettings, NewtonSettle, RodModel, StrandSystem,
-    settle_backend,
+    Band, Der, MassSpring, Material, ModelKind, NewtonSettings, NewtonSettle, RodModel,
+    StrandSystem, settle_backend,
 };
 
 /// Vertices per column.
@@ -65,12 +65,7 @@ fn column(ratio: f64, beta: f64, units: f64, up: [f64; 3]) -> (Vec<[f64; 3]>, Lo
 }
 
 /// The settle of the column from its straight rest shape.
-fn settle_column(
-    settle: &dyn Settle,
-    rest: &[[f64; 3]],
-    load: Load,
-    units: f64,
-) -> StrandSettled {
+fn settle_column(settle: &dyn Settle, rest: &[[f64; 3]], load: Load, units: f64) -> StrandSettled {
     let p = StrandProblem {
         units_per_meter: units,
         ..problem(rest, load, &[])
@@ -116,9 +111,7 @@ fn sweep(
                 );
                 let ok = if beta < DISCRETE_GREENHILL {
                     // Straight and stable: nothing to escape.
-                    r.status == SettleStatus::Converged
-                        && r.saddle_escapes == 0
-                        && lateral < 1e-7
+                    r.status == SettleStatus::Converged && r.saddle_escapes == 0 && lateral < 1e-7
                 } else {
                     // Started exactly straight, on the saddle: it must be escaped, and the
                     // settled column must be clearly buckled (at 7.9 the tip is 0.19 L off).

@@ -73,6 +73,7 @@ mod settings;
 mod stability;
 
 pub use settings::NewtonSettings;
+pub use stability::{Stability, stability_verdict};
 // The strand problem's helpers were first written here; their old paths keep working.
 pub use crate::strand::{
     STANDARD_GRAVITY, held_prefix, load_warm_start, prepare_strand_rest, rebuild_with_rest_lengths,

@@ -33,8 +33,8 @@
 
 use preload_settle::StrandReport;
 
-use super::NewtonSettle;
 use super::iterate::Strand;
+use super::{NewtonSettings, NewtonSettle};
 use crate::band::Band;
 use crate::linsolve::{FactorError, Inertia, LdltWorkspace, ReducedPattern};
 use crate::model::RodModel;
@@ -50,8 +50,11 @@ const INVERSE_ITERATIONS: usize = 8;
 /// every L/r from 10² to 10⁵; 100 leaves a factor 10 over that noise.
 const CURVATURE_NOISE: f64 = 100.0;
 
-/// How the exact Hessian at a stationary point looks.
-pub(super) enum Stability {
+/// How the exact Hessian at a stationary point looks: the verdict of the Newton backend (see
+/// the `newton` module documentation, *Convergence*; the reasoning is at the top of
+/// `newton/stability.rs`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum Stability {
     /// No direction of negative curvature beyond rounding.
     Stable,
     /// A saddle (or a maximum): a direction over the free DOFs whose negative curvature is
@@ -126,12 +129,104 @@ fn lowest_eigenvector(band: &Band, free: &[usize]) -> Option<Vec<f64>> {
     Some(eig.eigenvectors.column(k).iter().copied().collect())
 }
 
+/// Whether the exact Hessian in `band` has a direction of negative curvature, as the module
+/// documentation decides it; `ws` holds the factorisation `exact` of its free-DOF block
+/// (possibly with modified pivots: the Newton step's modification changes `D`, not `L`).
+/// Factorises again only to shift a singular matrix and, with `refactor_for_escape`, to leave
+/// the exact factorisation in `ws` for the escape direction; `factorizations` counts them.
+fn verdict(
+    pattern: &ReducedPattern,
+    ws: &mut LdltWorkspace,
+    band: &Band,
+    exact: Result<Inertia, FactorError>,
+    set: &NewtonSettings,
+    refactor_for_escape: bool,
+    factorizations: &mut u32,
+) -> Stability {
+    let free = pattern.free_dofs();
+    let inertia = match exact {
+        // Every pivot positive (beyond rounding or not): by Sylvester no negative eigenvalue.
+        Ok(inertia) if inertia.min_ratio >= 0.0 => return Stability::Stable,
+        Ok(inertia) => inertia,
+        Err(_) => {
+            // Singular: decide with a tiny shift whether a negative pivot hides behind the zero
+            // one (its direction is then judged on the unshifted matrix).
+            ws.load(pattern, band, 0.0);
+            let shift = set.pivot_tolerance * ws.max_abs_diagonal(pattern);
+            ws.load(pattern, band, shift);
+            *factorizations += 1;
+            return match ws.factor(pattern, set.pivot_tolerance) {
+                Ok(i) if i.min_ratio >= 0.0 => Stability::Stable,
+                Ok(i) => match ws.pivot_direction(pattern, i.min_index) {
+                    Some(v) if certified_negative(band, free, &v) => Stability::Indefinite(v),
+                    _ => dense_verdict(band, free, set),
+                },
+                Err(_) => dense_verdict(band, free, set),
+            };
+        }
+    };
+    let pivot = ws
+        .pivot_direction(pattern, inertia.min_index)
+        .filter(|v| certified_negative(band, free, v));
+    let verdict = match pivot {
+        Some(v) => Stability::Indefinite(v),
+        // A clearly negative pivot whose direction is not certified: ask the lowest eigenvector
+        // (a near-zero pivot alone is not worth a dense eigensolve).
+        None if inertia.negative > 0 => dense_verdict(band, free, set),
+        None => Stability::Stable,
+    };
+    if refactor_for_escape && matches!(verdict, Stability::Indefinite(_)) {
+        ws.load(pattern, band, 0.0);
+        *factorizations += 1;
+        let _ = ws.factor(pattern, set.pivot_tolerance);
+    }
+    verdict
+}
+
+/// The verdict of the dense eigenvector of the smallest eigenvalue (systems up to
+/// `dense_eigen_limit` free DOFs; larger ones count as stable here).
+fn dense_verdict(band: &Band, free: &[usize], set: &NewtonSettings) -> Stability {
+    if free.len() > set.dense_eigen_limit {
+        return Stability::Stable;
+    }
+    match lowest_eigenvector(band, free) {
+        Some(v) if certified_negative(band, free, &v) => Stability::Indefinite(v),
+        _ => Stability::Stable,
+    }
+}
+
+/// The Newton backend's stability verdict on the exact Hessian `band` of a stationary point
+/// with the DOFs `fixed` held (see [`Stability`]), for another backend to reach the same
+/// verdict: the QP backend without active contacts uses it. Factorises the free-DOF block
+/// (counted in `factorizations`: one factorisation, two for an exactly singular matrix).
+/// `None` when the sparse symbolic analysis fails.
+pub fn stability_verdict(
+    band: &Band,
+    fixed: &[usize],
+    settings: &NewtonSettings,
+    factorizations: &mut u32,
+) -> Option<Stability> {
+    let pattern = ReducedPattern::new(band.dim(), band.bandwidth(), fixed)?;
+    let mut ws = LdltWorkspace::new(&pattern);
+    ws.load(&pattern, band, 0.0);
+    *factorizations += 1;
+    let exact = ws.factor(&pattern, settings.pivot_tolerance);
+    Some(verdict(
+        &pattern,
+        &mut ws,
+        band,
+        exact,
+        settings,
+        false,
+        factorizations,
+    ))
+}
+
 impl<M: RodModel> NewtonSettle<M> {
     /// Whether the exact Hessian (in `band`, with factorisation result `exact`; `ws` holds that
     /// factorisation, possibly with modified pivots) has a direction of negative curvature, as
-    /// the module documentation decides it. Factorises again (counted) only where the former
-    /// check did: to leave the exact factorisation in `ws` for the escape, and to shift a
-    /// singular matrix.
+    /// the module documentation decides it. Factorises again (counted) only to leave the exact
+    /// factorisation in `ws` for the escape and to shift a singular matrix.
     pub(super) fn stability(
         &self,
         pattern: &ReducedPattern,
@@ -140,61 +235,15 @@ impl<M: RodModel> NewtonSettle<M> {
         exact: Result<Inertia, FactorError>,
         report: &mut StrandReport,
     ) -> Stability {
-        let set = &self.settings;
-        let free = pattern.free_dofs();
-        let inertia = match exact {
-            // Every pivot positive (beyond rounding or not): by Sylvester no negative
-            // eigenvalue.
-            Ok(inertia) if inertia.min_ratio >= 0.0 => return Stability::Stable,
-            Ok(inertia) => inertia,
-            Err(_) => {
-                // Singular: decide with a tiny shift whether a negative pivot hides behind the
-                // zero one (its direction is then judged on the unshifted matrix).
-                ws.load(pattern, band, 0.0);
-                let shift = set.pivot_tolerance * ws.max_abs_diagonal(pattern);
-                ws.load(pattern, band, shift);
-                report.factorizations += 1;
-                return match ws.factor(pattern, set.pivot_tolerance) {
-                    Ok(i) if i.min_ratio >= 0.0 => Stability::Stable,
-                    Ok(i) => match ws.pivot_direction(pattern, i.min_index) {
-                        Some(v) if certified_negative(band, free, &v) => Stability::Indefinite(v),
-                        _ => self.dense_verdict(band, free),
-                    },
-                    Err(_) => self.dense_verdict(band, free),
-                };
-            }
-        };
-        // The pivot modification of the Newton step left `L` as it was: `L⁻ᵀ e_k` is the exact
-        // factorisation's pivot direction.
-        let pivot = ws
-            .pivot_direction(pattern, inertia.min_index)
-            .filter(|v| certified_negative(band, free, v));
-        let verdict = match pivot {
-            Some(v) => Stability::Indefinite(v),
-            // A clearly negative pivot whose direction is not certified: ask the lowest
-            // eigenvector (a near-zero pivot alone is not worth a dense eigensolve).
-            None if inertia.negative > 0 => self.dense_verdict(band, free),
-            None => Stability::Stable,
-        };
-        if matches!(verdict, Stability::Indefinite(_)) {
-            // Leave the exact factorisation in `ws` for the escape direction.
-            ws.load(pattern, band, 0.0);
-            report.factorizations += 1;
-            let _ = ws.factor(pattern, set.pivot_tolerance);
-        }
-        verdict
-    }
-
-    /// The verdict of the dense eigenvector of the smallest eigenvalue (systems up to
-    /// `dense_eigen_limit` free DOFs; larger ones count as stable here).
-    fn dense_verdict(&self, band: &Band, free: &[usize]) -> Stability {
-        if free.len() > self.settings.dense_eigen_limit {
-            return Stability::Stable;
-        }
-        match lowest_eigenvector(band, free) {
-            Some(v) if certified_negative(band, free, &v) => Stability::Indefinite(v),
-            _ => Stability::Stable,
-        }
+        verdict(
+            pattern,
+            ws,
+            band,
+            exact,
+            &self.settings,
+            true,
+            &mut report.factorizations,
+        )
     }
 
     /// The direction of a saddle escape from the certified direction `certified` of
