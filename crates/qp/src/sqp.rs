@@ -59,8 +59,11 @@
 //! no free vertex may be inside a collider by more than `penetration_tolerance · L`; every row
 //! carrying more than `contact_force_floor · W` must be within that distance of the surface
 //! (complementarity); and the Lagrangian's Hessian must be positive definite on the free motions
-//! tangent to the active contacts (the exact Hessian on all free DOFs without contacts), else
-//! the status is `Unstable` (no saddle escape is attempted). Multipliers are non-negative up to
+//! tangent to the active contacts, else the status is `Unstable` (no saddle escape is
+//! attempted). Without active contacts the test is the Newton backend's own verdict on all
+//! free DOFs ([`preload_sim::newton::stability_verdict`]: no direction whose curvature is
+//! negative beyond its own rounding level), so that the two backends agree whatever the units
+//! and the strand's slenderness. Multipliers are non-negative up to
 //! `contact_force_floor · W` by construction; [`StrandReport::min_contact_force`] reports the
 //! smallest active one.
 //!
@@ -82,6 +85,7 @@ use preload_settle::{
 };
 use preload_sim::der::Der;
 use preload_sim::mass_spring::MassSpring;
+use preload_sim::newton::{self, NewtonSettings, Stability};
 use preload_sim::strand;
 use preload_sim::{Band, Material, ModelKind, RodModel};
 
@@ -324,12 +328,31 @@ impl<M: RodModel> QpSettle<M> {
                 // Second-order condition: the Lagrangian's Hessian positive definite on the
                 // free motions tangent to the active contacts (creases, whose curvature is that
                 // of a sharp edge, count as flat).
-                report.factorizations += 1;
                 let lagrangian = st.lagrangian(&exact_band, &it.gaps, &estimate, true);
-                let stable = !contacts.is_empty()
-                    && TangentSpace::new(n_dofs, &st.free, &contacts, |i| model.vertex_dof(i))
+                let stable = if contacts.is_empty() {
+                    // No active contact: the Newton backend's verdict on the free DOFs (the
+                    // Cholesky test above asks every pivot to exceed 1e-11 |A_kk|, a stretch
+                    // scale on a strand off the axes, so it called a stable, slender strand
+                    // unstable; the verdict judges each direction against its own rounding).
+                    let settings = NewtonSettings {
+                        pivot_tolerance: PIVOT_TOLERANCE,
+                        ..NewtonSettings::default()
+                    };
+                    matches!(
+                        newton::stability_verdict(
+                            &lagrangian,
+                            &st.fixed_list,
+                            &settings,
+                            &mut report.factorizations,
+                        ),
+                        Some(Stability::Stable)
+                    )
+                } else {
+                    report.factorizations += 1;
+                    TangentSpace::new(n_dofs, &st.free, &contacts, |i| model.vertex_dof(i))
                         .and_then(|s| s.factor(&lagrangian, PIVOT_TOLERANCE))
-                        .is_some();
+                        .is_some()
+                };
                 break if stable {
                     SettleStatus::Converged
                 } else {
