@@ -21,6 +21,7 @@ mod common;
 use common::{problem, straight};
 use preload_settle::{Load, Settle, SettleStatus, StrandProblem, StrandSettled};
 use preload_sim::linsolve::{LdltWorkspace, ReducedPattern};
+use preload_sim::newton::{Stability, stability_verdict};
 use preload_sim::{
     Band, Der, MassSpring, Material, ModelKind, NewtonSettings, NewtonSettle, RodModel,
     StrandSystem, settle_backend,
@@ -190,11 +191,15 @@ fn a_column_off_every_axis_gets_the_same_verdict() {
     );
 }
 
-/// The smallest LDLᵀ pivot ratio `D_k / |A_kk|` of the exact Hessian of `model` at the straight
-/// equilibrium of the upright column of slenderness `ratio` under the load `beta` (axially
-/// compressed: the Hessian's load term is the compression's geometric stiffness, so the rest
-/// shape itself would not do). The equilibrium is the settle's with no saddle escape allowed.
-fn lowest_pivot<M: RodModel>(make: &impl Fn(Material) -> M, ratio: f64, beta: f64) -> f64 {
+/// The exact Hessian of `model` at the straight equilibrium of the upright column of
+/// slenderness `ratio` under the load `beta` (axially compressed: the Hessian's load term is
+/// the compression's geometric stiffness, so the rest shape itself would not do), and the held
+/// DOFs. The equilibrium is the settle's with no saddle escape allowed.
+fn straight_hessian<M: RodModel>(
+    make: &impl Fn(Material) -> M,
+    ratio: f64,
+    beta: f64,
+) -> (Band, Vec<usize>) {
     let model = &make(material(ratio));
     let (rest, load) = column(ratio, beta, 1.0, [0.0, 1.0, 0.0]);
     let p = problem(&rest, load, &[]);
@@ -211,7 +216,13 @@ fn lowest_pivot<M: RodModel>(make: &impl Fn(Material) -> M, ratio: f64, beta: f6
     let frames = model.initial_frames(&sys.rest, &q);
     let mut band = Band::zeros(q.len(), model.bandwidth());
     model.hessian(&sys.rest, &frames, &q, false, &mut band);
-    let pattern = ReducedPattern::new(q.len(), model.bandwidth(), &sys.fixed_list).unwrap();
+    (band, sys.fixed_list.clone())
+}
+
+/// The smallest LDLᵀ pivot ratio `D_k / |A_kk|` of [`straight_hessian`].
+fn lowest_pivot<M: RodModel>(make: &impl Fn(Material) -> M, ratio: f64, beta: f64) -> f64 {
+    let (band, fixed) = straight_hessian(make, ratio, beta);
+    let pattern = ReducedPattern::new(band.dim(), band.bandwidth(), &fixed).unwrap();
     let mut ws = LdltWorkspace::new(&pattern);
     ws.load(&pattern, &band, 0.0);
     ws.factor(&pattern, NewtonSettings::default().pivot_tolerance)
@@ -248,4 +259,54 @@ fn the_discrete_greenhill_load_is_within_a_per_mille_of_7_837() {
             );
         }
     }
+}
+
+/// `band` times `s`.
+fn scaled(band: &Band, s: f64) -> Band {
+    let mut out = Band::zeros(band.dim(), band.bandwidth());
+    for j in 0..band.dim() {
+        for i in j.saturating_sub(band.bandwidth())..=j {
+            out.add(i, j, s * band.get(i, j));
+        }
+    }
+    out
+}
+
+#[test]
+fn the_verdict_does_not_depend_on_the_scale_of_the_hessian() {
+    // A change of units or of the material's moduli scales the Hessian; powers of two keep the
+    // entries exact, so the verdict (and its direction) must be the same bit for bit.
+    fn check<M: RodModel>(make: impl Fn(Material) -> M) {
+        let settings = NewtonSettings::default();
+        for ratio in SLENDERNESS {
+            for (beta, saddle) in [(7.8, false), (7.9, true)] {
+                let (band, fixed) = straight_hessian(&make, ratio, beta);
+                let mut factorizations = 0;
+                let reference = stability_verdict(&band, &fixed, &settings, &mut factorizations);
+                let is_saddle = matches!(reference, Some(Stability::Indefinite(_)));
+                assert_eq!(
+                    is_saddle, saddle,
+                    "L/r {ratio:e} beta {beta}: {reference:?}"
+                );
+                // One factorisation: the matrix is not singular.
+                assert_eq!(factorizations, 1);
+                for s in [
+                    0.5f64.powi(60),
+                    0.5f64.powi(30),
+                    2f64.powi(30),
+                    2f64.powi(60),
+                ] {
+                    let other = stability_verdict(&scaled(&band, s), &fixed, &settings, &mut 0);
+                    let same = match (&reference, &other) {
+                        (Some(Stability::Stable), Some(Stability::Stable)) => true,
+                        (Some(Stability::Indefinite(a)), Some(Stability::Indefinite(b))) => a == b,
+                        _ => false,
+                    };
+                    assert!(same, "L/r {ratio:e} beta {beta} scale {s:e}: {other:?}");
+                }
+            }
+        }
+    }
+    check(Der::new);
+    check(MassSpring::new);
 }

@@ -3,8 +3,8 @@
 //! # The verdict, and why it does not depend on units or on the stretch/bend ratio
 //!
 //! A stationary point is a saddle when the exact Hessian has a direction `v` of negative
-//! curvature `vᵀHv < 0`. Hair is ~10⁷–10¹² times stiffer in stretch than in bending (the ratio
-//! grows as `(L/r)²`), so every *matrix-wide* scale (`‖H‖`, the largest diagonal entry) is a
+//! curvature `vᵀHv < 0`. A strand is far stiffer in stretch than in bending (`EA L²/EI =
+//! 4 (L/r)²`: 4·10⁴ to 4·10¹⁰ for L/r from 10² to 10⁵, real hair about 10⁷–10⁹), so every *matrix-wide* scale (`‖H‖`, the largest diagonal entry) is a
 //! stretch scale, while the curvature of a buckling mode is a bending scale: a tolerance
 //! relative to such a scale (the former test `λ_min ≥ −1e3 ε ‖H‖` on the dense eigenvalue)
 //! called an upright column a few percent above Greenhill's load stable from `L/r ≈ 10⁴` on.
@@ -29,7 +29,11 @@
 //! along a transverse mode; its curvature is then resolved only to about `ε` times the stretch
 //! scale (measured: a column tilted off every axis at `L/r = 10⁵` and qL³/EI = 7.9 has
 //! `vᵀHv ≈ −10 ε |v|ᵀ|H||v|`, the same size as the rounding noise of a symmetry's zero mode;
-//! at `L/r = 10⁴` it is `−1000`).
+//! at `L/r = 10⁴` it is `−1000`, and it falls as `(L/r)⁻²`). Such a saddle is not certified and
+//! the point counts as stable: the check misses what f64 cannot resolve, it invents nothing.
+//! Strands along an axis (the vertical columns of the tests) have no such rounding, and their
+//! ratio is the same at every L/r. The QP backend without active contacts uses this verdict
+//! too ([`stability_verdict`]), so the backends agree.
 
 use preload_settle::StrandReport;
 
