@@ -283,7 +283,7 @@ fn the_verdict_does_not_depend_on_the_scale_of_the_hessian() {
                 let (band, fixed) = straight_hessian(&make, ratio, beta);
                 let mut factorizations = 0;
                 let reference = stability_verdict(&band, &fixed, &settings, &mut factorizations);
-                let is_saddle = matches!(reference, Some(Stability::Indefinite(_)));
+                let is_saddle = matches!(reference, Some(Stability::Indefinite { .. }));
                 assert_eq!(
                     is_saddle, saddle,
                     "L/r {ratio:e} beta {beta}: {reference:?}"
@@ -299,7 +299,10 @@ fn the_verdict_does_not_depend_on_the_scale_of_the_hessian() {
                     let other = stability_verdict(&scaled(&band, s), &fixed, &settings, &mut 0);
                     let same = match (&reference, &other) {
                         (Some(Stability::Stable), Some(Stability::Stable)) => true,
-                        (Some(Stability::Indefinite(a)), Some(Stability::Indefinite(b))) => a == b,
+                        (
+                            Some(Stability::Indefinite { direction: a, .. }),
+                            Some(Stability::Indefinite { direction: b, .. }),
+                        ) => a == b,
                         _ => false,
                     };
                     assert!(same, "L/r {ratio:e} beta {beta} scale {s:e}: {other:?}");

@@ -117,7 +117,10 @@ impl<M: RodModel> NewtonSettle<M> {
             if stationary {
                 match self.stability(pattern, &mut ws, &exact_band, exact, &mut report) {
                     Stability::Stable => break SettleStatus::Converged,
-                    Stability::Indefinite(certified) => {
+                    Stability::Indefinite {
+                        direction,
+                        eigenvector,
+                    } => {
                         if report.saddle_escapes >= set.max_saddle_escapes
                             || iterations >= set.max_iterations
                         {
@@ -127,7 +130,8 @@ impl<M: RodModel> NewtonSettle<M> {
                             st,
                             &mut ws,
                             &exact_band,
-                            certified,
+                            direction,
+                            eigenvector,
                             &mut report,
                         ) {
                             Ok(v) => self.escape_along(st, &exact_band, &mut it, &v, &mut report),

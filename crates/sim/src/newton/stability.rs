@@ -61,9 +61,15 @@ const CURVATURE_NOISE: f64 = 100.0;
 pub enum Stability {
     /// No direction of negative curvature beyond rounding.
     Stable,
-    /// A saddle (or a maximum): a direction over the free DOFs whose negative curvature is
-    /// certified (below `−CURVATURE_NOISE` in units of its rounding level).
-    Indefinite(Vec<f64>),
+    /// A saddle (or a maximum).
+    Indefinite {
+        /// A direction over the free DOFs whose negative curvature is certified (below
+        /// `−CURVATURE_NOISE = −100` in units of its rounding level).
+        direction: Vec<f64>,
+        /// Whether `direction` is the dense eigenvector of the smallest eigenvalue (else the
+        /// most negative pivot's direction `L⁻ᵀ e_k`).
+        eigenvector: bool,
+    },
 }
 
 /// The outcome of a saddle escape.
@@ -162,7 +168,12 @@ fn verdict(
             return match ws.factor(pattern, set.pivot_tolerance) {
                 Ok(i) if i.min_ratio >= 0.0 => Stability::Stable,
                 Ok(i) => match ws.pivot_direction(pattern, i.min_index) {
-                    Some(v) if certified_negative(band, free, &v) => Stability::Indefinite(v),
+                    Some(direction) if certified_negative(band, free, &direction) => {
+                        Stability::Indefinite {
+                            direction,
+                            eigenvector: false,
+                        }
+                    }
                     _ => dense_verdict(band, free, set),
                 },
                 Err(_) => dense_verdict(band, free, set),
@@ -173,13 +184,16 @@ fn verdict(
         .pivot_direction(pattern, inertia.min_index)
         .filter(|v| certified_negative(band, free, v));
     let verdict = match pivot {
-        Some(v) => Stability::Indefinite(v),
+        Some(direction) => Stability::Indefinite {
+            direction,
+            eigenvector: false,
+        },
         // A clearly negative pivot whose direction is not certified: ask the lowest eigenvector
         // (a near-zero pivot alone is not worth a dense eigensolve).
         None if inertia.negative > 0 => dense_verdict(band, free, set),
         None => Stability::Stable,
     };
-    if refactor_for_escape && matches!(verdict, Stability::Indefinite(_)) {
+    if refactor_for_escape && matches!(verdict, Stability::Indefinite { .. }) {
         ws.load(pattern, band, 0.0);
         *factorizations += 1;
         let _ = ws.factor(pattern, set.pivot_tolerance);
@@ -194,7 +208,10 @@ fn dense_verdict(band: &Band, free: &[usize], set: &NewtonSettings) -> Stability
         return Stability::Stable;
     }
     match lowest_eigenvector(band, free) {
-        Some(v) if certified_negative(band, free, &v) => Stability::Indefinite(v),
+        Some(direction) if certified_negative(band, free, &direction) => Stability::Indefinite {
+            direction,
+            eigenvector: true,
+        },
         _ => Stability::Stable,
     }
 }
@@ -251,24 +268,27 @@ impl<M: RodModel> NewtonSettle<M> {
     }
 
     /// The direction of a saddle escape from the certified direction `certified` of
-    /// [`Stability::Indefinite`] (over the free DOFs; the LDLᵀ of `ws` holds the exact
-    /// factorisation, possibly shifted): the eigenvector of the smallest eigenvalue for systems
-    /// up to `dense_eigen_limit` DOFs when its negative curvature is certified too, else
-    /// `certified`, refined by inverse iteration on larger systems. `Err` when no direction was
-    /// found.
+    /// [`Stability::Indefinite`] (over the free DOFs; `eigenvector` if it is the dense lowest
+    /// eigenvector already; the LDLᵀ of `ws` holds the exact factorisation, possibly shifted):
+    /// the eigenvector of the smallest eigenvalue for systems up to `dense_eigen_limit` DOFs
+    /// when its negative curvature is certified too, else `certified`, refined by inverse
+    /// iteration on larger systems. `Err` when no direction was found.
     pub(super) fn escape_direction(
         &self,
         st: &Strand<'_, M>,
         ws: &mut LdltWorkspace,
         band: &Band,
         certified: Vec<f64>,
+        eigenvector: bool,
         report: &mut StrandReport,
     ) -> Result<Vec<f64>, Escape> {
         let set = &self.settings;
         let pattern = st.pattern;
         let free = pattern.free_dofs();
         let nf = free.len();
-        let direction = if nf <= set.dense_eigen_limit {
+        let direction = if eigenvector {
+            certified
+        } else if nf <= set.dense_eigen_limit {
             match lowest_eigenvector(band, free) {
                 Some(v) if certified_negative(band, free, &v) => v,
                 _ => certified,
