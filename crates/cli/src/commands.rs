@@ -474,8 +474,8 @@ fn with_progress<T>(
     let out = preload(&|p: &preload_optimizer::Progress| {
         let pos = (p.step.saturating_sub(1) * p.strands + p.strands_done) as u64;
         let message = format!(
-            "step {}/{} strands {}/{}",
-            p.step, p.steps, p.strands_done, p.strands
+            "step {}/{} strands {}/{} ({} settles)",
+            p.step, p.steps, p.strands_done, p.strands, p.settles
         );
         progress.update(pos, (p.steps * p.strands) as u64, &message);
     });

@@ -135,8 +135,8 @@ pub use summary::{format_summary, format_verify_summary, round_sci, vertex_range
 use preload_groom::Groom;
 use preload_settle::{Load, Pins, Settle};
 use rayon::prelude::*;
-use run::{Context, StrandRun};
-use std::sync::atomic::{AtomicUsize, Ordering};
+use run::{Context, ProgressState, StrandRun};
+use std::sync::atomic::{AtomicU64, AtomicUsize};
 use std::time::Instant;
 
 /// The tolerance `verify` is held to by the project (residual over strand length); the
@@ -166,7 +166,8 @@ fn radii(groom: &Groom) -> Option<Vec<f64>> {
 ///
 /// - `map`: optional artist map, one value per vertex (e.g. a groom primvar), see the crate docs.
 /// - `progress`: called from worker threads after each strand finishes an outer step (paper) or
-///   its ramp (fast); keep it cheap.
+///   its ramp (fast), and every few settles in between (a long strand shows it works); keep it
+///   cheap.
 ///
 /// Existing `rest_points` and `pinned` flags of `goal` are ignored: the goal is `points`.
 /// Bad input is an error; numerical trouble is in the per-strand reports. The result does not
@@ -191,6 +192,17 @@ pub fn preload(
         full_load: gravity,
         settings,
         units_per_meter: goal.units_per_meter,
+        progress: ProgressState {
+            callback: progress,
+            method: settings.method,
+            strands: ranges.len(),
+            steps: match settings.method {
+                Method::Paper => settings.steps,
+                Method::Fast => 1,
+            },
+            completed: AtomicUsize::new(0),
+            settles: AtomicU64::new(0),
+        },
     };
     let mut runs: Vec<StrandRun<'_>> = ranges
         .iter()
@@ -213,37 +225,20 @@ pub fn preload(
             // core idle for most of a run). The result is the same, step for step.
             // A strand stops at its own error only (no early abort of the others), so that the
             // error reported, the first in strand order, does not depend on the schedule.
-            let completed = AtomicUsize::new(0);
             runs.par_iter_mut().for_each(|run| {
                 for i in 1..=settings.steps {
                     run.paper_step(&ctx, i);
                     if run.error.is_some() {
                         return;
                     }
-                    // Strand-steps done, reported as "step i, d strands done".
-                    let c = completed.fetch_add(1, Ordering::Relaxed);
-                    progress(&Progress {
-                        method: Method::Paper,
-                        step: c / strands + 1,
-                        steps: settings.steps,
-                        strands_done: c % strands + 1,
-                        strands,
-                    });
+                    ctx.progress.completed_one();
                 }
             });
         }
         Method::Fast => {
-            let done = AtomicUsize::new(0);
             runs.par_iter_mut().for_each(|run| {
                 run.fast(&ctx);
-                let d = done.fetch_add(1, Ordering::Relaxed) + 1;
-                progress(&Progress {
-                    method: Method::Fast,
-                    step: 1,
-                    steps: 1,
-                    strands_done: d,
-                    strands,
-                });
+                ctx.progress.completed_one();
             });
         }
     }

@@ -340,6 +340,12 @@ pub struct Progress {
     pub strands_done: usize,
     /// Strands in the groom.
     pub strands: usize,
+    /// Settles so far, over all strands: it moves while a long strand (pins, many vertices)
+    /// keeps the strand counts still.
+    pub settles: u64,
+    /// Whether this event reports a strand (fast) or strand-step (paper) that just finished;
+    /// false for the events in between, sent every few settles.
+    pub finished: bool,
 }
 
 impl Progress {

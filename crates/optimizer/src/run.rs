@@ -10,12 +10,13 @@ use crate::report::{
     FailureReason, InnerFailureCounts, PinKind, SettleFailureCounts, StrandOutcome,
     StrandPreloadReport,
 };
-use crate::{PreloadError, PreloadSettings};
+use crate::{Method, PreloadError, PreloadSettings, Progress};
 use preload_math::vec3::{Vec3, add, distance, is_finite, scale, sub};
 use preload_settle::{
     Clamp, Load, Pin, Settle, SettleStatus, StrandProblem, StrandSettled, StrandState,
 };
 use std::collections::VecDeque;
+use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
 /// What every strand shares.
 pub(crate) struct Context<'a> {
@@ -23,6 +24,62 @@ pub(crate) struct Context<'a> {
     pub full_load: Load,
     pub settings: &'a PreloadSettings,
     pub units_per_meter: f64,
+    /// The caller's progress callback and the counts it is told.
+    pub progress: ProgressState<'a>,
+}
+
+/// How far a preload is, over all strands and threads; the callback hears of it when a strand
+/// (or strand-step) finishes and every [`SETTLES_PER_PROGRESS`] settles in between, so that a
+/// long strand (pins, a 1,000-point strand) shows it is working.
+pub(crate) struct ProgressState<'a> {
+    pub callback: &'a (dyn Fn(&Progress) + Sync),
+    pub method: Method,
+    pub strands: usize,
+    /// Paper: the ramp steps; fast: 1.
+    pub steps: usize,
+    /// Strand-steps (paper) or strands (fast) finished.
+    pub completed: AtomicUsize,
+    /// Settles so far.
+    pub settles: AtomicU64,
+}
+
+/// Settles between two progress events within strands: often enough that the display moves
+/// every fraction of a second on a long strand, rarely enough to cost nothing.
+const SETTLES_PER_PROGRESS: u64 = 16;
+
+impl ProgressState<'_> {
+    /// Count one settle; every [`SETTLES_PER_PROGRESS`]th tells the callback.
+    fn settled(&self) {
+        let n = self.settles.fetch_add(1, Ordering::Relaxed) + 1;
+        if n.is_multiple_of(SETTLES_PER_PROGRESS) {
+            self.tell(self.completed.load(Ordering::Relaxed), n, false);
+        }
+    }
+
+    /// Count one finished strand (fast) or strand-step (paper) and tell the callback.
+    pub fn completed_one(&self) {
+        let c = self.completed.fetch_add(1, Ordering::Relaxed) + 1;
+        self.tell(c, self.settles.load(Ordering::Relaxed), true);
+    }
+
+    fn tell(&self, completed: usize, settles: u64, finished: bool) {
+        let strands = self.strands.max(1);
+        // Paper: "step i, d strands done" of the strand-steps completed.
+        let (step, strands_done) = match (self.method, completed) {
+            (Method::Paper, 0) => (1, 0),
+            (Method::Paper, c) => ((c - 1) / strands + 1, (c - 1) % strands + 1),
+            (Method::Fast, c) => (1, c),
+        };
+        (self.callback)(&Progress {
+            method: self.method,
+            step,
+            steps: self.steps,
+            strands_done,
+            strands: self.strands,
+            settles,
+            finished,
+        });
+    }
 }
 
 impl Context<'_> {
@@ -199,6 +256,7 @@ impl<'a> StrandRun<'a> {
             self.warm.as_ref()
         };
         let settled = ctx.settle.settle_strand(&problem, warm)?;
+        ctx.progress.settled();
         self.settle_calls += 1;
         self.solver_iterations += u64::from(settled.report.solver_iterations);
         self.factorizations += u64::from(settled.report.factorizations);

@@ -601,7 +601,12 @@ fn progress_reports_steps_and_strands() {
             events.lock().unwrap().push(*p)
         })
         .unwrap();
-        let events = events.into_inner().unwrap();
+        let events: Vec<Progress> = events
+            .into_inner()
+            .unwrap()
+            .into_iter()
+            .filter(|e| e.finished)
+            .collect();
         let steps = if settings.method == Method::Paper {
             100
         } else {
@@ -620,6 +625,33 @@ fn progress_reports_steps_and_strands() {
             assert_eq!(done, vec![1, 2, 3], "step {step}");
         }
         assert_eq!(events.iter().map(|e| e.fraction()).fold(0.0, f64::max), 1.0);
+    }
+}
+
+#[test]
+fn progress_moves_while_a_single_strand_searches_its_pins() {
+    // One strand that needs fail-safe pins: hundreds of settles before it finishes, during
+    // which the strand counts cannot move (issue 13, defect 11: "step 1/1" froze for minutes).
+    let groom = groom_of(&[horizontal([0.0; 3], 8, 0.1)]);
+    let buckling = buckling();
+    for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
+        let events: Mutex<Vec<Progress>> = Mutex::new(Vec::new());
+        let result = preload(&groom, &buckling, gravity(), &settings, None, &|p| {
+            events.lock().unwrap().push(*p)
+        })
+        .unwrap();
+        let events = events.into_inner().unwrap();
+        let settles = result.report.totals.settle_calls;
+        let between: Vec<&Progress> = events.iter().filter(|e| !e.finished).collect();
+        assert_eq!(between.len() as u64, settles / 16, "{:?}", settings.method);
+        assert!(
+            between.len() >= 5,
+            "{:?}: {settles} settles",
+            settings.method
+        );
+        assert!(between.windows(2).all(|w| w[1].settles > w[0].settles));
+        let last = events.last().unwrap();
+        assert!(last.finished && last.settles == settles, "{last:?}");
     }
 }
 
