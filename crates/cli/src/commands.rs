@@ -414,7 +414,7 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
 /// The preload method and artist map, shared by `preload run` and `preload figure`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct PreloadArgs {
-    /// Method (overrides `preload.method`; `figure` defaults to `fast`): `paper` (Algorithm 1)
+    /// Method (overrides `preload.method`, default `fast`): `paper` (Algorithm 1)
     /// or `fast` (accelerated).
     #[arg(long, value_parser = ["paper", "fast"])]
     pub method: Option<String>,
@@ -832,8 +832,7 @@ pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
     ])?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
-    let method = args.preload.method.as_deref().unwrap_or("fast");
-    let settings = preload_settings(&ctx.config, Some(method), None)?;
+    let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), None)?;
     let preload = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
         ctx.preload(&groom, &settings, args.preload.map.as_deref(), progress)
     })?;

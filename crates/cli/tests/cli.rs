@@ -859,3 +859,16 @@ fn roots_inside_a_collider_are_refused_alike_by_both_methods_and_settle() {
         assert_eq!(o.status.code(), Some(0), "{method}: {}", stderr(&o));
     }
 }
+
+#[test]
+fn run_without_a_method_uses_the_fast_method() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.json");
+    let report = dir.path().join("report.json");
+    let o = run_on_example("run", &out, &["--report", report.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(stdout(&o).contains("preload: method fast"), "{}", stdout(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["config"]["preload"]["method"], "fast");
+}

@@ -51,7 +51,8 @@ impl std::str::FromStr for Method {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct PreloadSettings {
-    /// Which optimizer runs. Default: [`Method::Paper`].
+    /// Which optimizer runs. Default: [`Method::Fast`] (the same verify, pins only where
+    /// needed, at a fraction of the settles); [`Method::Paper`] is the faithful Algorithm 1.
     pub method: Method,
     /// Ramp steps `n`: the load grows as `i / n` of the full load. The paper method takes all of
     /// them; the fast method never steps finer than `1 / n` and stops exactly at the fractions
@@ -85,7 +86,7 @@ pub struct PreloadSettings {
 impl Default for PreloadSettings {
     fn default() -> Self {
         PreloadSettings {
-            method: Method::Paper,
+            method: Method::Fast,
             steps: 100,
             step_size: 0.1,
             tolerance: 5e-6,
@@ -150,17 +151,17 @@ fn invalid(field: &'static str, message: impl Into<String>) -> PreloadError {
 }
 
 impl PreloadSettings {
-    /// Paper settings with everything else at its default.
+    /// Paper settings (Algorithm 1) with everything else at its default.
     pub fn paper() -> Self {
-        PreloadSettings::default()
-    }
-
-    /// Fast settings with everything else at its default.
-    pub fn fast() -> Self {
         PreloadSettings {
-            method: Method::Fast,
+            method: Method::Paper,
             ..PreloadSettings::default()
         }
+    }
+
+    /// Fast settings with everything else at its default (the same as the default).
+    pub fn fast() -> Self {
+        PreloadSettings::default()
     }
 
     /// Check every field's range; the error names the field.
