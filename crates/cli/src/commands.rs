@@ -65,7 +65,7 @@ fn resolved(path: &Path) -> PathBuf {
 
 /// Refuse a command whose paths (input, output, report, figure; `None` where not given) name
 /// the same file twice: an output would overwrite the input or another output.
-fn refuse_same_files(paths: &[(&str, Option<&Path>)]) -> Result<()> {
+pub(crate) fn refuse_same_files(paths: &[(&str, Option<&Path>)]) -> Result<()> {
     let given: Vec<(&str, &Path, PathBuf)> = paths
         .iter()
         .filter_map(|&(role, p)| p.map(|p| (role, p, resolved(p))))
@@ -94,6 +94,8 @@ enum Output {
     Report,
     /// A PNG image.
     Image,
+    /// A farm shard or merged verify report (JSON).
+    Json,
 }
 
 /// Check every output of a command before it computes anything: the extension names a format
@@ -133,12 +135,40 @@ fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
                     );
                 }
             }
+            Output::Json => {
+                let json = path
+                    .extension()
+                    .and_then(|e| e.to_str())
+                    .is_some_and(|e| e.eq_ignore_ascii_case("json"));
+                if !json {
+                    bail!(
+                        "{}: the {role} is written as JSON: name it .json",
+                        path.display()
+                    );
+                }
+            }
             Output::Report => {}
         }
         preload_groom::check_output_path(path)
             .with_context(|| format!("the {role} cannot be written"))?;
     }
     Ok(())
+}
+
+/// Check the outputs of `preload merge` before any work: a groom that holds a preload result
+/// (`groom`, for `run` shards) or a JSON report (for `verify` shards), and the report.
+pub(crate) fn check_merge_outputs(output: &Path, report: Option<&Path>, groom: bool) -> Result<()> {
+    let kind = if groom {
+        Output::Groom {
+            holds_preload: true,
+        }
+    } else {
+        Output::Json
+    };
+    check_outputs(&[
+        ("output", Some(output), kind),
+        ("report", report, Output::Report),
+    ])
 }
 
 /// `preload info`: as the diagnostic command it describes a file with degenerate strands too
@@ -443,20 +473,30 @@ pub struct RunArgs {
     /// Residual threshold h relative to strand length (overrides `preload.tolerance`).
     #[arg(long)]
     pub tolerance: Option<f64>,
+    /// Preload only strands A..B (0-based, B excluded) and write them as a shard (`-o` names a
+    /// `.json` shard), for a farm: `preload merge` joins the shards into the whole groom.
+    #[arg(long, value_name = "A..B")]
+    pub strands: Option<crate::shard::StrandRange>,
     #[command(flatten)]
     pub sim: SimArgs,
 }
 
-/// JSON report of `preload run`.
+/// JSON report of `preload run` (and `figure`, `merge`).
 #[derive(Debug, serde::Serialize)]
-struct RunReport<'a> {
-    command: &'static str,
-    input: String,
-    output: String,
-    map: Option<&'a str>,
-    config: &'a Config,
+pub(crate) struct RunReport<'a> {
+    /// The command that wrote it.
+    pub command: &'static str,
+    /// The input groom.
+    pub input: String,
+    /// The output file.
+    pub output: String,
+    /// The artist map, if any.
+    pub map: Option<&'a str>,
+    /// The effective configuration.
+    pub config: &'a Config,
+    /// The preload report.
     #[serde(flatten)]
-    preload: &'a preload_optimizer::PreloadReport,
+    pub preload: &'a preload_optimizer::PreloadReport,
 }
 
 /// Run `preload` with a progress display of a preload of `strands` strands with `settings`.
@@ -509,25 +549,49 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         ("report", args.sim.report.as_deref()),
     ])?;
     // A result the output cannot hold would be computed and then lost: refuse up front.
+    let output_kind = match args.strands {
+        Some(_) => Output::Json,
+        None => Output::Groom {
+            holds_preload: true,
+        },
+    };
     check_outputs(&[
-        (
-            "output",
-            Some(&args.output),
-            Output::Groom {
-                holds_preload: true,
-            },
-        ),
+        ("output", Some(&args.output), output_kind),
         ("report", args.sim.report.as_deref(), Output::Report),
     ])?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), Some(args))?;
-    let result = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
-        ctx.preload(&groom, &settings, args.preload.map.as_deref(), progress)
+    let whole = groom.strand_count();
+    let part = match args.strands {
+        Some(range) => Some((range, range.check(whole)?)),
+        None => None,
+    };
+    let goal = match &part {
+        Some((_, strands)) => groom.strand_subset(strands.clone()),
+        None => groom.clone(),
+    };
+    let mut result = with_progress(&settings, goal.strand_count(), verbosity, |progress| {
+        ctx.preload(&goal, &settings, args.preload.map.as_deref(), progress)
     })
     .with_context(|| format!("{}: preload failed", args.input.display()))?;
-    let out = result.to_groom(&groom);
-    preload_groom::write(&out, &args.output)?;
+    if let Some((range, strands)) = part {
+        result.offset_strands(strands.start);
+        let mut shard = crate::shard::Shard::new(
+            crate::shard::ShardKind::Run,
+            &args.input,
+            args.sim.read.drop_degenerate,
+            &ctx.config,
+            args.sim.colliders.as_deref(),
+            range,
+            whole,
+        )?;
+        shard.map = args.preload.map.clone();
+        shard.preload = Some(result.clone());
+        shard.write(&args.output)?;
+    } else {
+        preload_groom::write(&result.to_groom(&groom), &args.output)?;
+    }
     if let Some(path) = &args.sim.report {
         let report = RunReport {
             command: "run",
@@ -574,6 +638,13 @@ pub struct VerifyArgs {
     /// partial with their sag.
     #[arg(long)]
     pub hold_map: bool,
+    /// Verify only strands A..B (0-based, B excluded) and write them as a shard to `-o`, for a
+    /// farm: `preload merge` joins the shards into the whole verify report.
+    #[arg(long, value_name = "A..B", requires = "output")]
+    pub strands: Option<crate::shard::StrandRange>,
+    /// With `--strands`: the shard to write (`.json`).
+    #[arg(short, long, requires = "strands")]
+    pub output: Option<PathBuf>,
     #[command(flatten)]
     pub sim: SimArgs,
 }
@@ -582,9 +653,13 @@ pub struct VerifyArgs {
 pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
     refuse_same_files(&[
         ("input", Some(&args.file)),
+        ("output", args.output.as_deref()),
         ("report", args.sim.report.as_deref()),
     ])?;
-    check_outputs(&[("report", args.sim.report.as_deref(), Output::Report)])?;
+    check_outputs(&[
+        ("report", args.sim.report.as_deref(), Output::Report),
+        ("output", args.output.as_deref(), Output::Json),
+    ])?;
     let mut groom = load_groom(&args.file, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     if groom.rest_points.is_none() && verbosity.normal() {
@@ -602,9 +677,37 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
         },
         hold_map: args.hold_map,
     };
-    let report = ctx
-        .verify(&groom, &settings)
+    let whole = groom.strand_count();
+    let part = match args.strands {
+        Some(range) => Some((range, range.check(whole)?)),
+        None => None,
+    };
+    let checked = match &part {
+        Some((_, strands)) => groom.strand_subset(strands.clone()),
+        None => groom.clone(),
+    };
+    let mut report = ctx
+        .verify(&checked, &settings)
         .with_context(|| format!("{}: verify failed", args.file.display()))?;
+    if let (Some((range, strands)), Some(output)) = (part, &args.output) {
+        report.offset_strands(strands.start);
+        let mut shard = crate::shard::Shard::new(
+            crate::shard::ShardKind::Verify,
+            &args.file,
+            args.sim.read.drop_degenerate,
+            &ctx.config,
+            args.sim.colliders.as_deref(),
+            range,
+            whole,
+        )?;
+        shard.verify = Some(crate::shard::VerifyOptions {
+            tolerance: args.tolerance,
+            from_rest: args.from_rest,
+            hold_map: args.hold_map,
+        });
+        shard.verify_report = Some(report.clone());
+        shard.write(output)?;
+    }
     if let Some(path) = &args.sim.report {
         write_json_atomic(&report, path)?;
     }

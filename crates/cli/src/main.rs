@@ -8,6 +8,7 @@
 
 mod commands;
 mod output;
+mod shard;
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -100,6 +101,8 @@ enum Command {
     Render(commands::RenderArgs),
     /// The Figure 1 triptych: groom, settled with preload, settled without.
     Figure(commands::FigureArgs),
+    /// Join the shards of `run --strands` (or `verify --strands`) into the whole result.
+    Merge(shard::MergeArgs),
 }
 
 impl Command {
@@ -115,6 +118,7 @@ impl Command {
             Command::Verify(args) => ("verify", Some(&args.file)),
             Command::Render(args) => ("render", args.files.first()),
             Command::Figure(args) => ("figure", Some(&args.input)),
+            Command::Merge(args) => ("merge", Some(&args.output)),
         };
         match file {
             Some(f) => format!("{name} {}", f.display()),
@@ -178,6 +182,7 @@ fn main() -> ExitCode {
         Command::Verify(args) => commands::verify(&args, verbosity),
         Command::Render(args) => commands::render(&args, verbosity),
         Command::Figure(args) => commands::figure(&args, verbosity),
+        Command::Merge(args) => shard::merge(&args, verbosity),
     };
     match result {
         Ok(outcome) => outcome.exit_code(),

@@ -867,8 +867,217 @@ fn run_without_a_method_uses_the_fast_method() {
     let report = dir.path().join("report.json");
     let o = run_on_example("run", &out, &["--report", report.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    assert!(stdout(&o).contains("preload: method fast"), "{}", stdout(&o));
+    assert!(
+        stdout(&o).contains("preload: method fast"),
+        "{}",
+        stdout(&o)
+    );
     let r: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
     assert_eq!(r["config"]["preload"]["method"], "fast");
+}
+
+#[test]
+fn shards_merged_equal_a_whole_run_bit_for_bit() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let ok = |o: Output| {
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    };
+    // Strands that need fail-safe pins (upright, 15 cm: above Greenhill's load) in a shard of
+    // their own, merged with one of free strands.
+    ok(run(&[
+        "generate",
+        "--style",
+        "straight",
+        "--strands",
+        "3",
+        "--points",
+        "12",
+        "--length",
+        "0.15",
+        "-o",
+        &p("up.json"),
+    ]));
+    ok(run(&["run", &p("up.json"), "-o", &p("up_whole.json")]));
+    ok(run(&[
+        "run",
+        &p("up.json"),
+        "-o",
+        &p("up_a.json"),
+        "--strands",
+        "0..1",
+    ]));
+    ok(run(&[
+        "run",
+        &p("up.json"),
+        "-o",
+        &p("up_b.json"),
+        "--strands",
+        "1..3",
+    ]));
+    ok(run(&[
+        "merge",
+        &p("up_b.json"),
+        &p("up_a.json"),
+        "-o",
+        &p("up_merged.json"),
+    ]));
+    let pinned = preload_groom::read(Path::new(&p("up_merged.json"))).unwrap();
+    assert!(
+        pinned.pinned.as_ref().unwrap().iter().any(|&b| b),
+        "no pins: a weak test"
+    );
+    assert_eq!(
+        std::fs::read(p("up_merged.json")).unwrap(),
+        std::fs::read(p("up_whole.json")).unwrap()
+    );
+    // 24 free strands of the example, in three shards.
+    let example = example();
+    let example = example.to_str().unwrap();
+    ok(run(&[
+        "run",
+        example,
+        "-o",
+        &p("whole.usda"),
+        "--report",
+        &p("whole_report.json"),
+    ]));
+    ok(run(&[
+        "verify",
+        &p("whole.usda"),
+        "--report",
+        &p("whole_verify.json"),
+    ]));
+    for (range, part) in [("0..7", "a.json"), ("7..8", "b.json"), ("8..24", "c.json")] {
+        ok(run(&["run", example, "-o", &p(part), "--strands", range]));
+        ok(run(&[
+            "verify",
+            &p("whole.usda"),
+            "--strands",
+            range,
+            "-o",
+            &p(&format!("v{part}")),
+        ]));
+    }
+    // Parts in any order.
+    ok(run(&[
+        "merge",
+        &p("c.json"),
+        &p("a.json"),
+        &p("b.json"),
+        "-o",
+        &p("merged.usda"),
+        "--report",
+        &p("merged_report.json"),
+    ]));
+    assert_eq!(
+        std::fs::read(p("merged.usda")).unwrap(),
+        std::fs::read(p("whole.usda")).unwrap(),
+        "merged shards differ from the whole run"
+    );
+    let strands = |path: &str| {
+        let v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        (v["strands"].clone(), v["totals"].clone())
+    };
+    assert_eq!(
+        strands(&p("merged_report.json")),
+        strands(&p("whole_report.json"))
+    );
+    ok(run(&[
+        "merge",
+        &p("vb.json"),
+        &p("vc.json"),
+        &p("va.json"),
+        "-o",
+        &p("merged_verify.json"),
+    ]));
+    let verify = |path: &str| {
+        let mut v: serde_json::Value =
+            serde_json::from_str(&std::fs::read_to_string(path).unwrap()).unwrap();
+        v.as_object_mut().unwrap().remove("wall_seconds");
+        v
+    };
+    assert_eq!(
+        verify(&p("merged_verify.json")),
+        verify(&p("whole_verify.json"))
+    );
+
+    // Parts that do not make one result are refused, naming the problem; nothing is written.
+    let refused = |args: &[&str], expected: &str| {
+        let o = run(args);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expected), "{args:?}: {}", stderr(&o));
+        assert!(!Path::new(&p("bad.usda")).exists());
+    };
+    refused(
+        &["merge", &p("a.json"), &p("c.json"), "-o", &p("bad.usda")],
+        "no part covers strands 7..8",
+    );
+    refused(
+        &["merge", &p("a.json"), &p("b.json"), "-o", &p("bad.usda")],
+        "no part covers strands 8..24",
+    );
+    ok(run(&[
+        "run",
+        example,
+        "-o",
+        &p("a2.json"),
+        "--strands",
+        "0..8",
+    ]));
+    refused(
+        &[
+            "merge",
+            &p("a2.json"),
+            &p("b.json"),
+            &p("c.json"),
+            "-o",
+            &p("bad.usda"),
+        ],
+        "overlaps",
+    );
+    ok(run(&[
+        "run",
+        example,
+        "-o",
+        &p("b2.json"),
+        "--strands",
+        "7..8",
+        "--set",
+        "preload.tolerance=1e-6",
+    ]));
+    refused(
+        &[
+            "merge",
+            &p("a.json"),
+            &p("b2.json"),
+            &p("c.json"),
+            "-o",
+            &p("bad.usda"),
+        ],
+        "differ in their configuration",
+    );
+    refused(
+        &["merge", &p("a.json"), &p("va.json"), "-o", &p("bad.usda")],
+        "differ in their kind",
+    );
+    refused(
+        &["merge", &p("whole_report.json"), "-o", &p("bad.usda")],
+        "not a shard",
+    );
+    // A range past the groom, and a shard into a groom format.
+    refused(
+        &["run", example, "-o", &p("x.json"), "--strands", "20..30"],
+        "the groom has 24 strands",
+    );
+    refused(
+        &["run", example, "-o", &p("x.usda"), "--strands", "0..3"],
+        "name it .json",
+    );
+    refused(
+        &["run", example, "-o", &p("x.json"), "--strands", "3..3"],
+        "empty",
+    );
 }

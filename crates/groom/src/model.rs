@@ -99,6 +99,53 @@ impl Groom {
             .collect()
     }
 
+    /// The strands `strands` (a range of strand indices, within the groom) as a groom of their
+    /// own: every per-vertex array sliced to them, groups cut to the part inside the range,
+    /// everything else kept. A farm shard preloads such a part.
+    ///
+    /// Assumes the counts agree with the data (see [`Groom::validate`]); panics if the range
+    /// reaches past the last strand (check it against [`Groom::strand_count`] first).
+    pub fn strand_subset(&self, strands: Range<usize>) -> Groom {
+        let ranges = self.strand_ranges();
+        let vertices = match (ranges.get(strands.start), strands.end.checked_sub(1)) {
+            (Some(first), Some(last)) if strands.start < strands.end => {
+                first.start..ranges[last].end
+            }
+            _ => 0..0,
+        };
+        let slice3 = |v: &Vec<[f64; 3]>| v[vertices.clone()].to_vec();
+        let mut groups = Vec::new();
+        let mut start = 0;
+        for g in &self.groups {
+            let (lo, hi) = (
+                start.max(strands.start),
+                (start + g.curves).min(strands.end),
+            );
+            if lo < hi {
+                groups.push(CurveGroup {
+                    name: g.name.clone(),
+                    curves: hi - lo,
+                });
+            }
+            start += g.curves;
+        }
+        Groom {
+            curve_vertex_counts: self.curve_vertex_counts[strands].to_vec(),
+            points: slice3(&self.points),
+            widths: self.widths.as_ref().map(|w| w[vertices.clone()].to_vec()),
+            primvars: self
+                .primvars
+                .iter()
+                .map(|(k, v)| (k.clone(), v[vertices.clone()].to_vec()))
+                .collect(),
+            rest_points: self.rest_points.as_ref().map(slice3),
+            pinned: self.pinned.as_ref().map(|p| p[vertices.clone()].to_vec()),
+            up_axis: self.up_axis,
+            units_per_meter: self.units_per_meter,
+            groups,
+        }
+    }
+
     /// The index range of strand `strand` into the per-vertex arrays.
     pub fn strand_range(&self, strand: usize) -> Range<usize> {
         let start: usize = self.curve_vertex_counts[..strand].iter().sum();

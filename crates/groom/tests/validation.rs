@@ -225,3 +225,56 @@ fn degeneracy_kinds() {
         ]
     );
 }
+
+#[test]
+fn a_strand_subset_slices_every_per_vertex_array_and_cuts_the_groups() {
+    let points: Vec<[f64; 3]> = (0..12).map(|i| [i as f64, (i * i) as f64, 0.0]).collect();
+    let mut g = preload_groom::Groom::from_curves(vec![3, 4, 3, 2], points.clone());
+    g.widths = Some((0..12).map(|i| 0.1 * i as f64).collect());
+    g.rest_points = Some(points.iter().map(|p| [p[0], p[1], 1.0]).collect());
+    g.pinned = Some((0..12).map(|i| i % 3 == 0).collect());
+    g.primvars
+        .insert("map".into(), (0..12).map(|i| i as f64 / 12.0).collect());
+    g.groups = vec![
+        preload_groom::CurveGroup {
+            name: "/a".into(),
+            curves: 2,
+        },
+        preload_groom::CurveGroup {
+            name: "/b".into(),
+            curves: 2,
+        },
+    ];
+    let part = g.strand_subset(1..3);
+    assert_eq!(part.curve_vertex_counts, vec![4, 3]);
+    assert_eq!(part.points, points[3..10].to_vec());
+    assert_eq!(
+        part.widths.as_deref(),
+        Some(&g.widths.as_ref().unwrap()[3..10])
+    );
+    assert_eq!(
+        part.rest_points.as_deref(),
+        Some(&g.rest_points.as_ref().unwrap()[3..10])
+    );
+    assert_eq!(
+        part.pinned.as_deref(),
+        Some(&g.pinned.as_ref().unwrap()[3..10])
+    );
+    assert_eq!(part.primvars["map"], g.primvars["map"][3..10].to_vec());
+    assert_eq!(
+        part.groups,
+        vec![
+            preload_groom::CurveGroup {
+                name: "/a".into(),
+                curves: 1
+            },
+            preload_groom::CurveGroup {
+                name: "/b".into(),
+                curves: 1
+            },
+        ]
+    );
+    part.validate().unwrap();
+    assert_eq!(g.strand_subset(0..4), g);
+    assert_eq!(g.strand_subset(2..2).strand_count(), 0);
+}

@@ -49,6 +49,10 @@ pub enum PreloadError {
     /// The settle backend rejected a problem as bad input.
     #[error("settle: {0}")]
     Settle(#[from] SettleError),
+    /// Results of strand ranges that cannot be joined (other settings, gaps); see
+    /// [`crate::join_preload_results`].
+    #[error("cannot join: {0}")]
+    Incompatible(String),
     /// The settle backend broke its contract (e.g. returned the wrong number of positions).
     #[error("settle backend, strand {strand}: {message}")]
     Backend {

@@ -117,6 +117,7 @@ mod input;
 mod report;
 mod run;
 mod settings;
+mod shard;
 mod summary;
 
 pub use deformation::{
@@ -129,6 +130,7 @@ pub use report::{
     Progress, SettleFailureCounts, StrandOutcome, StrandPreloadReport, StrandVerify, VerifyReport,
 };
 pub use settings::{FastSettings, Method, PreloadSettings};
+pub use shard::{join_preload_results, join_verify_reports};
 // VerifyStart is defined below, beside `verify`.
 pub use summary::{format_summary, format_verify_summary, round_sci, vertex_ranges};
 
@@ -579,43 +581,25 @@ pub fn verify_with(
             .map(|r| u64::from(r.report.solver_iterations))
             .sum::<u64>();
     }
-    let failed_strands = strands.iter().filter(|s| !s.passed).count();
-    // The pass metric is the judged residual (a partial strand's fully compensated part); the
-    // partial strands' sag is reported apart.
-    let mut max_residual: f64 = 0.0;
-    let mut worst_strand = None;
-    let mut max_partial_sag: f64 = 0.0;
-    let mut partial_strands = 0;
-    for s in &strands {
-        if s.partial {
-            partial_strands += 1;
-            if report::worse(s.residual, max_partial_sag) {
-                max_partial_sag = s.residual;
-            }
-        }
-        let judged = s.free_residual.unwrap_or(s.residual);
-        if worst_strand.is_none() || report::worse(judged, max_residual) {
-            max_residual = judged;
-            worst_strand = Some(s.strand);
-        }
-    }
-    Ok(VerifyReport {
+    let mut report = VerifyReport {
         start: from,
         backend: settle.name(),
         load,
         tolerance,
         rest_points_present: groom.rest_points.is_some(),
-        passed: failed_strands == 0,
-        failed_strands,
-        pinned_strands: strands.iter().filter(|s| s.pinned > 0).count(),
-        pinned_vertices: pins.count(),
-        partial_strands,
-        max_partial_sag,
+        passed: false,
+        failed_strands: 0,
+        pinned_strands: 0,
+        pinned_vertices: 0,
+        partial_strands: 0,
+        max_partial_sag: 0.0,
         hold_map: settings.hold_map && compensation.is_some(),
-        max_residual,
-        worst_strand,
+        max_residual: 0.0,
+        worst_strand: None,
         solver_iterations,
         strands,
         wall_seconds: start.elapsed().as_secs_f64(),
-    })
+    };
+    report.recount();
+    Ok(report)
 }

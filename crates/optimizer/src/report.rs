@@ -279,7 +279,7 @@ pub struct PreloadReport {
 pub const COMPENSATION_PRIMVAR: &str = "preload:compensation";
 
 /// The result of a preload run.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct PreloadResult {
     /// Rest positions, strand after strand (the groom's flat layout). Roots equal the goal's.
     pub rest_points: Vec<[f64; 3]>,

@@ -1,0 +1,414 @@
+//! Farm use: `run` and `verify` of a range of strands (`--strands A..B`) write a *shard*, and
+//! `preload merge` joins the shards of one groom into the whole result. Strands are independent,
+//! so the joined result equals a whole run's bit for bit.
+//!
+//! A shard is a JSON document (`"format": "preload-shard"`) holding what the merge needs to
+//! check that its parts belong together — a digest of the input file's bytes, the effective
+//! configuration, the map or verify options, the collider scene's digest, the strand range and
+//! the groom's strand count — and the part's result (the preload result or the verify report,
+//! strands numbered in the whole groom).
+
+use crate::output::{Outcome, Verbosity};
+use crate::output::{fmt_num, out, outln, write_json_atomic};
+use anyhow::{Context, Result, bail};
+use preload_pipeline::Config;
+use std::hash::Hasher;
+use std::path::{Path, PathBuf};
+
+/// The value of a shard's `format` key.
+const SHARD_FORMAT: &str = "preload-shard";
+/// The shard schema version this build reads and writes.
+const SHARD_VERSION: u32 = 1;
+
+/// A range of strand indices, `A..B`: from strand A (0-based) up to, not including, B.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct StrandRange {
+    /// First strand.
+    pub start: usize,
+    /// One past the last strand.
+    pub end: usize,
+}
+
+impl std::str::FromStr for StrandRange {
+    type Err = String;
+
+    fn from_str(s: &str) -> Result<Self, Self::Err> {
+        let (a, b) = s.split_once("..").ok_or_else(|| {
+            format!("expected A..B (strands A up to, not including, B), got {s:?}")
+        })?;
+        let number = |t: &str| {
+            t.trim()
+                .parse::<usize>()
+                .map_err(|_| format!("{t:?} is not a strand index in {s:?}"))
+        };
+        let (start, end) = (number(a)?, number(b)?);
+        if start >= end {
+            return Err(format!("{s}: the range is empty (A must be below B)"));
+        }
+        Ok(StrandRange { start, end })
+    }
+}
+
+impl std::fmt::Display for StrandRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}..{}", self.start, self.end)
+    }
+}
+
+impl StrandRange {
+    /// Check the range against a groom of `strands` strands.
+    pub fn check(self, strands: usize) -> Result<std::ops::Range<usize>> {
+        if self.end > strands {
+            bail!("--strands {self}: the groom has {strands} strands (0..{strands})");
+        }
+        Ok(self.start..self.end)
+    }
+}
+
+/// What a shard holds the result of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum ShardKind {
+    /// A preload (`preload run --strands`).
+    Run,
+    /// A verify (`preload verify --strands`).
+    Verify,
+}
+
+/// The options of `verify` a shard was made with (all parts must agree).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct VerifyOptions {
+    /// `--tolerance`.
+    pub tolerance: f64,
+    /// `--from-rest`.
+    pub from_rest: bool,
+    /// `--hold-map`.
+    pub hold_map: bool,
+}
+
+/// A file and a digest of its bytes (FNV-1a, 64 bit, with the length): enough to tell that two
+/// shards read the same file, not a security measure.
+#[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+pub struct FileDigest {
+    /// The path as given on the command line.
+    pub path: String,
+    /// `fnv1a64:<hex>:<bytes>`.
+    pub digest: String,
+}
+
+impl FileDigest {
+    /// Read `path` and digest it.
+    pub fn of(path: &Path) -> Result<FileDigest> {
+        let bytes =
+            std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        Ok(FileDigest {
+            path: path.display().to_string(),
+            digest: digest(&bytes),
+        })
+    }
+}
+
+fn digest(bytes: &[u8]) -> String {
+    let mut h = fnv::FnvHasher::default();
+    h.write(bytes);
+    format!("fnv1a64:{:016x}:{}", h.finish(), bytes.len())
+}
+
+/// One part of a groom's result.
+#[derive(Debug, Clone, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Shard {
+    /// Always [`SHARD_FORMAT`].
+    pub format: String,
+    /// [`SHARD_VERSION`].
+    pub version: u32,
+    /// What was run.
+    pub kind: ShardKind,
+    /// The input groom.
+    pub input: FileDigest,
+    /// Whether degenerate strands were dropped on reading (they change strand numbering).
+    pub drop_degenerate: bool,
+    /// The effective configuration.
+    pub config: Config,
+    /// The collider scene, if any.
+    pub colliders: Option<FileDigest>,
+    /// `run`: the artist map primvar.
+    pub map: Option<String>,
+    /// `verify`: its options.
+    pub verify: Option<VerifyOptions>,
+    /// The strands of this part.
+    pub strands: StrandRange,
+    /// The groom's strand count (after the degenerate-strand policy).
+    pub total_strands: usize,
+    /// `run`: the result of the part's strands (numbered in the whole groom).
+    pub preload: Option<preload_optimizer::PreloadResult>,
+    /// `verify`: the report of the part's strands (numbered in the whole groom).
+    pub verify_report: Option<preload_optimizer::VerifyReport>,
+}
+
+impl Shard {
+    /// A shard of `kind` for `input` read with `drop_degenerate`, `config` and `colliders`.
+    pub fn new(
+        kind: ShardKind,
+        input: &Path,
+        drop_degenerate: bool,
+        config: &Config,
+        colliders: Option<&Path>,
+        strands: StrandRange,
+        total_strands: usize,
+    ) -> Result<Shard> {
+        Ok(Shard {
+            format: SHARD_FORMAT.into(),
+            version: SHARD_VERSION,
+            kind,
+            input: FileDigest::of(input)?,
+            drop_degenerate,
+            config: config.clone(),
+            colliders: colliders.map(FileDigest::of).transpose()?,
+            map: None,
+            verify: None,
+            strands,
+            total_strands,
+            preload: None,
+            verify_report: None,
+        })
+    }
+
+    /// Write the shard (JSON, atomically).
+    pub fn write(&self, path: &Path) -> Result<()> {
+        write_json_atomic(self, path)
+    }
+
+    fn read(path: &Path) -> Result<Shard> {
+        let text = std::fs::read_to_string(path)
+            .with_context(|| format!("{}: cannot read", path.display()))?;
+        let value: serde_json::Value =
+            serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+        if value.get("format").and_then(|f| f.as_str()) != Some(SHARD_FORMAT) {
+            bail!(
+                "{}: not a shard (write shards with `run --strands A..B -o PART.json` or \
+                 `verify --strands A..B -o PART.json`)",
+                path.display()
+            );
+        }
+        if value.get("version").and_then(|v| v.as_u64()) != Some(u64::from(SHARD_VERSION)) {
+            bail!(
+                "{}: shard version {} is not {SHARD_VERSION}, which this build reads",
+                path.display(),
+                value.get("version").unwrap_or(&serde_json::Value::Null)
+            );
+        }
+        let shard: Shard = serde_json::from_value(value)
+            .with_context(|| format!("{}: invalid shard", path.display()))?;
+        let has_result = match shard.kind {
+            ShardKind::Run => shard.preload.is_some(),
+            ShardKind::Verify => shard.verify_report.is_some(),
+        };
+        if !has_result {
+            bail!("{}: the shard holds no result", path.display());
+        }
+        Ok(shard)
+    }
+
+    /// What must agree between the parts of one result, with a name for the message.
+    fn agrees_with(&self, other: &Shard) -> Option<&'static str> {
+        if self.kind != other.kind {
+            Some("kind (run or verify)")
+        } else if self.input.digest != other.input.digest {
+            Some("input groom (its bytes differ)")
+        } else if self.drop_degenerate != other.drop_degenerate {
+            Some("--drop-degenerate")
+        } else if self.config != other.config {
+            Some("configuration")
+        } else if self.colliders.as_ref().map(|c| &c.digest)
+            != other.colliders.as_ref().map(|c| &c.digest)
+        {
+            Some("collider scene")
+        } else if self.map != other.map {
+            Some("--map")
+        } else if self.verify != other.verify {
+            Some("verify options")
+        } else if self.total_strands != other.total_strands {
+            Some("strand count")
+        } else {
+            None
+        }
+    }
+}
+
+/// Arguments of `preload merge`.
+#[derive(Debug, clap::Args)]
+pub struct MergeArgs {
+    /// The shards, in any order (from `run --strands` or `verify --strands`).
+    #[arg(required = true)]
+    pub parts: Vec<PathBuf>,
+    /// The merged result: for `run` shards a groom (`.usda` or `.json`, as `run` writes it),
+    /// for `verify` shards the verify report (`.json`).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// The input groom, where it is not at the path the shards recorded (a farm that moved
+    /// it); its bytes must be the ones the shards read.
+    #[arg(long, value_name = "FILE")]
+    pub input: Option<PathBuf>,
+    /// `run` shards: also write the merged preload report (JSON) here.
+    #[arg(long, value_name = "FILE")]
+    pub report: Option<PathBuf>,
+}
+
+/// `preload merge`.
+pub fn merge(args: &MergeArgs, verbosity: Verbosity) -> Result<Outcome> {
+    let mut shards = Vec::with_capacity(args.parts.len());
+    for path in &args.parts {
+        shards.push((path.clone(), Shard::read(path)?));
+    }
+    shards.sort_by_key(|(_, s)| s.strands.start);
+    let (first_path, first) = &shards[0];
+    for (path, shard) in &shards[1..] {
+        if let Some(what) = first.agrees_with(shard) {
+            bail!(
+                "{} and {} differ in their {what}: they are not parts of one result",
+                first_path.display(),
+                path.display()
+            );
+        }
+    }
+    // Cover 0..total exactly once.
+    let mut next = 0;
+    let mut previous: Option<&Path> = None;
+    for (path, shard) in &shards {
+        let r = shard.strands;
+        if r.start < next {
+            bail!(
+                "{} (strands {r}) overlaps {} (up to strand {next})",
+                path.display(),
+                previous.map_or_else(String::new, |p| p.display().to_string())
+            );
+        }
+        if r.start > next {
+            bail!("no part covers strands {next}..{}", r.start);
+        }
+        next = r.end;
+        previous = Some(path);
+    }
+    if next != first.total_strands {
+        bail!(
+            "no part covers strands {next}..{} (the groom has {} strands)",
+            first.total_strands,
+            first.total_strands
+        );
+    }
+    match first.kind {
+        ShardKind::Run => merge_runs(args, shards, verbosity),
+        ShardKind::Verify => merge_verifies(args, shards, verbosity),
+    }
+}
+
+/// Join `run` shards into the groom `run` would have written.
+fn merge_runs(
+    args: &MergeArgs,
+    shards: Vec<(PathBuf, Shard)>,
+    verbosity: Verbosity,
+) -> Result<Outcome> {
+    let first = shards[0].1.clone();
+    let input = args
+        .input
+        .clone()
+        .unwrap_or_else(|| PathBuf::from(&first.input.path));
+    crate::commands::refuse_same_files(&[
+        ("input", Some(&input)),
+        ("output", Some(&args.output)),
+        ("report", args.report.as_deref()),
+    ])?;
+    crate::commands::check_merge_outputs(&args.output, args.report.as_deref(), true)?;
+    let found = FileDigest::of(&input)?;
+    if found.digest != first.input.digest {
+        bail!(
+            "{}: its bytes are not those of the groom the shards read (recorded as {}); give \
+             the original with --input",
+            input.display(),
+            first.input.path
+        );
+    }
+    let options = preload_groom::ReadOptions {
+        drop_degenerate: first.drop_degenerate,
+        ..Default::default()
+    };
+    let (mut groom, _) = preload_groom::read_with(&input, &options)?;
+    first.config.apply_units(&mut groom);
+    let parts = shards
+        .into_iter()
+        .map(|(_, s)| s.preload.expect("checked on reading"))
+        .collect();
+    let result = preload_optimizer::join_preload_results(parts)?;
+    if result.rest_points.len() != groom.vertex_count() {
+        bail!(
+            "the shards hold {} vertices, the groom {}",
+            result.rest_points.len(),
+            groom.vertex_count()
+        );
+    }
+    preload_groom::write(&result.to_groom(&groom), &args.output)?;
+    if let Some(path) = &args.report {
+        let report = crate::commands::RunReport {
+            command: "merge",
+            input: input.display().to_string(),
+            output: args.output.display().to_string(),
+            map: first.map.as_deref(),
+            config: &first.config,
+            preload: &result.report,
+        };
+        write_json_atomic(&report, path)?;
+    }
+    if verbosity.normal() {
+        outln!(
+            "merge  {} parts  ->  {}",
+            args.parts.len(),
+            args.output.display()
+        );
+        out!(
+            "{}",
+            preload_optimizer::format_summary(
+                &result.report,
+                if verbosity.verbose() { usize::MAX } else { 10 }
+            )
+        );
+    }
+    Ok(Outcome::from_ok(!result.any_failed()))
+}
+
+/// Join `verify` shards into the report `verify` would have written.
+fn merge_verifies(
+    args: &MergeArgs,
+    shards: Vec<(PathBuf, Shard)>,
+    verbosity: Verbosity,
+) -> Result<Outcome> {
+    crate::commands::check_merge_outputs(&args.output, None, false)?;
+    for (path, _) in &shards {
+        crate::commands::refuse_same_files(&[
+            ("part", Some(path)),
+            ("output", Some(&args.output)),
+        ])?;
+    }
+    let parts = shards
+        .into_iter()
+        .map(|(_, s)| s.verify_report.expect("checked on reading"))
+        .collect();
+    let report = preload_optimizer::join_verify_reports(parts)?;
+    write_json_atomic(&report, &args.output)?;
+    if verbosity.normal() {
+        outln!(
+            "merge  {} verify parts  ->  {} (max residual {} L)",
+            args.parts.len(),
+            args.output.display(),
+            fmt_num(report.max_residual)
+        );
+        out!(
+            "{}",
+            preload_optimizer::format_verify_summary(
+                &report,
+                if verbosity.verbose() { usize::MAX } else { 10 }
+            )
+        );
+    }
+    Ok(Outcome::from_ok(report.passed))
+}
