@@ -188,6 +188,14 @@ pub struct StrandPreloadReport {
     pub rejected_steps: u64,
     /// Fast method: ramp steps solved by the paper's damped update and fail-safe.
     pub fallbacks: u64,
+    /// Fast method with `fast.pin_search`: pin-count searches run (one per stop that needed
+    /// more pins).
+    #[serde(default)]
+    pub pin_searches: u64,
+    /// Fast method with `fast.pin_search`: accelerated attempts the pin searches made (tests
+    /// and polishes; their settles are in `settle_calls`).
+    #[serde(default)]
+    pub search_tests: u64,
     /// Status of the last settle.
     pub final_status: SettleStatus,
 }

@@ -17,6 +17,9 @@ use preload_settle::{
 };
 use std::collections::VecDeque;
 
+/// What a pin-search test starts from: rest shape, warm start, residual, last settle status.
+type SearchState = (Vec<[f64; 3]>, Option<StrandState>, f64, SettleStatus);
+
 /// What every strand shares.
 pub(crate) struct Context<'a> {
     pub settle: &'a dyn Settle,
@@ -75,6 +78,8 @@ pub(crate) struct StrandRun<'a> {
     ramp_steps: u64,
     rejected_steps: u64,
     fallbacks: u64,
+    pin_searches: u64,
+    search_tests: u64,
 }
 
 impl<'a> StrandRun<'a> {
@@ -116,6 +121,8 @@ impl<'a> StrandRun<'a> {
             ramp_steps: 0,
             rejected_steps: 0,
             fallbacks: 0,
+            pin_searches: 0,
+            search_tests: 0,
         }
     }
 
@@ -310,13 +317,14 @@ impl<'a> StrandRun<'a> {
     /// Anderson-accelerated (type II) inner loop at ramp position `t` on the fixed-point map
     /// `G(X) = X + F⁻¹ (x_goal - S(X))`, safeguarded: an iterate that does not lower the best
     /// residual (or whose settle fails) is rejected, the history is dropped, and the next iterate
-    /// is a plain step from the best one with halved mixing; `growth_limit` consecutive rejections
-    /// fail the attempt.
+    /// is a plain step from the best one with halved mixing; `rejection_limit` consecutive
+    /// rejections fail the attempt.
     fn anderson_attempt(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
         tolerance: f64,
+        rejection_limit: usize,
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
         let beta = s.fast.mixing;
@@ -361,7 +369,7 @@ impl<'a> StrandRun<'a> {
                 };
                 // Without a best iterate (the very first settle failed) there is nothing to fall
                 // back on.
-                let Some((bz, bg, _)) = best.as_ref().filter(|_| rejected < s.growth_limit) else {
+                let Some((bz, bg, _)) = best.as_ref().filter(|_| rejected < rejection_limit) else {
                     return Ok(Attempt::Failed(failure));
                 };
                 history.clear();
@@ -388,7 +396,7 @@ impl<'a> StrandRun<'a> {
         let saved_warm = self.warm.clone();
         loop {
             if accelerated {
-                match self.anderson_attempt(ctx, t, tolerance)? {
+                match self.anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit)? {
                     Attempt::Converged => return Ok(()),
                     Attempt::Failed(reason) => {
                         self.inner_failures.record(reason);
@@ -445,7 +453,7 @@ impl<'a> StrandRun<'a> {
             run.failsafe = pins;
             run.rest.copy_from_slice(saved_rest);
             run.warm.clone_from(saved_warm);
-            match run.anderson_attempt(ctx, t, tolerance)? {
+            match run.anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit)? {
                 Attempt::Converged => Ok(true),
                 Attempt::Failed(reason) => {
                     run.inner_failures.record(reason);
@@ -498,6 +506,105 @@ impl<'a> StrandRun<'a> {
         self.residual = state.2;
         self.final_status = state.3;
         Ok(true)
+    }
+
+    /// Fast fail-safe (`fast.pin_search`): the smallest fail-safe pin count (at least the
+    /// current one, pins stay) whose accelerated loop converges at the mandatory stop `stop`,
+    /// found once there instead of raised step by step with the load.
+    ///
+    /// Bisection over `failsafe..=last` (`last`: every vertex after the root pinned, which
+    /// holds the whole strand) on "a test converges". A test is an accelerated attempt at
+    /// `stop` to the loose `fast.intermediate_tolerance`, failed after
+    /// `fast.search_rejections` consecutive rejected iterates (the settle status not converged,
+    /// or the residual not lowered); it starts from the rest shape (and warm start) of the
+    /// smallest count that converged so far, so the part of the strand that count left free is
+    /// preloaded already and only the vertices it pinned are new: a continuation in the pin
+    /// count, which needs no load ramp. The count found is then polished to `tolerance` from its
+    /// rest shape; where that fails, counts above it are tried in turn (each a full-limit
+    /// attempt at `tolerance`). Returns with `failsafe`, rest shape, warm start, residual and
+    /// status of the accepted attempt, or `failed` when even the whole strand pinned does not
+    /// converge.
+    fn search_pins_at_stop(
+        &mut self,
+        ctx: &Context<'_>,
+        stop: f64,
+        tolerance: f64,
+    ) -> Result<(), PreloadError> {
+        let s = ctx.settings;
+        self.pin_searches += 1;
+        let last = self.vertex_count() - 1;
+        let loose = s.fast.intermediate_tolerance.max(tolerance);
+        let quick = s.fast.search_rejections.min(s.growth_limit);
+        // The state every test starts from: the smallest count that converged so far (its rest
+        // shape, warm start, residual and status), else the state the search began with.
+        let mut from = (
+            self.rest.clone(),
+            self.warm.clone(),
+            self.residual,
+            self.final_status,
+        );
+        let restore = |run: &mut Self, state: &SearchState| {
+            run.rest.clone_from(&state.0);
+            run.warm.clone_from(&state.1);
+            run.residual = state.2;
+            run.final_status = state.3;
+        };
+        let test = |run: &mut Self,
+                    pins: usize,
+                    tol: f64,
+                    limit: usize,
+                    from: &SearchState|
+         -> Result<bool, PreloadError> {
+            run.failsafe = pins;
+            restore(run, from);
+            run.search_tests += 1;
+            match run.anderson_attempt(ctx, stop, tol, limit)? {
+                Attempt::Converged => Ok(true),
+                Attempt::Failed(reason) => {
+                    run.inner_failures.record(reason);
+                    Ok(false)
+                }
+            }
+        };
+        // Invariant: the smallest converging count lies in `lo..=hi`; `hi` converged loosely
+        // (from `from`), or is `last` and untested.
+        let (mut lo, mut hi) = (self.failsafe.min(last), last);
+        let mut hi_tested = false;
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if test(self, mid, loose, quick, &from)? {
+                hi = mid;
+                hi_tested = true;
+                from = (
+                    self.rest.clone(),
+                    self.warm.clone(),
+                    self.residual,
+                    self.final_status,
+                );
+            } else {
+                lo = mid + 1;
+            }
+        }
+        // Polish `hi` to the tolerance (a loose test that already met it is accepted as it
+        // is); where it does not get there, more pins, one at a time, each with the full limit.
+        let mut pins = hi;
+        loop {
+            let converged = if hi_tested && pins == hi && from.2 <= tolerance {
+                restore(self, &from);
+                self.failsafe = pins;
+                true
+            } else {
+                test(self, pins, tolerance, s.growth_limit, &from)?
+            };
+            if converged {
+                return Ok(());
+            }
+            if pins == last {
+                self.failed = true;
+                return Ok(());
+            }
+            pins += 1;
+        }
     }
 
     /// Paper method, outer step `i` (1-based).
@@ -556,7 +663,7 @@ impl<'a> StrandRun<'a> {
                     self.rest[j] = add(saved_rest[j], scale(sub(saved_rest[j], rest_prev[j]), w));
                 }
             }
-            match self.anderson_attempt(ctx, target, tolerance)? {
+            match self.anderson_attempt(ctx, target, tolerance, s.growth_limit)? {
                 Attempt::Converged => {
                     previous = Some((t, saved_rest));
                     t = target;
@@ -568,7 +675,24 @@ impl<'a> StrandRun<'a> {
                     self.rest = saved_rest;
                     self.warm = saved_warm;
                     let tried = target - t;
-                    if tried / 2.0 >= 1.0 {
+                    if s.fast.pin_search && (target == next_stop || tried / 2.0 < 1.0) {
+                        // A failed stop (or a step at the paper's resolution): search the pin
+                        // count once, at the stop, and go there (no halving down to the load
+                        // the strand still stands at).
+                        let before = self.rest.clone();
+                        self.search_pins_at_stop(ctx, next_stop, s.tolerance)?;
+                        if self.failed {
+                            break;
+                        }
+                        previous = Some((t, before));
+                        t = next_stop;
+                        self.ramp_steps += 1;
+                        dt = dt.max(1.0);
+                        if self.failsafe == self.vertex_count() - 1 {
+                            // Pinned entirely: nothing is left to preload or to certify.
+                            break;
+                        }
+                    } else if tried / 2.0 >= 1.0 {
                         self.rejected_steps += 1;
                         dt = tried / 2.0;
                     } else {
@@ -626,6 +750,8 @@ impl<'a> StrandRun<'a> {
             ramp_steps: self.ramp_steps,
             rejected_steps: self.rejected_steps,
             fallbacks: self.fallbacks,
+            pin_searches: self.pin_searches,
+            search_tests: self.search_tests,
             final_status: self.final_status,
         };
         (report, self.rest, kinds)

@@ -126,6 +126,21 @@ pub struct FastSettings {
     /// fail-safe pin search. Default true: fewer pins. Measured on 21 Ratboy strands (10 of
     /// them upright, pinned): true 27,523 settles and 211 pins, false 15,331 and 218.
     pub damped_fallback: bool,
+    /// How the fast method finds fail-safe pins. When an accelerated attempt at a mandatory
+    /// stop (full load, or a map stop) fails, search the pin count once, at that stop, by
+    /// bisection over the pin counts with each test warm-started from the rest shape of the
+    /// smallest count that converged so far (a continuation in the pin count instead of the
+    /// load; see [`FastSettings::search_rejections`]). Default true. False: the earlier
+    /// behaviour, which halved the ramp step down to the paper's resolution and raised the pin
+    /// count there, step after step with the load (each rise a failed accelerated attempt, a
+    /// damped attempt and a search: Ratboy's pinned strands cost about 100 times the settles
+    /// of a free one).
+    pub pin_search: bool,
+    /// With `pin_search`: consecutive rejected iterates (residual not lowered, or the settle not
+    /// converged) that fail one test of the pin search (at least 1; the ramp's own attempts use
+    /// `growth_limit`). A test only has to tell a pin count that converges from one that does
+    /// not, so it gives up sooner. Default 2.
+    pub search_rejections: usize,
 }
 
 impl Default for FastSettings {
@@ -138,6 +153,8 @@ impl Default for FastSettings {
             max_iterations: 40,
             predictor: true,
             damped_fallback: true,
+            pin_search: true,
+            search_rejections: 2,
         }
     }
 }
@@ -204,6 +221,9 @@ impl FastSettings {
         }
         if self.max_iterations == 0 {
             return Err(invalid("fast.max_iterations", "must be at least 1"));
+        }
+        if self.search_rejections == 0 {
+            return Err(invalid("fast.search_rejections", "must be at least 1"));
         }
         Ok(())
     }
