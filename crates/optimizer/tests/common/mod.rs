@@ -220,6 +220,53 @@ pub fn buckling() -> BucklingBox {
     }
 }
 
+/// A strand that needs more pins the heavier the load, as an upright strand above Greenhill's
+/// load does: at load factor `λ` it needs the first `support(λ) = ceil(full_support · λ)`
+/// vertices pinned once `λ > onset` (none below). With fewer, `status` `None` makes everything
+/// beyond the first free vertex hang straight down from it (the settle says converged: only
+/// the residual shows it), `Some(status)` makes the settle report that status instead (the
+/// shape of [`BendBox`]). The minimal pin count at full load is `full_support`.
+pub struct RisingSupportBox {
+    pub inner: BendBox,
+    pub onset: f64,
+    pub full_support: usize,
+    pub status: Option<SettleStatus>,
+}
+
+impl RisingSupportBox {
+    /// Pins needed at load factor `factor`.
+    pub fn support(&self, factor: f64) -> usize {
+        if factor > self.onset {
+            (self.full_support as f64 * factor).ceil() as usize
+        } else {
+            0
+        }
+    }
+}
+
+mock_settle!(
+    RisingSupportBox,
+    "mock/rising-support",
+    |this, problem, warm| {
+        let mut out = this.inner.settle_strand(problem, warm)?;
+        let p = pinned_prefix(problem);
+        if p < this.support(problem.load.factor) {
+            match this.status {
+                Some(status) => out.report.status = status,
+                None => {
+                    let x = &mut out.state.positions;
+                    let first_free = p + 1;
+                    for j in first_free + 1..x.len() {
+                        x[j] = add(x[first_free], [0.0, -0.05 * (j - first_free) as f64, 0.0]);
+                    }
+                    apply_pins(problem, x);
+                }
+            }
+        }
+        Ok(out)
+    }
+);
+
 /// [`BendBox`] whose settle reports `IterationCap` above `above_factor` of the load unless the
 /// first `support` vertices are pinned (`support == usize::MAX`: never recovers).
 pub struct StatusBox {

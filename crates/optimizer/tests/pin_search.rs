@@ -1,0 +1,169 @@
+//! The fast method's pin search (`fast.pin_search`): strands that need more fail-safe pins the
+//! heavier the load get the minimal count at full load for a few dozen settles, where raising
+//! the count step by step with the load cost hundreds.
+
+mod common;
+
+use common::*;
+use preload_optimizer::{
+    PreloadError, PreloadResult, PreloadSettings, StrandOutcome, preload, verify,
+};
+use preload_settle::{Settle, SettleStatus};
+use std::sync::atomic::Ordering;
+
+fn run(
+    groom: &preload_groom::Groom,
+    settle: &dyn Settle,
+    settings: &PreloadSettings,
+) -> PreloadResult {
+    preload(groom, settle, gravity(), settings, None, &|_| {}).unwrap()
+}
+
+/// Strands of 32, 25 and 12 vertices.
+fn three_lengths() -> preload_groom::Groom {
+    groom_of(&[
+        horizontal([0.0; 3], 32, 0.05),
+        wavy([0.0, 0.0, 1.0], 25, 0.05, 0.5),
+        horizontal([0.0, 0.0, 2.0], 12, 0.1),
+    ])
+}
+
+fn rising(full_support: usize, status: Option<SettleStatus>) -> RisingSupportBox {
+    RisingSupportBox {
+        inner: BendBox::new(0.004, 0.0),
+        onset: 0.05,
+        full_support,
+        status,
+    }
+}
+
+fn fast_without_pin_search() -> PreloadSettings {
+    let mut settings = PreloadSettings::fast();
+    settings.fast.pin_search = false;
+    settings
+}
+
+/// Settles per strand the pin search may take on the rising-support box (measured: 9 to 40;
+/// the step-by-step fail-safe took 142 to 1,430).
+const SETTLES_PER_PINNED_STRAND: u64 = 60;
+
+/// Runs `settings` on `groom` with `settle` and checks every strand converged with exactly the
+/// pins `1..=support`, its residual and verify; returns the settles per strand.
+fn check_minimal_pins(
+    groom: &preload_groom::Groom,
+    settle: &RisingSupportBox,
+    settings: &PreloadSettings,
+    support: usize,
+) -> Vec<u64> {
+    settle.inner.calls.store(0, Ordering::Relaxed);
+    let result = run(groom, settle, settings);
+    let mut calls = Vec::new();
+    for r in &result.report.strands {
+        assert_eq!(r.outcome, StrandOutcome::ConvergedWithPins, "{r:?}");
+        assert_eq!(
+            r.failsafe_pins,
+            (1..=support).collect::<Vec<_>>(),
+            "strand {}: {:?} is not the minimal pin count",
+            r.strand,
+            settings.method
+        );
+        assert!(r.residual <= settings.tolerance, "{r:?}");
+        calls.push(r.settle_calls);
+    }
+    // The report counts every settle the box saw.
+    assert_eq!(
+        calls.iter().sum::<u64>(),
+        settle.inner.calls.load(Ordering::Relaxed)
+    );
+    let check = verify(&result.to_groom(groom), settle, gravity(), 1e-5).unwrap();
+    assert!(check.passed, "{check:?}");
+    calls
+}
+
+#[test]
+fn pin_search_finds_the_minimal_count_at_full_load_for_few_settles() {
+    let groom = three_lengths();
+    for status in [None, Some(SettleStatus::IterationCap)] {
+        let settle = rising(9, status);
+        let searched = check_minimal_pins(&groom, &settle, &PreloadSettings::fast(), 9);
+        let stepwise = check_minimal_pins(&groom, &settle, &fast_without_pin_search(), 9);
+        eprintln!("status {status:?}: pin search {searched:?}, step by step {stepwise:?}");
+        for (&new, &old) in searched.iter().zip(&stepwise) {
+            assert!(new <= SETTLES_PER_PINNED_STRAND, "{searched:?}");
+            // The bound is one the step-by-step fail-safe does not meet: the test tells them
+            // apart.
+            assert!(old > SETTLES_PER_PINNED_STRAND, "{stepwise:?}");
+        }
+        // The paper method ends with the same pins (it raises them to ceil(9 i / n) at step i).
+        check_minimal_pins(&groom, &settle, &PreloadSettings::paper(), 9);
+    }
+}
+
+#[test]
+fn pin_search_reports_its_searches_and_tests() {
+    let groom = three_lengths();
+    let result = run(&groom, &rising(9, None), &PreloadSettings::fast());
+    for r in &result.report.strands {
+        // One search, at full load: the count found there holds at every lower load too.
+        assert_eq!(r.pin_searches, 1, "{r:?}");
+        // Bisection: about log2(vertices) tests, plus the polish.
+        let vertices = groom.strand_ranges()[r.strand].len() as f64;
+        assert!(r.search_tests >= 2, "{r:?}");
+        assert!(
+            r.search_tests as f64 <= vertices.log2().ceil() + 2.0,
+            "{r:?}"
+        );
+        assert_eq!(r.fallbacks, 0, "no damped fallback: {r:?}");
+        assert_eq!(r.rejected_steps, 0, "no halved ramp steps: {r:?}");
+    }
+    let old = run(&groom, &rising(9, None), &fast_without_pin_search());
+    for r in &old.report.strands {
+        assert_eq!((r.pin_searches, r.search_tests), (0, 0), "{r:?}");
+    }
+}
+
+#[test]
+fn a_strand_that_needs_every_vertex_pinned_stops_after_the_search() {
+    let groom = groom_of(&[horizontal([0.0; 3], 16, 0.1)]);
+    // 15 pins: every vertex after the root (the settle fails with the tip free too).
+    let settle = rising(15, Some(SettleStatus::IterationCap));
+    let result = run(&groom, &settle, &PreloadSettings::fast());
+    let r = &result.report.strands[0];
+    assert_eq!(r.outcome, StrandOutcome::ConvergedWithPins, "{r:?}");
+    assert_eq!(r.failsafe_pins, (1..=15).collect::<Vec<_>>());
+    assert_eq!(r.pin_searches, 1);
+    // The first attempt, the bisection's tests (each fails after two rejections) and the one
+    // settle of the fully pinned strand: nothing after it.
+    assert!(r.settle_calls <= 20, "{r:?}");
+    let check = verify(&result.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
+    assert!(check.passed, "{check:?}");
+}
+
+#[test]
+fn a_strand_the_search_cannot_hold_fails_as_before() {
+    let groom = two_straight(5, 5);
+    let hopeless = status_box(usize::MAX);
+    let result = run(&groom, &hopeless, &PreloadSettings::fast());
+    for r in &result.report.strands {
+        assert_eq!(r.outcome, StrandOutcome::Failed);
+        assert_eq!(r.failsafe_pins, vec![1, 2, 3, 4]);
+        assert_eq!(r.pin_searches, 1);
+    }
+}
+
+#[test]
+fn search_rejections_must_be_positive() {
+    let mut settings = PreloadSettings::fast();
+    settings.fast.search_rejections = 0;
+    let err = settings.validate().unwrap_err();
+    assert!(
+        matches!(
+            err,
+            PreloadError::InvalidSettings {
+                field: "fast.search_rejections",
+                ..
+            }
+        ),
+        "{err:?}"
+    );
+}
