@@ -196,6 +196,11 @@ pub struct StrandPreloadReport {
     /// and polishes; their settles are in `settle_calls`).
     #[serde(default)]
     pub search_tests: u64,
+    /// Fast method with `fast.pin_search`: ramp checks run after a search that added few pins
+    /// (see `FastSettings::ramp_check_fraction`); their settles are in `settle_calls`, their
+    /// failed steps in `rejected_steps`.
+    #[serde(default)]
+    pub ramp_checks: u64,
     /// Status of the last settle.
     pub final_status: SettleStatus,
 }

@@ -80,6 +80,7 @@ pub(crate) struct StrandRun<'a> {
     fallbacks: u64,
     pin_searches: u64,
     search_tests: u64,
+    ramp_checks: u64,
 }
 
 impl<'a> StrandRun<'a> {
@@ -123,6 +124,7 @@ impl<'a> StrandRun<'a> {
             fallbacks: 0,
             pin_searches: 0,
             search_tests: 0,
+            ramp_checks: 0,
         }
     }
 
@@ -680,9 +682,51 @@ impl<'a> StrandRun<'a> {
                         // count once, at the stop, and go there (no halving down to the load
                         // the strand still stands at).
                         let before = self.rest.clone();
+                        let unpinned = (
+                            self.rest.clone(),
+                            self.warm.clone(),
+                            self.residual,
+                            self.final_status,
+                        );
+                        let base = self.failsafe;
                         self.search_pins_at_stop(ctx, next_stop, s.tolerance)?;
                         if self.failed {
                             break;
+                        }
+                        let added = self.failsafe - base;
+                        let last = (self.vertex_count() - 1) as f64;
+                        if added > 0
+                            && s.fast.ramp_check_failures > 0
+                            && added as f64 <= s.fast.ramp_check_fraction * last
+                        {
+                            // Few pins: the strand stands nearly on its own, where a load ramp
+                            // (which preloads the root side step by step, as the pin
+                            // continuation cannot) may carry it without them.
+                            let found = (
+                                self.rest.clone(),
+                                self.warm.clone(),
+                                self.residual,
+                                self.final_status,
+                            );
+                            self.failsafe = base;
+                            self.rest.clone_from(&unpinned.0);
+                            self.warm.clone_from(&unpinned.1);
+                            self.residual = unpinned.2;
+                            self.final_status = unpinned.3;
+                            self.ramp_checks += 1;
+                            let carried = self.ramp_without_new_pins(
+                                ctx,
+                                t,
+                                next_stop,
+                                s.fast.ramp_check_failures,
+                            )?;
+                            if !carried {
+                                self.failsafe = base + added;
+                                self.rest = found.0;
+                                self.warm = found.1;
+                                self.residual = found.2;
+                                self.final_status = found.3;
+                            }
                         }
                         previous = Some((t, before));
                         t = next_stop;
@@ -712,6 +756,62 @@ impl<'a> StrandRun<'a> {
             }
         }
         Ok(())
+    }
+
+    /// The ramp check of the pin search: the adaptive ramp from `t0` to the stop `stop` with
+    /// the current pins, the first step half the way (the whole step has just failed), halved
+    /// after each failed attempt, at most `budget` failed attempts and never finer than the
+    /// paper's step, with no damped fallback and no new pins. `true`: it reached `stop` (the
+    /// state is the converged one there); `false`: the caller restores its own state.
+    fn ramp_without_new_pins(
+        &mut self,
+        ctx: &Context<'_>,
+        t0: f64,
+        stop: f64,
+        budget: usize,
+    ) -> Result<bool, PreloadError> {
+        let s = ctx.settings;
+        let loose = s.fast.intermediate_tolerance.max(s.tolerance);
+        let mut t = t0;
+        let mut dt = (stop - t0) / 2.0;
+        let mut failures = 0;
+        let mut previous: Option<(f64, Vec<[f64; 3]>)> = None;
+        while t < stop {
+            if dt < 1.0 {
+                return Ok(false);
+            }
+            let target = (t + dt).min(stop);
+            let tolerance = if target == stop { s.tolerance } else { loose };
+            let saved_rest = self.rest.clone();
+            let saved_warm = self.warm.clone();
+            if s.fast.predictor
+                && let Some((t_prev, rest_prev)) = &previous
+            {
+                let w = (target - t) / (t - t_prev);
+                for j in self.free_vertices(target) {
+                    self.rest[j] = add(saved_rest[j], scale(sub(saved_rest[j], rest_prev[j]), w));
+                }
+            }
+            match self.anderson_attempt(ctx, target, tolerance, s.growth_limit)? {
+                Attempt::Converged => {
+                    previous = Some((t, saved_rest));
+                    t = target;
+                    dt = (dt * 2.0).min(stop - t0);
+                }
+                Attempt::Failed(reason) => {
+                    self.inner_failures.record(reason);
+                    self.rest = saved_rest;
+                    self.warm = saved_warm;
+                    self.rejected_steps += 1;
+                    failures += 1;
+                    if failures >= budget {
+                        return Ok(false);
+                    }
+                    dt = (target - t) / 2.0;
+                }
+            }
+        }
+        Ok(true)
     }
 
     /// This strand's report, rest shape and pin flags at the end of the run.
@@ -752,6 +852,7 @@ impl<'a> StrandRun<'a> {
             fallbacks: self.fallbacks,
             pin_searches: self.pin_searches,
             search_tests: self.search_tests,
+            ramp_checks: self.ramp_checks,
             final_status: self.final_status,
         };
         (report, self.rest, kinds)

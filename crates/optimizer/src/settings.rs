@@ -141,6 +141,16 @@ pub struct FastSettings {
     /// `growth_limit`). A test only has to tell a pin count that converges from one that does
     /// not, so it gives up sooner. Default 2.
     pub search_rejections: usize,
+    /// With `pin_search`: when a search added at most this fraction of the strand's vertices
+    /// (after the root) as pins, the strand stands nearly on its own, and the pin continuation
+    /// (which never preloads the part it had pinned) may have missed that a load ramp carries it
+    /// with the pins it had: the ramp is then tried, from where the failed step began to the
+    /// stop, with the pins from before the search (see `ramp_check_failures`); where it gets
+    /// there, the search's pins are dropped. In [0, 1]; 0 never checks. Default 0.25 (on
+    /// Ratboy, 27 strands that need a ramp but no pins got 2 to 6 pins without the check).
+    pub ramp_check_fraction: f64,
+    /// Failed attempts that end a ramp check (0: no ramp check). Default 3.
+    pub ramp_check_failures: usize,
 }
 
 impl Default for FastSettings {
@@ -155,6 +165,8 @@ impl Default for FastSettings {
             damped_fallback: true,
             pin_search: true,
             search_rejections: 2,
+            ramp_check_fraction: 0.25,
+            ramp_check_failures: 3,
         }
     }
 }
@@ -221,6 +233,9 @@ impl FastSettings {
         }
         if self.max_iterations == 0 {
             return Err(invalid("fast.max_iterations", "must be at least 1"));
+        }
+        if !(0.0..=1.0).contains(&self.ramp_check_fraction) {
+            return Err(invalid("fast.ramp_check_fraction", "must be in [0, 1]"));
         }
         if self.search_rejections == 0 {
             return Err(invalid("fast.search_rejections", "must be at least 1"));

@@ -167,3 +167,48 @@ fn search_rejections_must_be_positive() {
         "{err:?}"
     );
 }
+
+#[test]
+fn a_strand_that_needs_a_ramp_but_no_pins_is_not_pinned() {
+    let groom = groom_of(&[horizontal([0.0; 3], 10, 0.1)]);
+    let settle = RampNeedingBox {
+        inner: BendBox::new(0.004, 0.0),
+        max_jump: 0.6,
+    };
+    // The paper's ramp takes it without pins.
+    let paper = run(&groom, &settle, &PreloadSettings::paper());
+    assert_eq!(paper.report.strands[0].outcome, StrandOutcome::Converged);
+    // The fast method's full-load attempt fails, the pin search finds 1 pin (the continuation
+    // never preloads the pinned first edge), the ramp check carries it without.
+    let fast = run(&groom, &settle, &PreloadSettings::fast());
+    let r = &fast.report.strands[0];
+    assert_eq!(r.outcome, StrandOutcome::Converged, "{r:?}");
+    assert!(r.failsafe_pins.is_empty());
+    assert_eq!((r.pin_searches, r.ramp_checks), (1, 1), "{r:?}");
+    assert!(r.residual <= PreloadSettings::fast().tolerance);
+    let check = verify(&fast.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
+    assert!(check.passed, "{check:?}");
+    // Without the ramp check the search's pin stays.
+    let mut unchecked = PreloadSettings::fast();
+    unchecked.fast.ramp_check_failures = 0;
+    let pinned = run(&groom, &settle, &unchecked);
+    assert_eq!(pinned.report.strands[0].failsafe_pins, vec![1]);
+}
+
+#[test]
+fn ramp_check_fraction_must_be_a_fraction() {
+    for bad in [-0.1, 1.5, f64::NAN] {
+        let mut settings = PreloadSettings::fast();
+        settings.fast.ramp_check_fraction = bad;
+        assert!(
+            matches!(
+                settings.validate(),
+                Err(PreloadError::InvalidSettings {
+                    field: "fast.ramp_check_fraction",
+                    ..
+                })
+            ),
+            "{bad}"
+        );
+    }
+}

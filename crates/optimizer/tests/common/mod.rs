@@ -267,6 +267,33 @@ mock_settle!(
     }
 );
 
+/// A strand that stands without pins but needs a load ramp to get there, as a strand near its
+/// critical load does: on top of [`BendBox`], the settle reports `IterationCap` when the load
+/// factor exceeds by more than `max_jump` the load its rest shape's first edge is preloaded
+/// for (read off the edge's angle to the clamp tangent, which the bend box makes
+/// `c |a| λ (n − 1)`), unless the first vertex is pinned.
+pub struct RampNeedingBox {
+    pub inner: BendBox,
+    pub max_jump: f64,
+}
+
+mock_settle!(
+    RampNeedingBox,
+    "mock/ramp-needing",
+    |this, problem, warm| {
+        let mut out = this.inner.settle_strand(problem, warm)?;
+        let n = problem.rest.len();
+        let edge = sub(problem.rest[1], problem.rest[0]);
+        let t = problem.clamp.tangent;
+        let cos = (edge[0] * t[0] + edge[1] * t[1] + edge[2] * t[2]) / (norm(edge) * norm(t));
+        let preloaded_for = cos.clamp(-1.0, 1.0).acos() / (this.inner.c * 9.81 * (n - 1) as f64);
+        if pinned_prefix(problem) == 0 && problem.load.factor - preloaded_for > this.max_jump {
+            out.report.status = SettleStatus::IterationCap;
+        }
+        Ok(out)
+    }
+);
+
 /// [`BendBox`] whose settle reports `IterationCap` above `above_factor` of the load unless the
 /// first `support` vertices are pinned (`support == usize::MAX`: never recovers).
 pub struct StatusBox {
