@@ -55,9 +55,14 @@
 //! a loose tolerance on the other steps; a secant predictor of the rest shape; type-II Anderson
 //! acceleration (small memory, least squares by QR, safeguarded by rejecting iterates that do
 //! not lower the best residual) of the fixed-point map `G(X) = X + F⁻¹(x_goal − S(X, f))`;
-//! warm-started settles and per-strand early exit. When a step fails at the paper's resolution,
-//! the strand falls back to the paper's damped update with the fail-safe (each pin count tries
-//! the accelerated loop first). It stops at the same `h·L` at full load.
+//! warm-started settles and per-strand early exit. When an attempt at a mandatory stop (full
+//! load, a map stop) fails, the fail-safe pin count is searched once, at that stop
+//! ([`FastSettings::pin_search`]: bisection on whether an accelerated test converges, each test
+//! warm-started from the rest shape of the smallest count that converged, then a polish to the
+//! tolerance), and a search that added few pins is checked against a load ramp with the pins
+//! from before it ([`FastSettings::ramp_check_fraction`]). With `pin_search` off, a step that
+//! fails at the paper's resolution falls back to the paper's damped update with the fail-safe
+//! (each pin count tries the accelerated loop first). It stops at the same `h·L` at full load.
 //!
 //! # Verification
 //!

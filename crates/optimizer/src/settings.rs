@@ -124,7 +124,8 @@ pub struct FastSettings {
     /// When the accelerated loop fails at the paper's resolution (a ramp step of one paper
     /// step), try the paper's damped loop (up to `max_inner_iterations` settles) before the
     /// fail-safe pin search. Default true: fewer pins. Measured on 21 Ratboy strands (10 of
-    /// them upright, pinned): true 27,523 settles and 211 pins, false 15,331 and 218.
+    /// them upright, pinned): true 27,523 settles and 211 pins, false 15,331 and 218. Only
+    /// with `pin_search` off: the pin search never falls back to the damped loop.
     pub damped_fallback: bool,
     /// How the fast method finds fail-safe pins. When an accelerated attempt at a mandatory
     /// stop (full load, or a map stop) fails, search the pin count once, at that stop, by
