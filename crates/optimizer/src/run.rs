@@ -320,13 +320,16 @@ impl<'a> StrandRun<'a> {
     /// `G(X) = X + F⁻¹ (x_goal - S(X))`, safeguarded: an iterate that does not lower the best
     /// residual (or whose settle fails) is rejected, the history is dropped, and the next iterate
     /// is a plain step from the best one with halved mixing; `rejection_limit` consecutive
-    /// rejections fail the attempt.
+    /// rejections fail the attempt, and so does, with `status_ends`, the first settle whose
+    /// status is not converged (the pin search then answers it instead of a retry: a strand
+    /// that falls over under the load makes Newton run to its cap settle after settle).
     fn anderson_attempt(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
         tolerance: f64,
         rejection_limit: usize,
+        status_ends: bool,
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
         let beta = s.fast.mixing;
@@ -371,7 +374,9 @@ impl<'a> StrandRun<'a> {
                 };
                 // Without a best iterate (the very first settle failed) there is nothing to fall
                 // back on.
-                let Some((bz, bg, _)) = best.as_ref().filter(|_| rejected < rejection_limit) else {
+                let give_up = rejected >= rejection_limit
+                    || (status_ends && !ev.settled.report.status.is_converged());
+                let Some((bz, bg, _)) = best.as_ref().filter(|_| !give_up) else {
                     return Ok(Attempt::Failed(failure));
                 };
                 history.clear();
@@ -398,7 +403,7 @@ impl<'a> StrandRun<'a> {
         let saved_warm = self.warm.clone();
         loop {
             if accelerated {
-                match self.anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit)? {
+                match self.anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false)? {
                     Attempt::Converged => return Ok(()),
                     Attempt::Failed(reason) => {
                         self.inner_failures.record(reason);
@@ -455,7 +460,7 @@ impl<'a> StrandRun<'a> {
             run.failsafe = pins;
             run.rest.copy_from_slice(saved_rest);
             run.warm.clone_from(saved_warm);
-            match run.anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit)? {
+            match run.anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false)? {
                 Attempt::Converged => Ok(true),
                 Attempt::Failed(reason) => {
                     run.inner_failures.record(reason);
@@ -536,7 +541,7 @@ impl<'a> StrandRun<'a> {
         self.pin_searches += 1;
         let last = self.vertex_count() - 1;
         let loose = s.fast.intermediate_tolerance.max(tolerance);
-        let quick = s.fast.search_rejections.min(s.growth_limit);
+        let quick_limit = s.fast.search_rejections.min(s.growth_limit);
         // The state every test starts from: the smallest count that converged so far (its rest
         // shape, warm start, residual and status), else the state the search began with.
         let mut from = (
@@ -551,16 +556,22 @@ impl<'a> StrandRun<'a> {
             run.residual = state.2;
             run.final_status = state.3;
         };
+        // A test (`quick`) gives up after `quick_limit` rejections or a settle that does not
+        // converge; a polish (not `quick`) is a full attempt to `tolerance`.
         let test = |run: &mut Self,
                     pins: usize,
-                    tol: f64,
-                    limit: usize,
+                    quick: bool,
                     from: &SearchState|
          -> Result<bool, PreloadError> {
             run.failsafe = pins;
             restore(run, from);
             run.search_tests += 1;
-            match run.anderson_attempt(ctx, stop, tol, limit)? {
+            let (tol, limit) = if quick {
+                (loose, quick_limit)
+            } else {
+                (tolerance, s.growth_limit)
+            };
+            match run.anderson_attempt(ctx, stop, tol, limit, quick)? {
                 Attempt::Converged => Ok(true),
                 Attempt::Failed(reason) => {
                     run.inner_failures.record(reason);
@@ -574,7 +585,7 @@ impl<'a> StrandRun<'a> {
         let mut hi_tested = false;
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
-            if test(self, mid, loose, quick, &from)? {
+            if test(self, mid, true, &from)? {
                 hi = mid;
                 hi_tested = true;
                 from = (
@@ -596,7 +607,7 @@ impl<'a> StrandRun<'a> {
                 self.failsafe = pins;
                 true
             } else {
-                test(self, pins, tolerance, s.growth_limit, &from)?
+                test(self, pins, false, &from)?
             };
             if converged {
                 return Ok(());
@@ -665,7 +676,13 @@ impl<'a> StrandRun<'a> {
                     self.rest[j] = add(saved_rest[j], scale(sub(saved_rest[j], rest_prev[j]), w));
                 }
             }
-            match self.anderson_attempt(ctx, target, tolerance, s.growth_limit)? {
+            match self.anderson_attempt(
+                ctx,
+                target,
+                tolerance,
+                s.growth_limit,
+                s.fast.pin_search,
+            )? {
                 Attempt::Converged => {
                     previous = Some((t, saved_rest));
                     t = target;
@@ -792,7 +809,7 @@ impl<'a> StrandRun<'a> {
                     self.rest[j] = add(saved_rest[j], scale(sub(saved_rest[j], rest_prev[j]), w));
                 }
             }
-            match self.anderson_attempt(ctx, target, tolerance, s.growth_limit)? {
+            match self.anderson_attempt(ctx, target, tolerance, s.growth_limit, false)? {
                 Attempt::Converged => {
                     previous = Some((t, saved_rest));
                     t = target;

@@ -131,16 +131,20 @@ pub struct FastSettings {
     /// stop (full load, or a map stop) fails, search the pin count once, at that stop, by
     /// bisection over the pin counts with each test warm-started from the rest shape of the
     /// smallest count that converged so far (a continuation in the pin count instead of the
-    /// load; see [`FastSettings::search_rejections`]). Default true. False: the earlier
+    /// load; see [`FastSettings::search_rejections`]). With it, an accelerated ramp attempt
+    /// also ends at its first settle that does not converge (the search answers it, not a
+    /// retry: a strand that falls over under the load runs Newton to its cap settle after
+    /// settle). Default true. False: the earlier
     /// behaviour, which halved the ramp step down to the paper's resolution and raised the pin
     /// count there, step after step with the load (each rise a failed accelerated attempt, a
     /// damped attempt and a search: Ratboy's pinned strands cost about 100 times the settles
     /// of a free one).
     pub pin_search: bool,
-    /// With `pin_search`: consecutive rejected iterates (residual not lowered, or the settle not
-    /// converged) that fail one test of the pin search (at least 1; the ramp's own attempts use
-    /// `growth_limit`). A test only has to tell a pin count that converges from one that does
-    /// not, so it gives up sooner. Default 2.
+    /// With `pin_search`: consecutive rejected iterates (residual not lowered) that fail one
+    /// test of the pin search (at least 1; the ramp's own attempts use `growth_limit`); a
+    /// settle that does not converge fails a test at once. A test only has to tell a pin count
+    /// that converges from one that does not, so it gives up sooner. Default 2 (1 took a fifth
+    /// fewer settles on 24 pinned Ratboy strands for 0.8 more pins a strand).
     pub search_rejections: usize,
     /// With `pin_search`: when a search added at most this fraction of the strand's vertices
     /// (after the root) as pins, the strand stands nearly on its own, and the pin continuation
