@@ -212,3 +212,35 @@ fn ramp_check_fraction_must_be_a_fraction() {
         );
     }
 }
+
+#[test]
+fn a_map_stop_gets_its_own_search_and_pins_only_grow() {
+    // The last four vertices compensate half of gravity: a mandatory stop at 50 of 100 steps.
+    let groom = groom_of(&[horizontal([0.0; 3], 16, 0.1)]);
+    let mut map = vec![1.0; 16];
+    for m in &mut map[12..] {
+        *m = 0.5;
+    }
+    // 8 pins at full load, ceil(8 · 0.5) = 4 at the map stop.
+    let settle = rising(8, None);
+    for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
+        let method = settings.method;
+        let result = preload(&groom, &settle, gravity(), &settings, Some(&map), &|_| {}).unwrap();
+        let r = &result.report.strands[0];
+        assert_eq!(
+            r.outcome,
+            StrandOutcome::ConvergedWithPins,
+            "{method:?}: {r:?}"
+        );
+        assert_eq!(r.failsafe_pins, (1..=8).collect::<Vec<_>>(), "{method:?}");
+        assert_eq!(r.map_held, vec![12, 13, 14, 15], "{method:?}");
+        assert!(r.residual <= settings.tolerance, "{method:?}: {r:?}");
+        if method == preload_optimizer::Method::Fast {
+            // One search at the map stop (4 pins), one at full load (4 more).
+            assert_eq!(r.pin_searches, 2, "{r:?}");
+            assert!(r.settle_calls <= SETTLES_PER_PINNED_STRAND, "{r:?}");
+        }
+        let check = verify(&result.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
+        assert!(check.passed, "{method:?}: {check:?}");
+    }
+}
