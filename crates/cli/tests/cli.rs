@@ -87,11 +87,27 @@ fn info_tables_of_the_real_grooms() {
 }
 
 #[test]
-fn ratboy_needs_the_degenerate_policy() {
+fn ratboy_needs_the_degenerate_policy_and_info_counts_its_degenerate_strands() {
     let ratboy = shared("grooms/ratboy/ratboy_mohawk.tfx");
-    let o = run(&["info", ratboy.to_str().unwrap()]);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.json");
+    let o = run(&["convert", ratboy.to_str().unwrap(), out.to_str().unwrap()]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("--drop-degenerate"), "{}", stderr(&o));
+    // The diagnostic command describes the file and counts what the others refuse.
+    let o = run(&["info", ratboy.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = stdout(&o);
+    assert!(
+        text.contains("strands            2219")
+            && text.contains("degenerate strands 9 (")
+            && text.contains("other commands need --drop-degenerate"),
+        "{text}"
+    );
+    let o = run(&["info", ratboy.to_str().unwrap(), "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["degenerate_strands"], 9);
+    assert_eq!(v["strands"], 2219);
 }
 
 #[test]
@@ -117,6 +133,11 @@ fn malformed_files_exit_2_without_output_and_without_panic() {
             ],
         ] {
             let o = bin().args(&args).output().unwrap();
+            // `info` describes a file whose only fault is degenerate strands, and counts them.
+            if args[0] == "info" && o.status.code() == Some(0) {
+                assert!(stdout(&o).contains("degenerate strands"), "{args:?}");
+                continue;
+            }
             assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
             let err = stderr(&o);
             assert!(err.starts_with("error: "), "{args:?}: {err}");
@@ -433,7 +454,7 @@ fn the_artist_map_compensates_and_does_not_pin() {
         ]);
         assert_eq!(o.status.code(), Some(2), "{lossy}");
         assert!(
-            stderr(&o).contains("cannot hold a preload result"),
+            stderr(&o).contains("cannot hold the output's rest points"),
             "{}",
             stderr(&o)
         );
@@ -598,4 +619,243 @@ fn render_draws_one_panel_per_input() {
     );
     let o = run(&["render", e, "-o", png.to_str().unwrap(), "--size", "10x10"]);
     assert_eq!(o.status.code(), Some(2));
+}
+
+/// The names in `dir` (sorted), to show a refused command wrote nothing, not even a temporary.
+fn names_in(dir: &Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn every_output_path_is_checked_before_any_work() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        // A result the format cannot hold (issue 13, defect 1): run and settle alike.
+        (
+            vec!["settle".into(), "-o".into(), d("s.obj")],
+            "cannot hold the output's rest points",
+        ),
+        (
+            vec!["settle".into(), "-o".into(), d("s.hair")],
+            "cannot hold the output's rest points",
+        ),
+        (
+            vec![
+                "run".into(),
+                "-o".into(),
+                d("r.obj"),
+                "--method".into(),
+                "fast".into(),
+            ],
+            "cannot hold the output's rest points",
+        ),
+        (
+            vec!["run".into(), "-o".into(), d("r.tfx")],
+            "cannot be written",
+        ),
+        // A report into a folder that does not exist (defect 4): found before the groom
+        // output is written, not after.
+        (
+            vec![
+                "run".into(),
+                "-o".into(),
+                d("r.json"),
+                "--report".into(),
+                d("nodir/report.json"),
+            ],
+            "does not exist",
+        ),
+        (
+            vec![
+                "settle".into(),
+                "-o".into(),
+                d("s.json"),
+                "--report".into(),
+                d("nodir/x.json"),
+            ],
+            "does not exist",
+        ),
+        (
+            vec!["verify".into(), "--report".into(), d("nodir/v.json")],
+            "does not exist",
+        ),
+        (
+            vec!["figure".into(), "-o".into(), d("f.jpg")],
+            "name it .png",
+        ),
+        (
+            vec!["render".into(), "-o".into(), d("x.jpg")],
+            "name it .png",
+        ),
+        (
+            vec!["figure".into(), "-o".into(), d("nodir/f.png")],
+            "does not exist",
+        ),
+        (vec!["convert".into(), d("nodir/c.json")], "does not exist"),
+    ];
+    let example = example();
+    for (mut args, expected) in cases {
+        args.insert(1, example.to_str().unwrap().to_string());
+        let o = bin().args(&args).output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains(expected), "{args:?}: {err}");
+        // Refused before computing: no progress line, no summary.
+        assert!(
+            !err.contains("strands") && stdout(&o).is_empty(),
+            "{args:?}: {err}"
+        );
+        assert!(
+            names_in(dir.path()).is_empty(),
+            "{args:?} wrote {:?}",
+            names_in(dir.path())
+        );
+    }
+}
+
+#[test]
+fn figure_writes_the_report_it_is_given() {
+    let dir = tempfile::tempdir().unwrap();
+    let image = dir.path().join("f.png");
+    let report = dir.path().join("f.json");
+    let o = run_on_example(
+        "figure",
+        &image,
+        &["--size", "300x120", "--report", report.to_str().unwrap()],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    assert_eq!(r["command"], "figure");
+    assert_eq!(r["strands"].as_array().unwrap().len(), 24);
+}
+
+/// Start a long preload (the paper method on Sintel takes minutes), send `signal` once it has
+/// started, and return its exit code, stderr and the files left in its output folder.
+#[cfg(unix)]
+fn interrupt_a_long_run(signal: &str) -> (Option<i32>, String, Vec<String>) {
+    let dir = tempfile::tempdir().unwrap();
+    let sintel = shared("grooms/sintel/sintel_hair.tfx");
+    let out = dir.path().join("out.usda");
+    let child = bin()
+        .args(["run", sintel.to_str().unwrap(), "-o", out.to_str().unwrap()])
+        .args(["--set", "scene.units_per_meter=100", "--method", "paper"])
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    std::thread::sleep(std::time::Duration::from_millis(1500));
+    let killed = Command::new("kill")
+        .args([signal, &child.id().to_string()])
+        .status()
+        .unwrap();
+    assert!(killed.success());
+    let o = child.wait_with_output().unwrap();
+    (o.status.code(), stderr(&o), names_in(dir.path()))
+}
+
+#[cfg(unix)]
+#[test]
+fn ctrl_c_and_sigterm_say_what_was_interrupted_and_leave_nothing_behind() {
+    for (signal, code, name) in [("-INT", 130, "SIGINT"), ("-TERM", 143, "SIGTERM")] {
+        let (status, err, left) = interrupt_a_long_run(signal);
+        assert_eq!(status, Some(code), "{err}");
+        let line = format!(
+            "preload run {}",
+            shared("grooms/sintel/sintel_hair.tfx").display()
+        );
+        assert!(
+            err.contains(&line) && err.contains(&format!("interrupted by {name}")),
+            "{err}"
+        );
+        assert!(left.is_empty(), "left behind: {left:?}");
+    }
+}
+
+#[test]
+fn an_error_prints_each_cause_once() {
+    let o = run(&["info", "/nonexistent/groom.json"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert_eq!(err.matches("No such file or directory").count(), 1, "{err}");
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.json");
+    let o = run_on_example("run", &out, &["--set", "material.radius=1e-200"]);
+    assert_eq!(o.status.code(), Some(2));
+    let err = stderr(&o);
+    assert_eq!(err.matches("material.radius = 1e-200").count(), 1, "{err}");
+}
+
+#[test]
+fn roots_inside_a_collider_are_refused_alike_by_both_methods_and_settle() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    // Straight strands of 5 cm on a scalp sphere of radius 0.1 m.
+    let o = run(&[
+        "generate",
+        "--style",
+        "straight",
+        "--strands",
+        "4",
+        "--points",
+        "8",
+        "--length",
+        "0.05",
+        "-o",
+        &p("g.json"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let sphere = |radius: f64| {
+        format!("[[collider]]\nkind = \"sphere\"\ncenter = [0.0, 0.0, 0.0]\nradius = {radius}\n")
+    };
+    // 2 cm inside (40 % of the length): refused up front, the same way, by every command.
+    std::fs::write(p("deep.toml"), sphere(0.12)).unwrap();
+    for args in [
+        vec!["run", "--method", "fast", "-o", "r.json"],
+        vec!["run", "--method", "paper", "-o", "r.json"],
+        vec!["settle", "-o", "s.json"],
+    ] {
+        let mut full: Vec<String> = args
+            .iter()
+            .map(|a| {
+                if a.ends_with(".json") {
+                    p(a)
+                } else {
+                    a.to_string()
+                }
+            })
+            .collect();
+        full.insert(1, p("g.json"));
+        full.extend(["--colliders".into(), p("deep.toml")]);
+        let o = bin().args(&full).output().unwrap();
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{full:?}: {err}");
+        assert!(
+            err.contains("strand 0: its root is 2.000e-2 inside collider 0 (sphere)"),
+            "{full:?}: {err}"
+        );
+    }
+    // 0.4 mm inside (0.8 %, as a head collider leaves some roots): both methods preload it
+    // and their results verify.
+    std::fs::write(p("skin.toml"), sphere(0.1004)).unwrap();
+    for method in ["fast", "paper"] {
+        let o = run(&[
+            "run",
+            &p("g.json"),
+            "-o",
+            &p("r.json"),
+            "--method",
+            method,
+            "--colliders",
+            &p("skin.toml"),
+        ]);
+        assert_eq!(o.status.code(), Some(0), "{method}: {}", stderr(&o));
+        let o = run(&["verify", &p("r.json"), "--colliders", &p("skin.toml")]);
+        assert_eq!(o.status.code(), Some(0), "{method}: {}", stderr(&o));
+    }
 }

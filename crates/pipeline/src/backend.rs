@@ -101,17 +101,22 @@ pub struct SimContext {
     pub backend: Backend,
     /// Full gravity for the groom the context was made for.
     pub load: Load,
+    /// What the configuration silently does to this groom, for the user to read (see
+    /// [`Config::check_physical`]).
+    pub warnings: Vec<String>,
 }
 
 impl SimContext {
     /// The context for `groom`: applies `scene.units_per_meter` to it, reads the collider scene
-    /// (`qp` only: `newton` with colliders is an error), builds the backend and the full load.
+    /// (`qp` only: `newton` with colliders is an error), checks the physical quantities the
+    /// settle derives ([`Config::check_physical`]), builds the backend and the full load.
     pub fn new(
         config: Config,
         colliders: Option<&Path>,
         groom: &mut Groom,
     ) -> Result<SimContext, PipelineError> {
         config.apply_units(groom);
+        let warnings = config.check_physical(groom)?;
         let scene = match (config.settle.backend, colliders) {
             (BackendKind::Newton, Some(path)) => {
                 return Err(PipelineError::CollidersNeedQp {
@@ -121,12 +126,14 @@ impl SimContext {
             (BackendKind::Qp, Some(path)) => Scene::load(path)?,
             (_, None) => Scene::default(),
         };
+        check_roots_outside(&scene, groom)?;
         let backend = BackendSpec::from_config(&config, scene).build()?;
         let load = config.load_for(groom.up_axis.vector());
         Ok(SimContext {
             config,
             backend,
             load,
+            warnings,
         })
     }
 
@@ -167,6 +174,37 @@ impl SimContext {
             &physical, backend, self.load, settings,
         )?)
     }
+}
+
+/// How deep a strand's root may lie inside a collider, relative to the strand's length: roots
+/// sit on the scalp, and a collider modelled on the head (a sphere, a mesh of the bust) leaves
+/// some a little inside it (Sintel's bust: 5 of 228 roots, at most 0.47 % of their length).
+pub const ROOT_DEPTH_TOLERANCE: f64 = 0.01;
+
+/// Refuse a groom whose roots lie deeper inside a collider than [`ROOT_DEPTH_TOLERANCE`]. A
+/// root is held (it gets no collider constraint), so such a strand starts inside the body: its
+/// goal cannot be settled onto, and what the methods make of it (pins, an unusable rest shape)
+/// says nothing useful. Both methods and every command refuse it the same way, up front.
+pub fn check_roots_outside(scene: &Scene, groom: &Groom) -> Result<(), PipelineError> {
+    if scene.is_empty() {
+        return Ok(());
+    }
+    for (strand, range) in groom.strand_ranges().into_iter().enumerate() {
+        let root = groom.points[range.start];
+        let length = preload_groom::polyline_length(&groom.points[range]);
+        if let Some((collider, d)) = scene.closest(root)
+            && d.distance < -ROOT_DEPTH_TOLERANCE * length
+        {
+            return Err(PipelineError::RootInsideCollider {
+                strand,
+                depth: -d.distance,
+                length,
+                collider,
+                kind: scene.colliders[collider].kind(),
+            });
+        }
+    }
+    Ok(())
 }
 
 /// The per-vertex primvar `name` of `groom` (an artist map, `preload:compensation`, ...); the

@@ -37,6 +37,12 @@ pub enum ConfigError {
         /// The item as given.
         item: String,
     },
+    /// A `--set` item with a line break (its value would be cut at it).
+    #[error("--set {item}: a value cannot contain a line break (give one --set per key)")]
+    OverrideLineBreak {
+        /// The item, escaped.
+        item: String,
+    },
     /// A `--set` key with an empty segment (`a..b`, `.a`).
     #[error("--set {item}: empty key segment")]
     EmptyKeySegment {
@@ -60,6 +66,15 @@ pub enum ConfigError {
         /// The key, e.g. `scene.gravity`.
         key: &'static str,
         /// What is wrong, e.g. `must be finite, got [...]`.
+        message: String,
+    },
+    /// A physical quantity derived from the settings and the groom is out of range (see
+    /// [`crate::Config::check_physical`]); the message names the settings it derives from.
+    #[error("strand {strand}: {message}")]
+    Physical {
+        /// The strand.
+        strand: usize,
+        /// The quantity, its value and the settings it derives from.
         message: String,
     },
     /// A `preload.*` setting is out of range (the message names the field).
@@ -88,6 +103,26 @@ pub enum PipelineError {
     CollidersNeedQp {
         /// The collider scene.
         path: PathBuf,
+    },
+    /// A strand's root lies inside a collider (see [`crate::check_roots_outside`]).
+    #[error(
+        "strand {strand}: its root is {depth:.3e} inside collider {collider} ({kind}), {:.2} % of \
+         the strand's length {length:.3e} (groom units; at most {:.0} % is accepted): move the \
+         collider or shrink it (or its offset) so the roots lie on or outside it",
+        100.0 * depth / length,
+        100.0 * crate::ROOT_DEPTH_TOLERANCE
+    )]
+    RootInsideCollider {
+        /// The strand.
+        strand: usize,
+        /// How deep the root is inside, in groom units.
+        depth: f64,
+        /// The strand's length, in groom units.
+        length: f64,
+        /// The collider's index in the scene (0-based, in file order).
+        collider: usize,
+        /// The collider's kind (`sphere`, `capsule`, `plane`, `mesh`).
+        kind: &'static str,
     },
     /// The collider scene cannot be read or is not valid.
     #[error(transparent)]
