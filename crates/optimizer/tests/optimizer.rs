@@ -632,9 +632,14 @@ fn progress_reports_steps_and_strands() {
 fn progress_moves_while_a_single_strand_searches_its_pins() {
     // One strand that needs fail-safe pins: hundreds of settles before it finishes, during
     // which the strand counts cannot move (issue 13, defect 11: "step 1/1" froze for minutes).
+    // The fast method's pin search (`fast.pin_search`) takes this strand in about 20 settles,
+    // so the step-by-step fail-safe (`pin_search` off) stands in for a long fast strand.
     let groom = groom_of(&[horizontal([0.0; 3], 8, 0.1)]);
     let buckling = buckling();
-    for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
+    let mut stepwise = PreloadSettings::fast();
+    stepwise.fast.pin_search = false;
+    for settings in [PreloadSettings::paper(), stepwise, PreloadSettings::fast()] {
+        let long = settings.method == Method::Paper || !settings.fast.pin_search;
         let events: Mutex<Vec<Progress>> = Mutex::new(Vec::new());
         let result = preload(&groom, &buckling, gravity(), &settings, None, &|p| {
             events.lock().unwrap().push(*p)
@@ -645,7 +650,7 @@ fn progress_moves_while_a_single_strand_searches_its_pins() {
         let between: Vec<&Progress> = events.iter().filter(|e| !e.finished).collect();
         assert_eq!(between.len() as u64, settles / 16, "{:?}", settings.method);
         assert!(
-            between.len() >= 5,
+            !long || between.len() >= 5,
             "{:?}: {settles} settles",
             settings.method
         );
