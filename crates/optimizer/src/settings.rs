@@ -151,8 +151,10 @@ pub struct FastSettings {
     /// (which never preloads the part it had pinned) may have missed that a load ramp carries it
     /// with the pins it had: the ramp is then tried, from where the failed step began to the
     /// stop, with the pins from before the search (see `ramp_check_failures`); where it gets
-    /// there, the search's pins are dropped. In [0, 1]; 0 never checks. Default 0.25 (on
-    /// Ratboy, 27 strands that need a ramp but no pins got 2 to 6 pins without the check).
+    /// there, the search's pins are dropped. In [0, 1]; 0 never checks. Default 0.25: of
+    /// Ratboy's 27 strands that need a ramp but no pins (the paper pins one of them), 23 got 2
+    /// to 6 pins without the check, 8 keep 3 to 6 with it (68 checks on the groom, 15 of them
+    /// dropped the pins).
     pub ramp_check_fraction: f64,
     /// Failed attempts that end a ramp check (0: no ramp check). Default 3.
     pub ramp_check_failures: usize,
