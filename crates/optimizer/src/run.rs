@@ -18,6 +18,9 @@ use preload_settle::{
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
 
+/// What a pin-search test starts from: rest shape, warm start, residual, last settle status.
+type SearchState = (Vec<[f64; 3]>, Option<StrandState>, f64, SettleStatus);
+
 /// What every strand shares.
 pub(crate) struct Context<'a> {
     pub settle: &'a dyn Settle,
@@ -132,6 +135,9 @@ pub(crate) struct StrandRun<'a> {
     ramp_steps: u64,
     rejected_steps: u64,
     fallbacks: u64,
+    pin_searches: u64,
+    search_tests: u64,
+    ramp_checks: u64,
 }
 
 impl<'a> StrandRun<'a> {
@@ -173,6 +179,9 @@ impl<'a> StrandRun<'a> {
             ramp_steps: 0,
             rejected_steps: 0,
             fallbacks: 0,
+            pin_searches: 0,
+            search_tests: 0,
+            ramp_checks: 0,
         }
     }
 
@@ -368,13 +377,17 @@ impl<'a> StrandRun<'a> {
     /// Anderson-accelerated (type II) inner loop at ramp position `t` on the fixed-point map
     /// `G(X) = X + F⁻¹ (x_goal - S(X))`, safeguarded: an iterate that does not lower the best
     /// residual (or whose settle fails) is rejected, the history is dropped, and the next iterate
-    /// is a plain step from the best one with halved mixing; `growth_limit` consecutive rejections
-    /// fail the attempt.
+    /// is a plain step from the best one with halved mixing; `rejection_limit` consecutive
+    /// rejections fail the attempt, and so does, with `status_ends`, the first settle whose
+    /// status is not converged (the pin search then answers it instead of a retry: a strand
+    /// that falls over under the load makes Newton run to its cap settle after settle).
     fn anderson_attempt(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
         tolerance: f64,
+        rejection_limit: usize,
+        status_ends: bool,
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
         let beta = s.fast.mixing;
@@ -419,7 +432,9 @@ impl<'a> StrandRun<'a> {
                 };
                 // Without a best iterate (the very first settle failed) there is nothing to fall
                 // back on.
-                let Some((bz, bg, _)) = best.as_ref().filter(|_| rejected < s.growth_limit) else {
+                let give_up = rejected >= rejection_limit
+                    || (status_ends && !ev.settled.report.status.is_converged());
+                let Some((bz, bg, _)) = best.as_ref().filter(|_| !give_up) else {
                     return Ok(Attempt::Failed(failure));
                 };
                 history.clear();
@@ -446,7 +461,7 @@ impl<'a> StrandRun<'a> {
         let saved_warm = self.warm.clone();
         loop {
             if accelerated {
-                match self.anderson_attempt(ctx, t, tolerance)? {
+                match self.anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false)? {
                     Attempt::Converged => return Ok(()),
                     Attempt::Failed(reason) => {
                         self.inner_failures.record(reason);
@@ -503,7 +518,7 @@ impl<'a> StrandRun<'a> {
             run.failsafe = pins;
             run.rest.copy_from_slice(saved_rest);
             run.warm.clone_from(saved_warm);
-            match run.anderson_attempt(ctx, t, tolerance)? {
+            match run.anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false)? {
                 Attempt::Converged => Ok(true),
                 Attempt::Failed(reason) => {
                     run.inner_failures.record(reason);
@@ -556,6 +571,111 @@ impl<'a> StrandRun<'a> {
         self.residual = state.2;
         self.final_status = state.3;
         Ok(true)
+    }
+
+    /// Fast fail-safe (`fast.pin_search`): the smallest fail-safe pin count (at least the
+    /// current one, pins stay) whose accelerated loop converges at the mandatory stop `stop`,
+    /// found once there instead of raised step by step with the load.
+    ///
+    /// Bisection over `failsafe..=last` (`last`: every vertex after the root pinned, which
+    /// holds the whole strand) on "a test converges". A test is an accelerated attempt at
+    /// `stop` to the loose `fast.intermediate_tolerance`, failed after
+    /// `fast.search_rejections` consecutive rejected iterates (the settle status not converged,
+    /// or the residual not lowered); it starts from the rest shape (and warm start) of the
+    /// smallest count that converged so far, so the part of the strand that count left free is
+    /// preloaded already and only the vertices it pinned are new: a continuation in the pin
+    /// count, which needs no load ramp. The count found is then polished to `tolerance` from its
+    /// rest shape; where that fails, counts above it are tried in turn (each a full-limit
+    /// attempt at `tolerance`). Returns with `failsafe`, rest shape, warm start, residual and
+    /// status of the accepted attempt, or `failed` when even the whole strand pinned does not
+    /// converge.
+    fn search_pins_at_stop(
+        &mut self,
+        ctx: &Context<'_>,
+        stop: f64,
+        tolerance: f64,
+    ) -> Result<(), PreloadError> {
+        let s = ctx.settings;
+        self.pin_searches += 1;
+        let last = self.vertex_count() - 1;
+        let loose = s.fast.intermediate_tolerance.max(tolerance);
+        let quick_limit = s.fast.search_rejections.min(s.growth_limit);
+        // The state every test starts from: the smallest count that converged so far (its rest
+        // shape, warm start, residual and status), else the state the search began with.
+        let mut from = (
+            self.rest.clone(),
+            self.warm.clone(),
+            self.residual,
+            self.final_status,
+        );
+        let restore = |run: &mut Self, state: &SearchState| {
+            run.rest.clone_from(&state.0);
+            run.warm.clone_from(&state.1);
+            run.residual = state.2;
+            run.final_status = state.3;
+        };
+        // A test (`quick`) gives up after `quick_limit` rejections or a settle that does not
+        // converge; a polish (not `quick`) is a full attempt to `tolerance`.
+        let test = |run: &mut Self,
+                    pins: usize,
+                    quick: bool,
+                    from: &SearchState|
+         -> Result<bool, PreloadError> {
+            run.failsafe = pins;
+            restore(run, from);
+            run.search_tests += 1;
+            let (tol, limit) = if quick {
+                (loose, quick_limit)
+            } else {
+                (tolerance, s.growth_limit)
+            };
+            match run.anderson_attempt(ctx, stop, tol, limit, quick)? {
+                Attempt::Converged => Ok(true),
+                Attempt::Failed(reason) => {
+                    run.inner_failures.record(reason);
+                    Ok(false)
+                }
+            }
+        };
+        // Invariant: the smallest converging count lies in `lo..=hi`; `hi` converged loosely
+        // (from `from`), or is `last` and untested.
+        let (mut lo, mut hi) = (self.failsafe.min(last), last);
+        let mut hi_tested = false;
+        while lo < hi {
+            let mid = lo + (hi - lo) / 2;
+            if test(self, mid, true, &from)? {
+                hi = mid;
+                hi_tested = true;
+                from = (
+                    self.rest.clone(),
+                    self.warm.clone(),
+                    self.residual,
+                    self.final_status,
+                );
+            } else {
+                lo = mid + 1;
+            }
+        }
+        // Polish `hi` to the tolerance (a loose test that already met it is accepted as it
+        // is); where it does not get there, more pins, one at a time, each with the full limit.
+        let mut pins = hi;
+        loop {
+            let converged = if hi_tested && pins == hi && from.2 <= tolerance {
+                restore(self, &from);
+                self.failsafe = pins;
+                true
+            } else {
+                test(self, pins, false, &from)?
+            };
+            if converged {
+                return Ok(());
+            }
+            if pins == last {
+                self.failed = true;
+                return Ok(());
+            }
+            pins += 1;
+        }
     }
 
     /// Paper method, outer step `i` (1-based).
@@ -614,7 +734,13 @@ impl<'a> StrandRun<'a> {
                     self.rest[j] = add(saved_rest[j], scale(sub(saved_rest[j], rest_prev[j]), w));
                 }
             }
-            match self.anderson_attempt(ctx, target, tolerance)? {
+            match self.anderson_attempt(
+                ctx,
+                target,
+                tolerance,
+                s.growth_limit,
+                s.fast.pin_search,
+            )? {
                 Attempt::Converged => {
                     previous = Some((t, saved_rest));
                     t = target;
@@ -626,7 +752,66 @@ impl<'a> StrandRun<'a> {
                     self.rest = saved_rest;
                     self.warm = saved_warm;
                     let tried = target - t;
-                    if tried / 2.0 >= 1.0 {
+                    if s.fast.pin_search && (target == next_stop || tried / 2.0 < 1.0) {
+                        // A failed stop (or a step at the paper's resolution): search the pin
+                        // count once, at the stop, and go there (no halving down to the load
+                        // the strand still stands at).
+                        let before = self.rest.clone();
+                        let unpinned = (
+                            self.rest.clone(),
+                            self.warm.clone(),
+                            self.residual,
+                            self.final_status,
+                        );
+                        let base = self.failsafe;
+                        self.search_pins_at_stop(ctx, next_stop, s.tolerance)?;
+                        if self.failed {
+                            break;
+                        }
+                        let added = self.failsafe - base;
+                        let last = (self.vertex_count() - 1) as f64;
+                        if added > 0
+                            && s.fast.ramp_check_failures > 0
+                            && added as f64 <= s.fast.ramp_check_fraction * last
+                        {
+                            // Few pins: the strand stands nearly on its own, where a load ramp
+                            // (which preloads the root side step by step, as the pin
+                            // continuation cannot) may carry it without them.
+                            let found = (
+                                self.rest.clone(),
+                                self.warm.clone(),
+                                self.residual,
+                                self.final_status,
+                            );
+                            self.failsafe = base;
+                            self.rest.clone_from(&unpinned.0);
+                            self.warm.clone_from(&unpinned.1);
+                            self.residual = unpinned.2;
+                            self.final_status = unpinned.3;
+                            self.ramp_checks += 1;
+                            let carried = self.ramp_without_new_pins(
+                                ctx,
+                                t,
+                                next_stop,
+                                s.fast.ramp_check_failures,
+                            )?;
+                            if !carried {
+                                self.failsafe = base + added;
+                                self.rest = found.0;
+                                self.warm = found.1;
+                                self.residual = found.2;
+                                self.final_status = found.3;
+                            }
+                        }
+                        previous = Some((t, before));
+                        t = next_stop;
+                        self.ramp_steps += 1;
+                        dt = dt.max(1.0);
+                        if self.failsafe == self.vertex_count() - 1 {
+                            // Pinned entirely: nothing is left to preload or to certify.
+                            break;
+                        }
+                    } else if tried / 2.0 >= 1.0 {
                         self.rejected_steps += 1;
                         dt = tried / 2.0;
                     } else {
@@ -646,6 +831,62 @@ impl<'a> StrandRun<'a> {
             }
         }
         Ok(())
+    }
+
+    /// The ramp check of the pin search: the adaptive ramp from `t0` to the stop `stop` with
+    /// the current pins, the first step half the way (the whole step has just failed), halved
+    /// after each failed attempt, at most `budget` failed attempts and never finer than the
+    /// paper's step, with no damped fallback and no new pins. `true`: it reached `stop` (the
+    /// state is the converged one there); `false`: the caller restores its own state.
+    fn ramp_without_new_pins(
+        &mut self,
+        ctx: &Context<'_>,
+        t0: f64,
+        stop: f64,
+        budget: usize,
+    ) -> Result<bool, PreloadError> {
+        let s = ctx.settings;
+        let loose = s.fast.intermediate_tolerance.max(s.tolerance);
+        let mut t = t0;
+        let mut dt = (stop - t0) / 2.0;
+        let mut failures = 0;
+        let mut previous: Option<(f64, Vec<[f64; 3]>)> = None;
+        while t < stop {
+            if dt < 1.0 {
+                return Ok(false);
+            }
+            let target = (t + dt).min(stop);
+            let tolerance = if target == stop { s.tolerance } else { loose };
+            let saved_rest = self.rest.clone();
+            let saved_warm = self.warm.clone();
+            if s.fast.predictor
+                && let Some((t_prev, rest_prev)) = &previous
+            {
+                let w = (target - t) / (t - t_prev);
+                for j in self.free_vertices(target) {
+                    self.rest[j] = add(saved_rest[j], scale(sub(saved_rest[j], rest_prev[j]), w));
+                }
+            }
+            match self.anderson_attempt(ctx, target, tolerance, s.growth_limit, false)? {
+                Attempt::Converged => {
+                    previous = Some((t, saved_rest));
+                    t = target;
+                    dt = (dt * 2.0).min(stop - t0);
+                }
+                Attempt::Failed(reason) => {
+                    self.inner_failures.record(reason);
+                    self.rest = saved_rest;
+                    self.warm = saved_warm;
+                    self.rejected_steps += 1;
+                    failures += 1;
+                    if failures >= budget {
+                        return Ok(false);
+                    }
+                    dt = (target - t) / 2.0;
+                }
+            }
+        }
+        Ok(true)
     }
 
     /// This strand's report, rest shape and pin flags at the end of the run.
@@ -684,6 +925,9 @@ impl<'a> StrandRun<'a> {
             ramp_steps: self.ramp_steps,
             rejected_steps: self.rejected_steps,
             fallbacks: self.fallbacks,
+            pin_searches: self.pin_searches,
+            search_tests: self.search_tests,
+            ramp_checks: self.ramp_checks,
             final_status: self.final_status,
         };
         (report, self.rest, kinds)

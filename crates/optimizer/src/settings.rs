@@ -125,8 +125,40 @@ pub struct FastSettings {
     /// When the accelerated loop fails at the paper's resolution (a ramp step of one paper
     /// step), try the paper's damped loop (up to `max_inner_iterations` settles) before the
     /// fail-safe pin search. Default true: fewer pins. Measured on 21 Ratboy strands (10 of
-    /// them upright, pinned): true 27,523 settles and 211 pins, false 15,331 and 218.
+    /// them upright, pinned): true 27,523 settles and 211 pins, false 15,331 and 218. Only
+    /// with `pin_search` off: the pin search never falls back to the damped loop.
     pub damped_fallback: bool,
+    /// How the fast method finds fail-safe pins. When an accelerated attempt at a mandatory
+    /// stop (full load, or a map stop) fails, search the pin count once, at that stop, by
+    /// bisection over the pin counts with each test warm-started from the rest shape of the
+    /// smallest count that converged so far (a continuation in the pin count instead of the
+    /// load; see [`FastSettings::search_rejections`]). With it, an accelerated ramp attempt
+    /// also ends at its first settle that does not converge (the search answers it, not a
+    /// retry: a strand that falls over under the load runs Newton to its cap settle after
+    /// settle). Default true. False: the earlier
+    /// behaviour, which halved the ramp step down to the paper's resolution and raised the pin
+    /// count there, step after step with the load (each rise a failed accelerated attempt, a
+    /// damped attempt and a search: Ratboy's pinned strands cost about 100 times the settles
+    /// of a free one).
+    pub pin_search: bool,
+    /// With `pin_search`: consecutive rejected iterates (residual not lowered) that fail one
+    /// test of the pin search (at least 1; the ramp's own attempts use `growth_limit`); a
+    /// settle that does not converge fails a test at once. A test only has to tell a pin count
+    /// that converges from one that does not, so it gives up sooner. Default 2 (1 took a fifth
+    /// fewer settles on 24 pinned Ratboy strands for 0.8 more pins a strand).
+    pub search_rejections: usize,
+    /// With `pin_search`: when a search added at most this fraction of the strand's vertices
+    /// (after the root) as pins, the strand stands nearly on its own, and the pin continuation
+    /// (which never preloads the part it had pinned) may have missed that a load ramp carries it
+    /// with the pins it had: the ramp is then tried, from where the failed step began to the
+    /// stop, with the pins from before the search (see `ramp_check_failures`); where it gets
+    /// there, the search's pins are dropped. In [0, 1]; 0 never checks. Default 0.25: of
+    /// Ratboy's 27 strands that need a ramp but no pins (the paper pins one of them), 23 got 2
+    /// to 6 pins without the check, 8 keep 3 to 6 with it (68 checks on the groom, 15 of them
+    /// dropped the pins).
+    pub ramp_check_fraction: f64,
+    /// Failed attempts that end a ramp check (0: no ramp check). Default 3.
+    pub ramp_check_failures: usize,
 }
 
 impl Default for FastSettings {
@@ -139,6 +171,10 @@ impl Default for FastSettings {
             max_iterations: 40,
             predictor: true,
             damped_fallback: true,
+            pin_search: true,
+            search_rejections: 2,
+            ramp_check_fraction: 0.25,
+            ramp_check_failures: 3,
         }
     }
 }
@@ -205,6 +241,12 @@ impl FastSettings {
         }
         if self.max_iterations == 0 {
             return Err(invalid("fast.max_iterations", "must be at least 1"));
+        }
+        if !(0.0..=1.0).contains(&self.ramp_check_fraction) {
+            return Err(invalid("fast.ramp_check_fraction", "must be in [0, 1]"));
+        }
+        if self.search_rejections == 0 {
+            return Err(invalid("fast.search_rejections", "must be at least 1"));
         }
         Ok(())
     }

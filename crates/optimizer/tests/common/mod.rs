@@ -220,6 +220,80 @@ pub fn buckling() -> BucklingBox {
     }
 }
 
+/// A strand that needs more pins the heavier the load, as an upright strand above Greenhill's
+/// load does: at load factor `λ` it needs the first `support(λ) = ceil(full_support · λ)`
+/// vertices pinned once `λ > onset` (none below). With fewer, `status` `None` makes everything
+/// beyond the first free vertex hang straight down from it (the settle says converged: only
+/// the residual shows it), `Some(status)` makes the settle report that status instead (the
+/// shape of [`BendBox`]). The minimal pin count at full load is `full_support`.
+pub struct RisingSupportBox {
+    pub inner: BendBox,
+    pub onset: f64,
+    pub full_support: usize,
+    pub status: Option<SettleStatus>,
+}
+
+impl RisingSupportBox {
+    /// Pins needed at load factor `factor`.
+    pub fn support(&self, factor: f64) -> usize {
+        if factor > self.onset {
+            (self.full_support as f64 * factor).ceil() as usize
+        } else {
+            0
+        }
+    }
+}
+
+mock_settle!(
+    RisingSupportBox,
+    "mock/rising-support",
+    |this, problem, warm| {
+        let mut out = this.inner.settle_strand(problem, warm)?;
+        let p = pinned_prefix(problem);
+        if p < this.support(problem.load.factor) {
+            match this.status {
+                Some(status) => out.report.status = status,
+                None => {
+                    let x = &mut out.state.positions;
+                    let first_free = p + 1;
+                    for j in first_free + 1..x.len() {
+                        x[j] = add(x[first_free], [0.0, -0.05 * (j - first_free) as f64, 0.0]);
+                    }
+                    apply_pins(problem, x);
+                }
+            }
+        }
+        Ok(out)
+    }
+);
+
+/// A strand that stands without pins but needs a load ramp to get there, as a strand near its
+/// critical load does: on top of [`BendBox`], the settle reports `IterationCap` when the load
+/// factor exceeds by more than `max_jump` the load its rest shape's first edge is preloaded
+/// for (read off the edge's angle to the clamp tangent, which the bend box makes
+/// `c |a| λ (n − 1)`), unless the first vertex is pinned.
+pub struct RampNeedingBox {
+    pub inner: BendBox,
+    pub max_jump: f64,
+}
+
+mock_settle!(
+    RampNeedingBox,
+    "mock/ramp-needing",
+    |this, problem, warm| {
+        let mut out = this.inner.settle_strand(problem, warm)?;
+        let n = problem.rest.len();
+        let edge = sub(problem.rest[1], problem.rest[0]);
+        let t = problem.clamp.tangent;
+        let cos = (edge[0] * t[0] + edge[1] * t[1] + edge[2] * t[2]) / (norm(edge) * norm(t));
+        let preloaded_for = cos.clamp(-1.0, 1.0).acos() / (this.inner.c * 9.81 * (n - 1) as f64);
+        if pinned_prefix(problem) == 0 && problem.load.factor - preloaded_for > this.max_jump {
+            out.report.status = SettleStatus::IterationCap;
+        }
+        Ok(out)
+    }
+);
+
 /// [`BendBox`] whose settle reports `IterationCap` above `above_factor` of the load unless the
 /// first `support` vertices are pinned (`support == usize::MAX`: never recovers).
 pub struct StatusBox {
