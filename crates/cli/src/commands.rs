@@ -1,7 +1,7 @@
 //! The subcommands.
 
 use crate::SimArgs;
-use crate::output::{Outcome, Progress, Verbosity, fmt_num, out, outln, write_json_atomic};
+use crate::output::{Outcome, Progress, Verbosity, errln, fmt_num, out, outln, write_json_atomic};
 use anyhow::{Context, Result, bail};
 use preload_groom::Groom;
 use preload_pipeline::{BackendKind, Config, PreloadOverrides, SimContext, max_residual};
@@ -26,7 +26,7 @@ fn load_groom(path: &Path, read: ReadArgs, verbosity: Verbosity) -> Result<Groom
     let (groom, read) = preload_groom::read_with(path, &options)?;
     let dropped = read.dropped_strands();
     if !dropped.is_empty() && verbosity.normal() {
-        eprintln!(
+        errln!(
             "{}: dropped {} degenerate strand(s): {:?}",
             path.display(),
             dropped.len(),
@@ -42,9 +42,41 @@ fn warn_unstorable(groom: &Groom, output: &Path, verbosity: Verbosity) {
         && verbosity.normal()
     {
         for lost in preload_groom::unstorable_data(format, groom) {
-            eprintln!("warning: {} cannot store {lost}", output.display());
+            errln!("warning: {} cannot store {lost}", output.display());
         }
     }
+}
+
+/// What identifies the file `path` names, or would name once written: an existing file by
+/// its device and inode (so hard links, symlinks and the same folder reached through two
+/// mounts compare equal), a file not yet written by its folder's identity and its name, and
+/// elsewhere than Unix by the canonical path.
+#[derive(Debug, PartialEq, Eq)]
+enum FileKey {
+    /// An existing file: (device, inode).
+    Existing(u64, u64),
+    /// A file to be written: its folder's (device, inode) and its name.
+    New(u64, u64, std::ffi::OsString),
+    /// The canonical path, where the above cannot be had.
+    Path(PathBuf),
+}
+
+fn file_key(path: &Path) -> FileKey {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::MetadataExt;
+        if let Ok(m) = std::fs::metadata(path) {
+            return FileKey::Existing(m.dev(), m.ino());
+        }
+        let folder = match path.parent() {
+            Some(f) if !f.as_os_str().is_empty() => f,
+            _ => Path::new("."),
+        };
+        if let (Ok(m), Some(name)) = (std::fs::metadata(folder), path.file_name()) {
+            return FileKey::New(m.dev(), m.ino(), name.to_os_string());
+        }
+    }
+    FileKey::Path(resolved(path))
 }
 
 /// Where `path` is or would be: its canonical form, or for a file that does not exist yet its
@@ -63,12 +95,13 @@ fn resolved(path: &Path) -> PathBuf {
     }
 }
 
-/// Refuse a command whose paths (input, output, report, figure; `None` where not given) name
-/// the same file twice: an output would overwrite the input or another output.
+/// Refuse a command whose paths (inputs — groom, configuration, collider scene and meshes —
+/// and outputs — groom, report, figure; `None` where not given) name the same file twice: an
+/// output would overwrite an input or another output.
 pub(crate) fn refuse_same_files(paths: &[(&str, Option<&Path>)]) -> Result<()> {
-    let given: Vec<(&str, &Path, PathBuf)> = paths
+    let given: Vec<(&str, &Path, FileKey)> = paths
         .iter()
-        .filter_map(|&(role, p)| p.map(|p| (role, p, resolved(p))))
+        .filter_map(|&(role, p)| p.map(|p| (role, p, file_key(p))))
         .collect();
     for (i, (role_a, path_a, a)) in given.iter().enumerate() {
         for (role_b, path_b, b) in &given[i + 1..] {
@@ -82,6 +115,20 @@ pub(crate) fn refuse_same_files(paths: &[(&str, Option<&Path>)]) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// [`refuse_same_files`] with the inputs a simulating command also reads: its configuration
+/// file, its collider scene and the scene's meshes.
+fn refuse_same_files_sim(paths: &[(&str, Option<&Path>)], sim: &SimArgs) -> Result<()> {
+    let meshes = match &sim.colliders {
+        Some(scene) => preload_qp::Scene::load(scene)?.mesh_files,
+        None => Vec::new(),
+    };
+    let mut all = paths.to_vec();
+    all.push(("configuration", sim.config.as_deref()));
+    all.push(("collider scene", sim.colliders.as_deref()));
+    all.extend(meshes.iter().map(|m| ("collider mesh", Some(m.as_path()))));
+    refuse_same_files(&all)
 }
 
 /// What a command writes at an output path, so that the path is checked before any work.
@@ -109,9 +156,13 @@ fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
                 let format = preload_groom::Format::from_path(path)?;
                 if !format.can_write() {
                     bail!(
-                        "{}: the {role} cannot be written as {format}; write .usda, .json, \
-                         .hair or .obj",
-                        path.display()
+                        "{}: the {role} cannot be written as {format}; write {}",
+                        path.display(),
+                        if holds_preload {
+                            ".usda or .json"
+                        } else {
+                            ".usda, .json, .hair or .obj"
+                        }
                     );
                 }
                 if holds_preload && !format.holds_preload() {
@@ -227,7 +278,7 @@ pub fn convert(
     warn_unstorable(&groom, output, verbosity);
     preload_groom::write(&groom, output)?;
     if verbosity.normal() {
-        eprintln!(
+        errln!(
             "wrote {} ({} strands, {} vertices)",
             output.display(),
             groom.strand_count(),
@@ -296,7 +347,7 @@ pub fn generate(args: &GenerateArgs, verbosity: Verbosity) -> Result<Outcome> {
     }
     preload_groom::write(&groom, &args.output)?;
     if verbosity.normal() {
-        eprintln!(
+        errln!(
             "wrote {} ({} strands, {} vertices)",
             args.output.display(),
             groom.strand_count(),
@@ -324,7 +375,7 @@ pub fn sim_context(sim: &SimArgs, groom: &mut Groom) -> Result<SimContext> {
     }
     let ctx = SimContext::new(config, sim.colliders.as_deref(), groom)?;
     for warning in &ctx.warnings {
-        eprintln!("warning: {warning}");
+        errln!("warning: {warning}");
     }
     Ok(ctx)
 }
@@ -351,11 +402,14 @@ struct SettleReport<'a> {
 
 /// `preload settle`.
 pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) -> Result<Outcome> {
-    refuse_same_files(&[
-        ("input", Some(input)),
-        ("output", Some(output)),
-        ("report", sim.report.as_deref()),
-    ])?;
+    refuse_same_files_sim(
+        &[
+            ("input", Some(input)),
+            ("output", Some(output)),
+            ("report", sim.report.as_deref()),
+        ],
+        sim,
+    )?;
     // The settled groom keeps its rest shape and pins beside the settled points.
     check_outputs(&[
         (
@@ -430,10 +484,10 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
         .iter()
         .take(if verbosity.verbose() { usize::MAX } else { 10 })
     {
-        eprintln!("strand {i}: {label}");
+        errln!("strand {i}: {label}");
     }
     if failed.len() > 10 && !verbosity.verbose() {
-        eprintln!(
+        errln!(
             "... and {} more strands not converged (-v lists all)",
             failed.len() - 10
         );
@@ -543,11 +597,14 @@ fn preload_settings(
 /// `preload run`.
 pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
     // Also: a run that fails can never replace its input with its failed result.
-    refuse_same_files(&[
-        ("input", Some(&args.input)),
-        ("output", Some(&args.output)),
-        ("report", args.sim.report.as_deref()),
-    ])?;
+    refuse_same_files_sim(
+        &[
+            ("input", Some(&args.input)),
+            ("output", Some(&args.output)),
+            ("report", args.sim.report.as_deref()),
+        ],
+        &args.sim,
+    )?;
     // A result the output cannot hold would be computed and then lost: refuse up front.
     let output_kind = match args.strands {
         Some(_) => Output::Json,
@@ -651,11 +708,14 @@ pub struct VerifyArgs {
 
 /// `preload verify`.
 pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
-    refuse_same_files(&[
-        ("input", Some(&args.file)),
-        ("output", args.output.as_deref()),
-        ("report", args.sim.report.as_deref()),
-    ])?;
+    refuse_same_files_sim(
+        &[
+            ("input", Some(&args.file)),
+            ("output", args.output.as_deref()),
+            ("report", args.sim.report.as_deref()),
+        ],
+        &args.sim,
+    )?;
     check_outputs(&[
         ("report", args.sim.report.as_deref(), Output::Report),
         ("output", args.output.as_deref(), Output::Json),
@@ -663,9 +723,15 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
     let mut groom = load_groom(&args.file, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     if groom.rest_points.is_none() && verbosity.normal() {
-        eprintln!(
+        errln!(
             "warning: {} has no rest points: verifying the groom itself as rest shape",
             args.file.display()
+        );
+    }
+    if !(args.tolerance > 0.0 && args.tolerance < 1.0) {
+        bail!(
+            "--tolerance {}: must be in (0, 1) (a residual relative to the strand length)",
+            args.tolerance
         );
     }
     let settings = preload_optimizer::VerifySettings {
@@ -797,7 +863,11 @@ fn draw(
 /// `preload render`.
 pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
     for file in args.files.iter().chain(&args.reference) {
-        refuse_same_files(&[("input", Some(file)), ("output", Some(&args.image.output))])?;
+        refuse_same_files(&[
+            ("input", Some(file)),
+            ("output", Some(&args.image.output)),
+            ("collider scene", args.colliders.as_deref()),
+        ])?;
     }
     check_outputs(&[("image", Some(&args.image.output), Output::Image)])?;
     let grooms: Vec<Groom> = args
@@ -924,11 +994,14 @@ pub struct FigureArgs {
 
 /// `preload figure`: groom, settled with preload, settled without, with residuals.
 pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
-    refuse_same_files(&[
-        ("input", Some(&args.input)),
-        ("figure", Some(&args.image.output)),
-        ("report", args.sim.report.as_deref()),
-    ])?;
+    refuse_same_files_sim(
+        &[
+            ("input", Some(&args.input)),
+            ("figure", Some(&args.image.output)),
+            ("report", args.sim.report.as_deref()),
+        ],
+        &args.sim,
+    )?;
     check_outputs(&[
         ("figure", Some(&args.image.output), Output::Image),
         ("report", args.sim.report.as_deref(), Output::Report),

@@ -151,8 +151,15 @@ fn end_cleanly_on_interrupt(what: String) {
                 0 => String::new(),
                 n => format!(" ({n} temporary file(s) of unfinished writes removed)"),
             };
-            eprintln!(
-                "\npreload {what}: interrupted by {name}; no partial output is left{cleaned}"
+            // End a progress bar's line first, so that the message is a line of its own.
+            let newline = if std::io::IsTerminal::is_terminal(&std::io::stderr()) {
+                "\n"
+            } else {
+                ""
+            };
+            output::errln!(
+                "{newline}preload {what}: interrupted by {name}; outputs already written are \
+                 complete, no partial file is left{cleaned}"
             );
             std::process::exit(128 + signal);
         }
@@ -185,9 +192,11 @@ fn main() -> ExitCode {
         Command::Merge(args) => shard::merge(&args, verbosity),
     };
     match result {
+        // What the command printed is lost (a full disk under `> file`): not a success.
+        Ok(_) if output::stdout_failed() => ExitCode::from(2),
         Ok(outcome) => outcome.exit_code(),
         Err(err) => {
-            eprintln!("error: {}", error_message(&err));
+            output::errln!("error: {}", error_message(&err));
             ExitCode::from(2)
         }
     }

@@ -7,7 +7,7 @@ use std::process::ExitCode;
 use std::sync::Mutex;
 use std::time::{Duration, Instant};
 
-/// Set once stdout is found closed (the reader of a pipe went away).
+/// Set once stdout is found closed (the reader of a pipe went away) or failing.
 static STDOUT_CLOSED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
 
 /// Write to stdout. A closed stdout (`preload info f | head -3`) is not an error: the command
@@ -23,9 +23,36 @@ pub fn print_out(args: std::fmt::Arguments<'_>) {
     if let Err(e) = stdout.write_fmt(args).and_then(|()| stdout.flush()) {
         STDOUT_CLOSED.store(true, Ordering::Relaxed);
         if e.kind() != std::io::ErrorKind::BrokenPipe {
-            eprintln!("warning: cannot write to standard output: {e}");
+            STDOUT_FAILED.store(true, Ordering::Relaxed);
+            print_err(format_args!(
+                "error: cannot write to standard output: {e}\n"
+            ));
         }
     }
+}
+
+/// Set when standard output failed for another reason than a closed pipe (a full disk, a
+/// closed descriptor): the command must not exit 0 with its output lost.
+static STDOUT_FAILED: std::sync::atomic::AtomicBool = std::sync::atomic::AtomicBool::new(false);
+
+/// Whether standard output failed for another reason than a closed reader (see
+/// [`print_out`]): `main` then exits 2 instead of 0.
+pub fn stdout_failed() -> bool {
+    STDOUT_FAILED.load(std::sync::atomic::Ordering::Relaxed)
+}
+
+/// Write to stderr, ignoring errors: a closed or full stderr (`2>&1 | head -1`, `2>/dev/full`)
+/// must not stop the command before its files are written, as `eprintln!` would by panicking.
+pub fn print_err(args: std::fmt::Arguments<'_>) {
+    use std::io::Write;
+    let mut stderr = std::io::stderr().lock();
+    let _ = stderr.write_fmt(args).and_then(|()| stderr.flush());
+}
+
+/// `eprintln!` through [`print_err`].
+macro_rules! errln {
+    () => { $crate::output::print_err(format_args!("\n")) };
+    ($($arg:tt)*) => { $crate::output::print_err(format_args!("{}\n", format_args!($($arg)*))) };
 }
 
 /// `print!` through [`print_out`].
@@ -39,7 +66,7 @@ macro_rules! outln {
     ($($arg:tt)*) => { $crate::output::print_out(format_args!("{}\n", format_args!($($arg)*))) };
 }
 
-pub(crate) use {out, outln};
+pub(crate) use {errln, out, outln};
 
 /// How much the tool prints.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
@@ -156,7 +183,7 @@ impl Progress {
             let mut last = self.last_line.lock().unwrap_or_else(|e| e.into_inner());
             let due = last.is_none_or(|t| t.elapsed() >= Duration::from_secs(2)) || pos == total;
             if due {
-                eprintln!("{} {pos}/{total} {message}", self.label);
+                errln!("{} {pos}/{total} {message}", self.label);
                 *last = Some(Instant::now());
             }
         }

@@ -1081,3 +1081,160 @@ fn shards_merged_equal_a_whole_run_bit_for_bit() {
         "empty",
     );
 }
+
+#[cfg(unix)]
+#[test]
+fn configs_scenes_meshes_links_and_special_files_are_not_overwritten() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name);
+    let s = |path: &Path| path.to_str().unwrap().to_string();
+    let example = example();
+    let example = s(&example);
+    std::fs::write(p("cfg.toml"), "[settle]\ntolerance = 1e-9\n").unwrap();
+    std::fs::write(
+        p("scene.toml"),
+        "[[collider]]\nkind = \"plane\"\npoint = [0.0, -10.0, 0.0]\nnormal = [0.0, 1.0, 0.0]\n",
+    )
+    .unwrap();
+    std::fs::copy(&example, p("g.usda")).unwrap();
+    std::fs::hard_link(p("g.usda"), p("g_link.usda")).unwrap();
+    std::os::unix::fs::symlink(p("elsewhere.json"), p("link.json")).unwrap();
+    let before: Vec<(String, Vec<u8>)> = ["cfg.toml", "scene.toml", "g.usda"]
+        .iter()
+        .map(|n| (n.to_string(), std::fs::read(p(n)).unwrap()))
+        .collect();
+    let cases: Vec<(Vec<String>, &str)> = vec![
+        (
+            vec![
+                "run".into(),
+                example.clone(),
+                "-o".into(),
+                s(&p("r.json")),
+                "--config".into(),
+                s(&p("cfg.toml")),
+                "--report".into(),
+                s(&p("cfg.toml")),
+            ],
+            "the configuration",
+        ),
+        (
+            vec![
+                "run".into(),
+                example.clone(),
+                "-o".into(),
+                s(&p("r.json")),
+                "--colliders".into(),
+                s(&p("scene.toml")),
+                "--report".into(),
+                s(&p("scene.toml")),
+            ],
+            "the collider scene",
+        ),
+        (
+            vec![
+                "run".into(),
+                s(&p("g.usda")),
+                "-o".into(),
+                s(&p("g_link.usda")),
+            ],
+            "are the same file",
+        ),
+        (
+            vec![
+                "run".into(),
+                example.clone(),
+                "-o".into(),
+                s(&p("link.json")),
+            ],
+            "symbolic link",
+        ),
+        (
+            vec![
+                "run".into(),
+                example.clone(),
+                "-o".into(),
+                s(&p("r.json")),
+                "--report".into(),
+                "/dev/null".into(),
+            ],
+            "not a regular file",
+        ),
+        (
+            vec![
+                "run".into(),
+                example.clone(),
+                "-o".into(),
+                format!("{}/", s(&p("new.json"))),
+            ],
+            "ends with a separator",
+        ),
+        (
+            vec![
+                "run".into(),
+                example.clone(),
+                "-o".into(),
+                s(&p(&format!("{}.json", "c".repeat(240)))),
+            ],
+            "cannot create files",
+        ),
+        (
+            vec![
+                "verify".into(),
+                s(&p("g.usda")),
+                "--tolerance".into(),
+                "1e300".into(),
+            ],
+            "must be in (0, 1)",
+        ),
+    ];
+    for (args, expected) in cases {
+        let o = bin().args(&args).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {}", stderr(&o));
+        assert!(stderr(&o).contains(expected), "{args:?}: {}", stderr(&o));
+        assert!(
+            !p("r.json").exists() && !p("elsewhere.json").exists(),
+            "{args:?}"
+        );
+    }
+    for (name, bytes) in before {
+        assert_eq!(
+            std::fs::read(p(&name)).unwrap(),
+            bytes,
+            "{name} was changed"
+        );
+    }
+}
+
+#[cfg(unix)]
+#[test]
+fn a_closed_stderr_does_not_stop_the_command_and_a_failing_stdout_is_an_error() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("r.json");
+    // stderr into a pipe whose reader is gone before the first progress line.
+    let mut child = bin()
+        .args([
+            "run",
+            example().to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ])
+        .stderr(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    drop(child.stderr.take());
+    let status = child.wait().unwrap();
+    assert_eq!(status.code(), Some(0));
+    preload_groom::read(&out).unwrap();
+    // A full disk under `> file`: the printed table is lost, so not a success.
+    let full = std::fs::OpenOptions::new().write(true).open("/dev/full");
+    if let Ok(full) = full {
+        let o = bin().args(["config"]).stdout(full).output().unwrap();
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(
+            stderr(&o).contains("cannot write to standard output"),
+            "{}",
+            stderr(&o)
+        );
+    }
+}

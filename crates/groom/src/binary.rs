@@ -137,9 +137,41 @@ pub(crate) fn check_f32_range(groom: &crate::Groom, rest: bool) -> Result<()> {
             .filter(|_| rest)
             .map(|r| ("rest point", r)),
     );
+    // A strand the reader would keep in f64 but drop as degenerate in f32 (shorter than the
+    // default minimum length once rounded).
+    let threshold = crate::ReadOptions::default().min_strand_length;
+    let length_of = |pts: &[[f64; 3]], round: bool| -> f64 {
+        pts.windows(2)
+            .map(|w| {
+                let (a, b) = if round {
+                    (f32_point(&w[0]), f32_point(&w[1]))
+                } else {
+                    (w[0], w[1])
+                };
+                preload_math::vec3::distance(b, a)
+            })
+            .sum()
+    };
     for (what, points) in arrays {
         let mut start = 0;
         for (strand, &n) in groom.curve_vertex_counts.iter().enumerate() {
+            let strand_points = &points[start..start + n];
+            let (exact, rounded) = (
+                length_of(strand_points, false),
+                length_of(strand_points, true),
+            );
+            if exact >= threshold && rounded < threshold {
+                return Err(GroomError::invalid(
+                    Some(strand),
+                    None,
+                    format!(
+                        "its {what}s make a strand of length {exact:e}, {rounded:e} at the f32 \
+                         precision of the format: below the {threshold:e} (file units) under \
+                         which readers drop a strand as degenerate; write .json, which keeps \
+                         f64"
+                    ),
+                ));
+            }
             for v in 1..n {
                 let (p, q) = (&points[start + v - 1], &points[start + v]);
                 if crate::validate::is_zero_length(&f32_point(p), &f32_point(q))

@@ -340,7 +340,7 @@ pub fn write(groom: &Groom, path: &Path) -> Result<()> {
 /// failure never leaves a partial file; the result gets the usual permissions of a new file.
 /// Used for every output of the workspace (grooms, reports, images).
 ///
-/// The temporary file is `.NAME.PID.XXXXXX.tmp` beside the target. While it exists it is listed
+/// The temporary file is `.NAME.PID.HOST.XXXXXX.tmp` beside the target. While it exists it is listed
 /// for [`remove_temporary_files`] (a signal handler's cleanup), and before it is created the
 /// temporary files of the same target left behind by processes that no longer run (killed
 /// with SIGKILL, a power cut) are removed: see [`remove_stale_temporary_files`].
@@ -355,7 +355,7 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
         .map_or("groom".into(), |n| n.to_string_lossy().into_owned());
     remove_stale_temporary_files(dir, &name);
     let mut builder = tempfile::Builder::new();
-    let prefix = format!(".{name}.{}.", std::process::id());
+    let prefix = temporary_file_prefix(&name);
     builder.prefix(&prefix).suffix(".tmp");
     // Temporary files are private (0600) by default; the output should get the usual
     // permissions of a new file (0666 less the umask).
@@ -381,20 +381,44 @@ fn output_folder(path: &Path) -> &Path {
     }
 }
 
-/// Check, before any work, that `path` can be written: its folder exists and is a folder this
-/// process can create files in (tested by creating and removing a temporary file), and `path`
-/// is not itself a folder. The error names the path and says what is wrong, so a command can
-/// refuse a bad output path before a long computation instead of after it.
+/// Check, before any work, that `path` can be written: it names a file (no trailing `/`) that
+/// is absent or a regular, writable file (not a folder, device, pipe or socket, and not a
+/// symbolic link, which the rename would replace by a file), in a folder that exists and takes
+/// new files — tested by creating and removing a temporary file named as [`write_atomically`]
+/// names its own, which also catches names too long for the file system. The error names the
+/// path and says what is wrong, so a command can refuse a bad output path before a long
+/// computation instead of after it.
 pub fn check_output_path(path: &Path) -> Result<()> {
     let invalid = |message: String| GroomError::Io {
         path: path.to_path_buf(),
         source: std::io::Error::new(std::io::ErrorKind::InvalidInput, message),
     };
-    if path.file_name().is_none() {
-        return Err(invalid("not a file name".into()));
+    let text = path.as_os_str().to_string_lossy();
+    if text.ends_with('/') || text.ends_with(std::path::MAIN_SEPARATOR) {
+        return Err(invalid(
+            "names a folder (it ends with a separator), not a file".into(),
+        ));
     }
-    if path.is_dir() {
-        return Err(invalid("is a folder, not a file".into()));
+    let Some(name) = path.file_name() else {
+        return Err(invalid("not a file name".into()));
+    };
+    if let Ok(link) = std::fs::symlink_metadata(path) {
+        if link.file_type().is_symlink() {
+            return Err(invalid(
+                "is a symbolic link, which writing would replace by a file: give its target".into(),
+            ));
+        }
+        if link.is_dir() {
+            return Err(invalid("is a folder, not a file".into()));
+        }
+        if !link.is_file() {
+            return Err(invalid(
+                "is not a regular file (a device, pipe or socket): write to a regular file".into(),
+            ));
+        }
+        if link.permissions().readonly() {
+            return Err(invalid("is read-only: refusing to replace it".into()));
+        }
     }
     let dir = output_folder(path);
     if !dir.is_dir() {
@@ -405,7 +429,8 @@ pub fn check_output_path(path: &Path) -> Result<()> {
         )));
     }
     tempfile::Builder::new()
-        .prefix(".preload-write-check.")
+        .prefix(&temporary_file_prefix(&name.to_string_lossy()))
+        .suffix(".tmp")
         .tempfile_in(dir)
         .map_err(|e| {
             invalid(format!(
@@ -450,17 +475,43 @@ pub fn remove_temporary_files() -> usize {
         .count()
 }
 
-/// Delete the temporary files `.NAME.PID.XXXXXX.tmp` of target `name` in `dir` whose process
-/// `PID` no longer runs (it was killed before it could clean up); returns how many. A process
-/// that still runs keeps its file, so two writers of one target never delete each other's
-/// work. Where liveness cannot be told (no `/proc`), only files untouched for a day are removed.
-/// Errors (a folder that cannot be listed, a file already gone) are ignored: this is cleanup.
+/// The start of the temporary file names of target `name`: `.NAME.PID.HOST.` — the process id
+/// and a tag of the host and PID namespace it belongs to (see [`host_tag`]), then six random
+/// characters and `.tmp` follow.
+pub fn temporary_file_prefix(name: &str) -> String {
+    format!(".{name}.{}.{}.", std::process::id(), host_tag())
+}
+
+/// Eight hex digits naming this machine and PID namespace (FNV-1a of the host name and the
+/// namespace's identity): a process id means something only there, so a temporary file of a
+/// writer on another host or in another container sharing the folder is never judged by it.
+fn host_tag() -> String {
+    let host = std::fs::read_to_string("/proc/sys/kernel/hostname").unwrap_or_default();
+    let namespace = std::fs::read_link("/proc/self/ns/pid")
+        .map(|p| p.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let mut hash: u64 = 0xcbf2_9ce4_8422_2325;
+    for byte in host.trim().bytes().chain([0]).chain(namespace.bytes()) {
+        hash ^= u64::from(byte);
+        hash = hash.wrapping_mul(0x0100_0000_01b3);
+    }
+    format!("{:08x}", (hash >> 32) ^ (hash & 0xffff_ffff))
+}
+
+/// Delete the temporary files `.NAME.PID.HOST.XXXXXX.tmp` of target `name` in `dir` left by
+/// writers that no longer run (killed before they could clean up); returns how many. A file of
+/// this host and PID namespace is stale when its process `PID` no longer runs (a running
+/// writer keeps its file, so two writers of one target never delete each other's work); a file
+/// of another host or namespace (a shared folder), or where liveness cannot be told (no
+/// `/proc`), only when untouched for a day. Errors (a folder that cannot be listed, a file
+/// already gone) are ignored: this is cleanup.
 pub fn remove_stale_temporary_files(dir: &Path, name: &str) -> usize {
     let Ok(entries) = std::fs::read_dir(dir) else {
         return 0;
     };
     let prefix = format!(".{name}.");
     let own = std::process::id();
+    let here = host_tag();
     let have_proc = Path::new("/proc/self").exists();
     let mut removed = 0;
     for entry in entries.flatten() {
@@ -474,25 +525,30 @@ pub fn remove_stale_temporary_files(dir: &Path, name: &str) -> usize {
         else {
             continue;
         };
-        // `PID.XXXXXX`: anything else is not one of ours.
-        let Some(pid) = middle
-            .split_once('.')
-            .filter(|(_, random)| random.len() == 6 && !random.contains('.'))
-            .and_then(|(pid, _)| pid.parse::<u32>().ok())
-        else {
+        // `PID.HOST.XXXXXX`, the PID as this crate writes it (no sign, no leading zero):
+        // anything else is not one of ours.
+        let fields: Vec<&str> = middle.split('.').collect();
+        let [pid, host, random] = fields[..] else {
             continue;
         };
-        let stale = if pid == own {
-            false
-        } else if have_proc {
-            !Path::new("/proc").join(pid.to_string()).exists()
-        } else {
+        let Some(pid) = pid.parse::<u32>().ok().filter(|p| p.to_string() == pid) else {
+            continue;
+        };
+        if random.len() != 6 || host.len() != 8 || !host.bytes().all(|b| b.is_ascii_hexdigit()) {
+            continue;
+        }
+        let old = || {
             entry
                 .metadata()
                 .and_then(|m| m.modified())
                 .ok()
                 .and_then(|t| t.elapsed().ok())
                 .is_some_and(|age| age > std::time::Duration::from_secs(24 * 3600))
+        };
+        let stale = if host != here || !have_proc {
+            old()
+        } else {
+            pid != own && !Path::new("/proc").join(pid.to_string()).exists()
         };
         if stale && std::fs::remove_file(entry.path()).is_ok() {
             removed += 1;

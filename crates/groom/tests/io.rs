@@ -163,19 +163,41 @@ fn written_files_get_ordinary_permissions() {
 fn a_write_removes_the_temporary_files_of_killed_writers_of_its_target() {
     let dir = tempfile::tempdir().unwrap();
     let target = dir.path().join("out.json");
+    // `.out.json.PID.HOST.`: this host's tag is the fifth field.
+    let ours = preload_groom::temporary_file_prefix("out.json");
+    let host = ours.split('.').nth(4).unwrap().to_string();
+    let name = |pid: &str, host: &str| {
+        dir.path()
+            .join(format!(".out.json.{pid}.{host}.a1B2c3.tmp"))
+    };
     // PIDs above the kernel's limit (2^22) never run; our own PID runs.
-    let dead = dir.path().join(".out.json.4194999.a1B2c3.tmp");
-    let running = dir
+    let dead = name("4194999", &host);
+    let running = name(&std::process::id().to_string(), &host);
+    let leading_zero = name("04194999", &host);
+    let other_host = name("4194999", "0badc0de");
+    let other_target = dir
         .path()
-        .join(format!(".out.json.{}.zZ9yY8.tmp", std::process::id()));
-    let other_target = dir.path().join(".other.json.4194999.a1B2c3.tmp");
+        .join(format!(".other.json.4194999.{host}.a1B2c3.tmp"));
     let not_ours = dir.path().join(".out.json.notapid.tmp");
-    for p in [&dead, &running, &other_target, &not_ours] {
+    for p in [
+        &dead,
+        &running,
+        &leading_zero,
+        &other_host,
+        &other_target,
+        &not_ours,
+    ] {
         std::fs::write(p, "partial").unwrap();
     }
     write(&common::small_full_groom(), &target).unwrap();
     assert!(!dead.exists(), "a dead writer's temporary file stays");
-    for kept in [&running, &other_target, &not_ours] {
+    for kept in [
+        &running,
+        &leading_zero,
+        &other_host,
+        &other_target,
+        &not_ours,
+    ] {
         assert!(kept.exists(), "{} was removed", kept.display());
     }
     assert_eq!(
@@ -200,6 +222,21 @@ fn output_paths_are_checked_before_any_work() {
     assert!(e.contains("it is a file"), "{e}");
     // The check leaves nothing behind.
     assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 1);
+    let e = check(&dir.path().join("new.json/")).unwrap_err();
+    assert!(e.contains("ends with a separator"), "{e}");
+    let long = dir.path().join(format!("{}.json", "c".repeat(240)));
+    let e = check(&long).unwrap_err();
+    assert!(e.contains("cannot create files"), "{e}");
+    #[cfg(unix)]
+    {
+        let link = dir.path().join("link.json");
+        std::os::unix::fs::symlink(&file, &link).unwrap();
+        let e = check(&link).unwrap_err();
+        assert!(e.contains("symbolic link"), "{e}");
+        std::fs::remove_file(&link).unwrap();
+        let e = check(Path::new("/dev/null")).unwrap_err();
+        assert!(e.contains("not a regular file"), "{e}");
+    }
     #[cfg(unix)]
     {
         use std::os::unix::fs::PermissionsExt;
@@ -245,6 +282,36 @@ fn f32_formats_refuse_points_that_would_collapse_into_a_zero_length_segment() {
         );
         assert!(e.to_string().contains("f32 precision"), "{ext}: {e}");
         assert!(!path.exists());
+    }
+    // A strand just above the degenerate length in f64, below it in f32 (far from the
+    // origin, where f32 steps are 6e-5).
+    let short = Groom::from_curves(
+        vec![3],
+        vec![
+            [1000.0, 0.0, 0.0],
+            [1000.0 + 5.0003e-4, 0.0, 0.0],
+            [1000.0 + 1.00006e-3, 0.0, 0.0],
+        ],
+    );
+    preload_groom::read_bytes(
+        Format::Json,
+        &preload_groom::write_bytes(Format::Json, &short).unwrap(),
+        &ReadOptions::default(),
+    )
+    .unwrap();
+    for ext in ["usda", "hair"] {
+        let path = dir.path().join(format!("short.{ext}"));
+        let e = write(&short, &path).unwrap_err();
+        assert!(
+            matches!(
+                &e,
+                GroomError::Invalid {
+                    strand: Some(0),
+                    ..
+                }
+            ) && e.to_string().contains("degenerate"),
+            "{ext}: {e}"
+        );
     }
     // f64 formats keep them apart, and read them back.
     for ext in ["json", "obj"] {

@@ -32,8 +32,9 @@ pub(crate) struct Context<'a> {
 }
 
 /// How far a preload is, over all strands and threads; the callback hears of it when a strand
-/// (or strand-step) finishes and every [`SETTLES_PER_PROGRESS`] settles in between, so that a
-/// long strand (pins, a 1,000-point strand) shows it is working.
+/// (or strand-step) finishes and after every settle in between, so that a long strand (pins, a
+/// 1,000-point strand) shows it is working. A settle takes far longer than the callback (the
+/// CLI's throttles its output), so telling it every settle costs nothing measurable.
 pub(crate) struct ProgressState<'a> {
     pub callback: &'a (dyn Fn(&Progress) + Sync),
     pub method: Method,
@@ -46,17 +47,11 @@ pub(crate) struct ProgressState<'a> {
     pub settles: AtomicU64,
 }
 
-/// Settles between two progress events within strands: often enough that the display moves
-/// every fraction of a second on a long strand, rarely enough to cost nothing.
-const SETTLES_PER_PROGRESS: u64 = 16;
-
 impl ProgressState<'_> {
-    /// Count one settle; every [`SETTLES_PER_PROGRESS`]th tells the callback.
+    /// Count one settle and tell the callback.
     fn settled(&self) {
         let n = self.settles.fetch_add(1, Ordering::Relaxed) + 1;
-        if n.is_multiple_of(SETTLES_PER_PROGRESS) {
-            self.tell(self.completed.load(Ordering::Relaxed), n, false);
-        }
+        self.tell(self.completed.load(Ordering::Relaxed), n, false);
     }
 
     /// Count one finished strand (fast) or strand-step (paper) and tell the callback.

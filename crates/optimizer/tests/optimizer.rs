@@ -630,16 +630,14 @@ fn progress_reports_steps_and_strands() {
 
 #[test]
 fn progress_moves_while_a_single_strand_searches_its_pins() {
-    // One strand that needs fail-safe pins: hundreds of settles before it finishes, during
-    // which the strand counts cannot move (issue 13, defect 11: "step 1/1" froze for minutes).
-    // The fast method's pin search (`fast.pin_search`) takes this strand in about 20 settles,
-    // so the step-by-step fail-safe (`pin_search` off) stands in for a long fast strand.
+    // One strand that needs fail-safe pins: many settles before it finishes, during which the
+    // strand counts cannot move (issue 13, defect 11: "step 1/1" froze for minutes). Every
+    // settle is told, with the count so far.
     let groom = groom_of(&[horizontal([0.0; 3], 8, 0.1)]);
     let buckling = buckling();
     let mut stepwise = PreloadSettings::fast();
     stepwise.fast.pin_search = false;
     for settings in [PreloadSettings::paper(), stepwise, PreloadSettings::fast()] {
-        let long = settings.method == Method::Paper || !settings.fast.pin_search;
         let events: Mutex<Vec<Progress>> = Mutex::new(Vec::new());
         let result = preload(&groom, &buckling, gravity(), &settings, None, &|p| {
             events.lock().unwrap().push(*p)
@@ -648,13 +646,14 @@ fn progress_moves_while_a_single_strand_searches_its_pins() {
         let events = events.into_inner().unwrap();
         let settles = result.report.totals.settle_calls;
         let between: Vec<&Progress> = events.iter().filter(|e| !e.finished).collect();
-        assert_eq!(between.len() as u64, settles / 16, "{:?}", settings.method);
+        assert_eq!(between.len() as u64, settles, "{:?}", settings.method);
+        assert!(settles >= 5, "{:?}: {settles} settles", settings.method);
+        assert!(between.windows(2).all(|w| w[1].settles == w[0].settles + 1));
         assert!(
-            !long || between.len() >= 5,
-            "{:?}: {settles} settles",
-            settings.method
+            between
+                .iter()
+                .all(|e| e.strands_done == 0 || settings.method == Method::Paper)
         );
-        assert!(between.windows(2).all(|w| w[1].settles > w[0].settles));
         let last = events.last().unwrap();
         assert!(last.finished && last.settles == settles, "{last:?}");
     }

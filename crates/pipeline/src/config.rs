@@ -111,10 +111,14 @@ impl Default for SettleConfig {
 }
 
 /// The range, in SI units, every physical quantity a settle derives (lengths, radius, mass and
-/// weight per length, stiffnesses) must lie in: the settle multiplies up to three of them and
-/// squares forces, and 1e±100 keeps every such product far inside f64 (1e±308). Real hair is
-/// around 1e-5 (radius, m) to 1e3 (stretch stiffness, N).
-pub const PHYSICAL_RANGE: (f64, f64) = (1e-100, 1e100);
+/// weight per length, stiffnesses) must lie in. Far outside it the solver's products and
+/// squared forces overflow or underflow (a weight of 1e155 N gives an infinite squared norm and
+/// every residual 0, a false "converged"), and well before that its line search stalls on
+/// rounding (a strand of 1e-94 m, or a modulus of 1e-80 Pa under 1e90 m/s², "converged" by
+/// pinning everything without a step). 1e±30 holds every fibre, rope and cable with margins of
+/// ten orders and more (real hair: radius 5e-5 m, bend stiffness 2e-8 N·m², stretch
+/// stiffness 27 N).
+pub const PHYSICAL_RANGE: (f64, f64) = (1e-30, 1e30);
 
 /// The whole configuration file.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
@@ -537,6 +541,23 @@ mod tests {
                 "scene.units_per_meter=1e-300",
                 "the strand length",
                 "scene.units_per_meter = 1e-300",
+            ),
+            // Inside f64's range but where the line search stalls on rounding and the
+            // fail-safe "converged" by pinning everything (a hostile review's cases).
+            (
+                "scene.units_per_meter=1e-93",
+                "the strand length",
+                "scene.units_per_meter = 1e-93",
+            ),
+            (
+                "scene.units_per_meter=1e93",
+                "the strand length",
+                "scene.units_per_meter = 1e93",
+            ),
+            (
+                "material.youngs_modulus=1e-80",
+                "the stretch stiffness",
+                "material.youngs_modulus = 1e-80",
             ),
         ];
         for (set, quantity, setting) in cases {

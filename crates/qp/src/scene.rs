@@ -39,6 +39,9 @@ pub struct Scene {
     pub colliders: Vec<Collider>,
     /// The file the scene was read from, if any (for reports).
     pub source: Option<PathBuf>,
+    /// The mesh files the scene read (resolved against its folder), in collider order: inputs
+    /// a command must not overwrite.
+    pub mesh_files: Vec<PathBuf>,
 }
 
 /// What went wrong reading a collider scene.
@@ -288,6 +291,7 @@ impl Scene {
         Scene {
             colliders,
             source: None,
+            mesh_files: Vec::new(),
         }
     }
 
@@ -344,6 +348,7 @@ impl Scene {
         })?;
         let entries = file.collider;
         let mut colliders = Vec::with_capacity(entries.len());
+        let mut mesh_files = Vec::new();
         for (index, entry) in entries.into_iter().enumerate() {
             let collider_error = |key: Option<String>, message: String| SceneError::Collider {
                 path: path.to_path_buf(),
@@ -393,6 +398,7 @@ impl Scene {
                         };
                     let triangles = read_obj_triangles(&resolved)
                         .map_err(|e| mesh_error(e.to_string(), Some(Box::new(e))))?;
+                    mesh_files.push(resolved.clone());
                     let collider = Collider::mesh(&triangles, orientation)
                         .map_err(|e| mesh_error(format!("{}: {e}", resolved.display()), None))?;
                     (Ok(collider), offset)
@@ -406,6 +412,7 @@ impl Scene {
         Ok(Scene {
             colliders,
             source: None,
+            mesh_files,
         })
     }
 }
