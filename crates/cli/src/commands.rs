@@ -344,6 +344,15 @@ pub fn generate(args: &GenerateArgs, verbosity: Verbosity) -> Result<Outcome> {
         groom.points.iter_mut().flatten().for_each(scale);
         groom.widths.iter_mut().flatten().for_each(scale);
         groom.units_per_meter = units;
+        // The generator works in metres: units far from 1 can push its metres out of f64.
+        if let Err(e) = groom.validate() {
+            bail!(
+                "--length {} with --units-per-meter {units:e} is {:e} m, which the generator cannot \
+                 build in f64 ({e})",
+                args.length,
+                args.length / units
+            );
+        }
     }
     preload_groom::write(&groom, &args.output)?;
     if verbosity.normal() {
