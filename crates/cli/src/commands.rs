@@ -210,7 +210,8 @@ pub fn convert(
 /// Arguments of `preload generate`.
 #[derive(Debug, clap::Args)]
 pub struct GenerateArgs {
-    /// Style: straight, wavy, curly (on a scalp sphere), cantilever (+X), column (+Y).
+    /// Style: straight, wavy, curly (on a scalp sphere), draped (long hair lying on the scalp
+    /// sphere and hanging down), cantilever (+X), column (+Y).
     #[arg(long)]
     pub style: preload_groom::Style,
     /// Number of strands (default 100; cantilever and column always have one).

@@ -22,7 +22,7 @@ fn style_names_parse_and_print() {
     assert_eq!("CURLY".parse::<Style>().unwrap(), Style::Curly);
     let e = "frizzy".parse::<Style>().unwrap_err();
     assert!(
-        e.contains("straight, wavy, curly, cantilever, column"),
+        e.contains("straight, wavy, curly, draped, cantilever, column"),
         "{e}"
     );
 }
@@ -196,6 +196,115 @@ fn curly_strands_are_helices_around_the_normal() {
     }
 }
 
+fn draped(strands: usize, points: usize) -> GenerateParams {
+    GenerateParams {
+        strands,
+        points,
+        ..GenerateParams::for_style(Style::Draped)
+    }
+}
+
+#[test]
+fn draped_strands_lie_on_the_head_and_hang_down() {
+    for points in [25, 100] {
+        let p = draped(200, points);
+        assert_eq!(p.length, 0.3);
+        let g = generate(&p).unwrap();
+        assert_eq!(g, generate(&p).unwrap(), "deterministic");
+        g.validate().unwrap();
+        let (r, h) = (p.scalp_radius, p.segment_length());
+        for s in 0..g.strand_count() {
+            let pts = g.strand_points(s);
+            assert_eq!(pts.len(), points);
+            let length = polyline_length(pts);
+            assert!(
+                (length - p.length).abs() < 1e-12 * p.length,
+                "strand {s}: {length}"
+            );
+            for (i, w) in pts.windows(2).enumerate() {
+                let l = norm(sub(w[1], w[0]));
+                assert!(
+                    (l - h).abs() < 1e-12 * h,
+                    "strand {s} segment {i}: {l} vs {h}"
+                );
+                // Vertices and segment midpoints are outside the head sphere.
+                let mid = w[0].map(|x| 0.5 * x);
+                let mid = [0, 1, 2].map(|k| mid[k] + 0.5 * w[1][k]);
+                assert!(
+                    norm(w[1]) >= r,
+                    "strand {s} vertex {}: {}",
+                    i + 1,
+                    norm(w[1])
+                );
+                assert!(norm(mid) >= r, "strand {s} segment {i}: {}", norm(mid));
+            }
+            // The root is on the scalp cap; the first segment leaves along the normal.
+            let n = pts[0].map(|x| x / norm(pts[0]));
+            assert!((norm(pts[0]) - r).abs() < 1e-12 * r);
+            assert!(pts[0][1] / r >= p.cap_angle.cos() - 1e-12);
+            // The tip hangs below the equator, within the waviness of the vertical through
+            // the strand's equator point (r + offset from the axis).
+            let tip = pts[points - 1];
+            assert!(
+                tip[1] < pts[0][1] && tip[1] < -0.05,
+                "strand {s}: tip {tip:?}"
+            );
+            let across = (tip[0] * tip[0] + tip[2] * tip[2]).sqrt();
+            let out = r + p.drape_offset;
+            let widest = (out * out + (2.0 * p.drape_wave_amplitude).powi(2)).sqrt();
+            assert!(
+                across >= out - 1e-12 && across <= widest + 1e-12,
+                "strand {s}: {across}"
+            );
+            // Lying on the head: the vertices above the equator (but the root and those on
+            // the lift) are within the offset of the scalp.
+            for (i, q) in pts.iter().enumerate().skip(1) {
+                if q[1] > 0.0 && dot(sub(*q, pts[0]), n) > p.drape_offset {
+                    assert!(
+                        norm(*q) <= r + p.drape_offset + 1e-12,
+                        "strand {s} vertex {i}: {}",
+                        norm(*q)
+                    );
+                }
+            }
+        }
+    }
+    // The seed moves the roots and the waviness; the roots are the other styles'.
+    let a = generate(&draped(20, 25)).unwrap();
+    let b = generate(&GenerateParams {
+        seed: 3,
+        ..draped(20, 25)
+    })
+    .unwrap();
+    assert_ne!(a.points, b.points);
+    let wavy = generate(&GenerateParams {
+        length: 0.3,
+        points: 25,
+        ..params(Style::Wavy)
+    })
+    .unwrap();
+    for s in 0..20 {
+        assert_eq!(a.strand_points(s)[0], wavy.strand_points(s)[0]);
+    }
+    // Waviness off: the hanging part is vertical.
+    let plain = generate(&GenerateParams {
+        drape_wave_amplitude: 0.0,
+        ..draped(20, 25)
+    })
+    .unwrap();
+    for s in 0..20 {
+        let pts = plain.strand_points(s);
+        let low: Vec<_> = pts.iter().filter(|q| q[1] < -1e-9).collect();
+        assert!(low.len() > 5, "strand {s}");
+        for w in low.windows(2) {
+            assert!(
+                (w[0][0] - w[1][0]).abs() < 1e-12 && (w[0][2] - w[1][2]).abs() < 1e-12,
+                "strand {s}"
+            );
+        }
+    }
+}
+
 #[test]
 fn cantilever_and_column_are_single_straight_strands_from_the_origin() {
     let c = generate(&GenerateParams {
@@ -234,7 +343,7 @@ type Tweak = fn(&mut GenerateParams);
 #[test]
 fn bad_params_are_refused() {
     // (style, the field set to a bad value, what the error must name)
-    let cases: [(Style, Tweak, &str); 11] = [
+    let cases: [(Style, Tweak, &str); 14] = [
         (
             Style::Straight,
             |p| p.strands = 0,
@@ -261,6 +370,17 @@ fn bad_params_are_refused() {
         (Style::Wavy, |p| p.width = -1.0, "width"),
         (Style::Wavy, |p| p.wave_angle = 2.0, "wave_angle"),
         (Style::Curly, |p| p.curl_pitch = -1.0, "curl_pitch"),
+        (Style::Draped, |p| p.drape_offset = 0.2, "drape_offset"),
+        (
+            Style::Draped,
+            |p| p.drape_wave_amplitude = f64::INFINITY,
+            "drape_wave_amplitude",
+        ),
+        (
+            Style::Draped,
+            |p| p.cap_angle = 1.56,
+            "roots above the equator",
+        ),
         (
             Style::Curly,
             |p| p.points = 5,
