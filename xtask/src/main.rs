@@ -3,11 +3,16 @@
 //! - `cargo xtask compare [--quick] [--sample K] [--json] [--markdown FILE]`: method × model
 //!   comparison table.
 //! - `cargo xtask snapshots`: the insta snapshot suite (with `cargo insta test` when installed).
+//! - `cargo xtask scale [--quick] [--sizes 10k,100k,1m] [--points 25,100] [--threads 1,2]
+//!   [--paper] [--timeout S] [--json] [--out FILE]`: settle and preload cost per vertex and
+//!   peak memory as grooms grow, every phase in its own child process.
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::Command;
+use std::time::Duration;
+use xtask::scale::{self, Phase};
 
 #[derive(Debug, Parser)]
 #[command(name = "cargo xtask", about = "preload workspace tasks")]
@@ -39,6 +44,50 @@ enum Task {
         /// Rod models to run (`der`, `mass-spring`; repeat or separate by commas; default both).
         #[arg(long = "model", value_name = "MODEL", value_delimiter = ',')]
         models: Vec<String>,
+    },
+    /// Settle and fast-preload cost per vertex and peak memory on synthetic wavy grooms of
+    /// growing size (each phase in its own process; build with --release).
+    Scale {
+        /// Only the 10k-vertex size (seconds).
+        #[arg(long)]
+        quick: bool,
+        /// Vertex counts (`10k`, `100k`, `1m`, or a plain count; separate by commas; default
+        /// 10k,100k,1m).
+        #[arg(long, value_delimiter = ',', value_name = "N")]
+        sizes: Vec<String>,
+        /// Points per strand (default 25,100).
+        #[arg(long, value_delimiter = ',', value_name = "P")]
+        points: Vec<usize>,
+        /// `RAYON_NUM_THREADS` values (default 1,2).
+        #[arg(long, value_delimiter = ',', value_name = "T")]
+        threads: Vec<usize>,
+        /// Also run the paper method, at the 10k size only (it costs ~10× the fast method).
+        #[arg(long)]
+        paper: bool,
+        /// End a phase that runs longer than this many seconds (its row is left out, and
+        /// said so).
+        #[arg(long, value_name = "S")]
+        timeout: Option<f64>,
+        /// Print the rows as JSON instead of the markdown table.
+        #[arg(long)]
+        json: bool,
+        /// Also write the markdown table to this file.
+        #[arg(long, value_name = "FILE")]
+        out: Option<PathBuf>,
+    },
+    /// One phase of one scale case, measured in this process; prints its JSON (what `scale`
+    /// runs in a child process per phase).
+    #[command(hide = true)]
+    ScaleCase {
+        /// Vertices of the groom.
+        #[arg(long)]
+        vertices: usize,
+        /// Points per strand.
+        #[arg(long)]
+        points: usize,
+        /// `settle`, `fast` or `paper`.
+        #[arg(long)]
+        phase: String,
     },
     /// Run the insta snapshot suite (`cargo insta test` when installed, else `cargo test`).
     Snapshots {
@@ -100,6 +149,110 @@ fn main() -> Result<()> {
                 std::fs::write(&path, xtask::compare::format_markdown(&rows))
                     .with_context(|| format!("{}: cannot write", path.display()))?;
             }
+            Ok(())
+        }
+        Task::Scale {
+            quick,
+            sizes,
+            points,
+            threads,
+            paper,
+            timeout,
+            json,
+            out,
+        } => {
+            let sizes = if quick {
+                vec![scale::SIZES[0]]
+            } else if sizes.is_empty() {
+                scale::SIZES.to_vec()
+            } else {
+                sizes
+                    .iter()
+                    .map(|s| scale::parse_size(s))
+                    .collect::<Result<_>>()?
+            };
+            let points = if points.is_empty() {
+                scale::POINTS.to_vec()
+            } else {
+                points
+            };
+            let threads = if threads.is_empty() {
+                scale::THREADS.to_vec()
+            } else {
+                threads
+            };
+            if points.iter().any(|&p| p < 3) || threads.contains(&0) {
+                bail!("--points must be at least 3 and --threads at least 1");
+            }
+            let timeout = timeout.map(Duration::from_secs_f64);
+            let exe = std::env::current_exe()?;
+            let mut rows = Vec::new();
+            let mut skipped = Vec::new();
+            for &vertices in &sizes {
+                for &p in &points {
+                    let mut methods = vec![Phase::Fast];
+                    if paper && vertices <= scale::SIZES[0] {
+                        methods.push(Phase::Paper);
+                    }
+                    for &t in &threads {
+                        let settle =
+                            match scale::run_case(&exe, vertices, p, t, Phase::Settle, timeout) {
+                                Ok(m) => m,
+                                Err(e) => {
+                                    eprintln!("  {e:#}");
+                                    skipped.push(format!("{e:#}"));
+                                    continue;
+                                }
+                            };
+                        for &method in &methods {
+                            match scale::run_case(&exe, vertices, p, t, method, timeout) {
+                                Ok(preload) => {
+                                    if !json {
+                                        eprintln!(
+                                            "  {vertices} vertices / {p} points / {t} threads: settle {:.2} s, {} {:.2} s",
+                                            settle.wall_seconds,
+                                            method.label(),
+                                            preload.wall_seconds
+                                        );
+                                    }
+                                    rows.push(scale::Row {
+                                        settle: settle.clone(),
+                                        preload,
+                                        parallel_efficiency: None,
+                                    });
+                                }
+                                Err(e) => {
+                                    eprintln!("  {e:#}");
+                                    skipped.push(format!("{e:#}"));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            scale::fill_efficiency(&mut rows);
+            let mut table = scale::format_markdown(&rows);
+            for s in &skipped {
+                table.push_str(&format!("\nnot measured: {s}\n"));
+            }
+            if json {
+                println!("{}", serde_json::to_string_pretty(&rows)?);
+            } else {
+                print!("{table}");
+            }
+            if let Some(path) = out {
+                std::fs::write(&path, &table)
+                    .with_context(|| format!("{}: cannot write", path.display()))?;
+            }
+            Ok(())
+        }
+        Task::ScaleCase {
+            vertices,
+            points,
+            phase,
+        } => {
+            let m = scale::measure(vertices, points, Phase::parse(&phase)?)?;
+            println!("{}", serde_json::to_string(&m)?);
             Ok(())
         }
         Task::Snapshots { review } => {
