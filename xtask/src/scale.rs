@@ -17,7 +17,7 @@ use anyhow::{Context, Result, bail};
 use preload_groom::{GenerateParams, Groom, Style};
 use preload_optimizer::Method;
 use preload_pipeline::{Config, PreloadOverrides, SimContext};
-use preload_settle::{Pins, Settle};
+use preload_settle::Pins;
 use std::fmt::Write as _;
 use std::path::Path;
 use std::process::{Command, Stdio};
@@ -92,6 +92,9 @@ pub struct Measure {
     pub threads: usize,
     /// Wall time of the phase alone (not the generation), s.
     pub wall_seconds: f64,
+    /// CPU time (user + system, every thread) of the phase alone, s: what the phase costs on
+    /// a machine shared with other work, where wall time also counts waiting for a core.
+    pub cpu_seconds: f64,
     /// Settle calls (1 per strand for `settle`).
     pub settles: u64,
     /// Newton / solver iterations over every settle.
@@ -121,6 +124,27 @@ pub fn proc_status_kb(field: &str) -> u64 {
         .unwrap_or(0)
 }
 
+/// CPU time of this process so far (user + system, every thread), s, from `/proc/self/stat`
+/// (clock ticks of 1/100 s, Linux's `USER_HZ`); 0 where it cannot be read.
+pub fn process_cpu_seconds() -> f64 {
+    let Ok(text) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // Fields after the command name (which may hold spaces) start at field 3 (state).
+    let Some((_, rest)) = text.rsplit_once(')') else {
+        return 0.0;
+    };
+    let fields: Vec<&str> = rest.split_whitespace().collect();
+    let tick = |i: usize| {
+        fields
+            .get(i)
+            .and_then(|f| f.parse::<u64>().ok())
+            .unwrap_or(0)
+    };
+    // utime is field 14, stime field 15: indices 11 and 12 from field 3.
+    (tick(11) + tick(12)) as f64 / 100.0
+}
+
 /// Run one phase in this process (the child's side of [`run_case`]).
 pub fn measure(vertices: usize, points: usize, phase: Phase) -> Result<Measure> {
     let mut groom = groom(vertices, points)?;
@@ -128,6 +152,7 @@ pub fn measure(vertices: usize, points: usize, phase: Phase) -> Result<Measure> 
     let ctx = SimContext::new(config, None, &mut groom)?;
     let threads = rayon_threads();
     let rss_before_kb = proc_status_kb("VmRSS");
+    let cpu_before = process_cpu_seconds();
     let started = Instant::now();
     let (settles, solver_iterations, factorizations, failed_strands, pinned_strands) = match phase {
         Phase::Settle => {
@@ -172,6 +197,7 @@ pub fn measure(vertices: usize, points: usize, phase: Phase) -> Result<Measure> 
         }
     };
     let wall_seconds = started.elapsed().as_secs_f64();
+    let cpu_seconds = process_cpu_seconds() - cpu_before;
     Ok(Measure {
         phase,
         strands: groom.strand_count(),
@@ -179,6 +205,7 @@ pub fn measure(vertices: usize, points: usize, phase: Phase) -> Result<Measure> 
         points,
         threads,
         wall_seconds,
+        cpu_seconds,
         settles,
         solver_iterations,
         factorizations,
@@ -270,6 +297,11 @@ impl Row {
         1e6 * self.preload.wall_seconds / self.preload.vertices as f64
     }
 
+    /// Preload CPU time per vertex, µs.
+    pub fn cpu_micros_per_vertex(&self) -> f64 {
+        1e6 * self.preload.cpu_seconds / self.preload.vertices as f64
+    }
+
     /// Preload wall time over settle wall time.
     pub fn ratio(&self) -> f64 {
         self.preload.wall_seconds / self.settle.wall_seconds
@@ -308,14 +340,14 @@ pub fn fill_efficiency(rows: &mut [Row]) {
 /// The table as GitHub markdown.
 pub fn format_markdown(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| vertices | points | strands | threads | method | settle s | preload s | preload / settle | settles | Newton its | pinned | failed | µs / vertex | peak RSS MB | bytes / vertex | parallel eff. |\n\
-         |---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| vertices | points | strands | threads | method | settle s | preload s | preload / settle | settles | Newton its | pinned | failed | µs / vertex | CPU µs / vertex | peak RSS MB | bytes / vertex | parallel eff. |\n\
+         |---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         let p = &r.preload;
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.1} | {} | {} | {} | {} | {:.1} | {:.1} | {:.0} | {} |",
+            "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.1} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.0} | {} |",
             p.vertices,
             p.points,
             p.strands,
@@ -329,6 +361,7 @@ pub fn format_markdown(rows: &[Row]) -> String {
             p.pinned_strands,
             p.failed_strands,
             r.micros_per_vertex(),
+            r.cpu_micros_per_vertex(),
             p.peak_rss_kb as f64 / 1024.0,
             r.bytes_per_vertex(),
             r.parallel_efficiency
@@ -396,6 +429,7 @@ mod tests {
             points: 25,
             threads,
             wall_seconds,
+            cpu_seconds: wall_seconds,
             settles: 0,
             solver_iterations: 0,
             factorizations: 0,
