@@ -225,6 +225,50 @@ fn generate_convert_round_trip_through_every_writable_format() {
 }
 
 #[test]
+fn a_draped_groom_preloads_and_verifies_on_the_head_sphere() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let head = workspace().join("fixtures/colliders/head_sphere.toml");
+    let head = head.to_str().unwrap();
+    let o = run(&[
+        "generate",
+        "--style",
+        "draped",
+        "--strands",
+        "3",
+        "--points",
+        "12",
+        "--length",
+        "0.3",
+        "-o",
+        &p("d.json"),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let goal = preload_groom::read(Path::new(&p("d.json"))).unwrap();
+    // Every vertex outside the head sphere; the tips hang below its equator.
+    assert!(
+        goal.points
+            .iter()
+            .all(|q| q.iter().map(|x| x * x).sum::<f64>().sqrt() >= 0.1)
+    );
+    assert!((0..3).all(|s| goal.strand_points(s)[11][1] < -0.05));
+    let o = run(&[
+        "run",
+        &p("d.json"),
+        "-o",
+        &p("r.json"),
+        "--method",
+        "fast",
+        "--colliders",
+        head,
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = run(&["verify", &p("r.json"), "--colliders", head]);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    assert!(stdout(&o).contains("passed 3, failed 0"), "{}", stdout(&o));
+}
+
+#[test]
 fn generate_writes_lengths_and_positions_in_the_given_units() {
     let dir = tempfile::tempdir().unwrap();
     let generate = |name: &str, length: &str, units: Option<&str>| {
