@@ -18,13 +18,14 @@
 //!
 //! - `draped`: shoulder-length hair that lies on the head and hangs (default length 0.3 m, see
 //!   [`GenerateParams::for_style`]). Every strand is a curve in the vertical plane through its
-//!   root and the sphere's axis, with `n` the root normal and `t` the unit tangent of the great
+//!   root and the sphere's Y axis (`r` the scalp radius), with `n` the root normal and `t` the unit tangent of the great
 //!   circle from the root towards the bottom of the sphere (towards −Y; `b` at the pole), in
 //!   four pieces joined with continuous tangents, offset `δ` = [`GenerateParams::drape_offset`]:
-//!   1. it leaves the scalp along `n` (a straight piece of about `δ / 2`),
+//!   1. it leaves the scalp along `n` (a straight piece of length `√(r (r + δ)) − r`, about
+//!      `δ / 2`),
 //!   2. turns towards `t` on a fillet circle of radius `δ / 2`, tangent to the normal line and
-//!      to the circle of radius `r + δ` (`r` the scalp radius): every fillet point lies at
-//!      least as far from the centre as the end of the straight piece,
+//!      to the circle of radius `r + δ`: every fillet point lies at least as far from the
+//!      centre as the end of the straight piece,
 //!   3. follows the great circle at radius `r + δ` (2.5 mm above the scalp by default) down to
 //!      the sphere's equator (`y = 0`), where its tangent is −Y,
 //!   4. leaves it tangentially and hangs straight down (−Y), with a little waviness across the
@@ -38,11 +39,12 @@
 //!   The points are placed along this curve by a chord walk: each is the first point of the
 //!   curve beyond the previous one at the straight-line distance `length / (points - 1)`
 //!   (found by stepping along the curve and bisecting), so the segments are equal and the
-//!   polyline length is `length`. No vertex lies inside the head sphere (the root is on it,
-//!   every other point at least as far out as the straight piece reaches), and a chord of the
-//!   arc sags below it by `h² / 8(r + δ)` only (0.19 mm for 25 points over 0.3 m), so the
-//!   segments stay outside too. Roots must lie above the equator: `cap_angle` below π/2 (with
-//!   room for the fillet).
+//!   polyline length is `length`. No vertex lies inside the head sphere: the root is on it, the
+//!   straight piece goes out along the normal, the fillet stays beyond its end, the arc is at
+//!   `r + δ` and the hanging part at least `r + δ` from the axis. A chord of the arc sags below
+//!   it by `h² / 8(r + δ)` (0.19 mm for 25 points over 0.3 m), so the segments stay outside
+//!   too while that is below `δ` (segments up to 45 mm with the defaults). Roots must lie
+//!   above the equator: `cap_angle` below π/2 (with room for the fillet).
 //!
 //! Test shapes, one strand each from the origin: `cantilever` along +X (horizontal, so gravity
 //! bends it), `column` along +Y (vertical).
