@@ -174,34 +174,28 @@ fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
                     );
                 }
             }
-            Output::Image => {
-                let png = path
-                    .extension()
-                    .and_then(|e| e.to_str())
-                    .is_some_and(|e| e.eq_ignore_ascii_case("png"));
-                if !png {
-                    bail!(
-                        "{}: the {role} is written as PNG: name it .png",
-                        path.display()
-                    );
-                }
-            }
-            Output::Json => {
-                let json = path
-                    .extension()
-                    .and_then(|e| e.to_str())
-                    .is_some_and(|e| e.eq_ignore_ascii_case("json"));
-                if !json {
-                    bail!(
-                        "{}: the {role} is written as JSON: name it .json",
-                        path.display()
-                    );
-                }
-            }
+            Output::Image => require_extension(role, path, "PNG", "png")?,
+            Output::Json => require_extension(role, path, "JSON", "json")?,
             Output::Report => {}
         }
         preload_groom::check_output_path(path)
             .with_context(|| format!("the {role} cannot be written"))?;
+    }
+    Ok(())
+}
+
+/// Refuse `path` unless its extension is `extension` (any case): the `role` is written as
+/// `format` whatever its name says.
+fn require_extension(role: &str, path: &Path, format: &str, extension: &str) -> Result<()> {
+    let matches = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case(extension));
+    if !matches {
+        bail!(
+            "{}: the {role} is written as {format}: name it .{extension}",
+            path.display()
+        );
     }
     Ok(())
 }
