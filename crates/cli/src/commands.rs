@@ -664,21 +664,29 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         };
         write_json_atomic(&report, path)?;
     }
+    let title = format!(
+        "run  {}  ->  {}",
+        args.input.display(),
+        args.output.display()
+    );
+    print_preload_summary(&title, &result, verbosity);
+    Ok(Outcome::from_ok(!result.any_failed()))
+}
+
+/// Print a preload's summary under `title` (ten strand rows, all with `-v`; nothing with `-q`).
+pub(crate) fn print_preload_summary(
+    title: &str,
+    result: &preload_optimizer::PreloadResult,
+    verbosity: Verbosity,
+) {
     if verbosity.normal() {
-        outln!(
-            "run  {}  ->  {}",
-            args.input.display(),
-            args.output.display()
-        );
+        outln!("{title}");
+        let rows = if verbosity.verbose() { usize::MAX } else { 10 };
         out!(
             "{}",
-            preload_optimizer::format_summary(
-                &result.report,
-                if verbosity.verbose() { usize::MAX } else { 10 }
-            )
+            preload_optimizer::format_summary(&result.report, rows)
         );
     }
-    Ok(Outcome::from_ok(!result.any_failed()))
 }
 
 /// Arguments of `preload verify`.

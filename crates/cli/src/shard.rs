@@ -359,20 +359,12 @@ fn merge_runs(
         };
         write_json_atomic(&report, path)?;
     }
-    if verbosity.normal() {
-        outln!(
-            "merge  {} parts  ->  {}",
-            args.parts.len(),
-            args.output.display()
-        );
-        out!(
-            "{}",
-            preload_optimizer::format_summary(
-                &result.report,
-                if verbosity.verbose() { usize::MAX } else { 10 }
-            )
-        );
-    }
+    let title = format!(
+        "merge  {} parts  ->  {}",
+        args.parts.len(),
+        args.output.display()
+    );
+    crate::commands::print_preload_summary(&title, &result, verbosity);
     Ok(Outcome::from_ok(!result.any_failed()))
 }
 
