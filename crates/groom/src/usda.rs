@@ -74,6 +74,13 @@ pub const REST_POINTS_PRIMVAR: &str = "preload:restPoints";
 /// Primvar (without `primvars:`) holding the pinned flags.
 pub const PINNED_PRIMVAR: &str = "preload:pinned";
 
+/// The deepest nesting of `{`, `(` and `[` (counted together) a `.usda` file may have; deeper
+/// files are refused before parsing with an error naming the line. The USD text parser recurses
+/// once per level (prims, dictionaries, metadata, arrays), so 10,000 nested prims overflowed the
+/// stack and aborted the process (issue 13, defect 6); a real groom needs about 6 levels
+/// (`def Xform` ancestors, the curves prim, its points array of tuples).
+pub const MAX_NESTING: usize = 200;
+
 /// USD's fallback `metersPerUnit` when a layer does not author it (centimetres).
 const FALLBACK_METERS_PER_UNIT: f64 = 0.01;
 
@@ -130,6 +137,7 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
     if text.trim().is_empty() {
         return Err(malformed("empty file: no USD layer"));
     }
+    check_nesting(text)?;
     let parsed = catch_unwind(AssertUnwindSafe(|| {
         let mut parser = openusd::usda::parser::Parser::new(text);
         match parser.parse() {
@@ -201,6 +209,102 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
         groom.groups.clear();
     }
     Ok(groom)
+}
+
+/// Refuse `.usda` text nested deeper than [`MAX_NESTING`] levels of `{`, `(` and `[`, before
+/// the recursive parser sees it. A cheap scan that follows the tokenizer's rules for what is not
+/// code: strings (`"..."` and `'...'` with backslash escapes, `"""..."""` and `'''...'''`),
+/// asset paths (`@...@`, `@@@...@@@`), `#` line comments (the `#usda` header is one) and
+/// `/* */` block comments; brackets inside them do not count. Closing brackets are not matched
+/// against their openers (the parser reports mismatches); the depth never goes below 0. An
+/// unterminated string or comment ends the scan: the tokenizer fails there too, so the parser
+/// never recurses past it.
+fn check_nesting(text: &str) -> Result<()> {
+    let bytes = text.as_bytes();
+    let mut depth = 0usize;
+    let mut line = 1usize;
+    let mut i = 0usize;
+    // Skip to just after the first occurrence of `end` at or after `from`, counting lines;
+    // `None` if it does not occur.
+    let skip_to = |from: usize, end: &[u8], line: &mut usize| -> Option<usize> {
+        let rest = bytes.get(from..)?;
+        let at = rest.windows(end.len()).position(|w| w == end)?;
+        *line += rest[..at + end.len()]
+            .iter()
+            .filter(|&&b| b == b'\n')
+            .count();
+        Some(from + at + end.len())
+    };
+    while i < bytes.len() {
+        let b = bytes[i];
+        let next = match b {
+            b'\n' => {
+                line += 1;
+                Some(i + 1)
+            }
+            b'#' => Some(
+                bytes[i..]
+                    .iter()
+                    .position(|&c| c == b'\n' || c == b'\r')
+                    .map_or(bytes.len(), |n| i + n),
+            ),
+            b'/' if bytes.get(i + 1) == Some(&b'*') => skip_to(i + 2, b"*/", &mut line),
+            b'"' | b'\'' => {
+                let triple = [b, b, b];
+                if bytes[i..].starts_with(&triple) {
+                    skip_to(i + 3, &triple, &mut line)
+                } else {
+                    // Backslash escapes; the tokenizer lets such a string span lines.
+                    let mut j = i + 1;
+                    loop {
+                        match bytes.get(j) {
+                            None => break None,
+                            Some(&c) if c == b => break Some(j + 1),
+                            Some(b'\\') => {
+                                if bytes.get(j + 1) == Some(&b'\n') {
+                                    line += 1;
+                                }
+                                j += 2;
+                            }
+                            Some(b'\n') => {
+                                line += 1;
+                                j += 1;
+                            }
+                            Some(_) => j += 1,
+                        }
+                    }
+                }
+            }
+            b'@' => {
+                if bytes[i..].starts_with(b"@@@") {
+                    skip_to(i + 3, b"@@@", &mut line)
+                } else {
+                    skip_to(i + 1, b"@", &mut line)
+                }
+            }
+            b'{' | b'(' | b'[' => {
+                depth += 1;
+                if depth > MAX_NESTING {
+                    return Err(malformed(format!(
+                        "line {line}: `{}` nests deeper than {MAX_NESTING} levels of {{, ( and [ \
+                         (this reader's limit; a groom needs a handful): refused before parsing",
+                        char::from(b)
+                    )));
+                }
+                Some(i + 1)
+            }
+            b'}' | b')' | b']' => {
+                depth = depth.saturating_sub(1);
+                Some(i + 1)
+            }
+            _ => Some(i + 1),
+        };
+        match next {
+            Some(n) => i = n,
+            None => break,
+        }
+    }
+    Ok(())
 }
 
 fn field(data: &sdf::Data, path: &Path, name: &str) -> Option<Value> {
@@ -947,6 +1051,7 @@ pub fn update_string(original: &str, groom: &Groom) -> Result<String> {
         ));
     }
     check_primvar_names(groom)?;
+    // `decode` above has checked the nesting of `original`.
     let mut data = sdf::Data::from_specs(
         openusd::usda::parser::Parser::new(original)
             .parse()
