@@ -3,6 +3,8 @@
 //! - `cargo xtask compare [--quick] [--sample K] [--json] [--markdown FILE]`: method × model
 //!   comparison table.
 //! - `cargo xtask snapshots`: the insta snapshot suite (with `cargo insta test` when installed).
+//! - `cargo xtask fuzz --seconds N [--target NAME]`: build the cargo-fuzz targets and run each
+//!   for N seconds in turn (see `fuzz/README.md`).
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -39,6 +41,24 @@ enum Task {
         /// Rod models to run (`der`, `mass-spring`; repeat or separate by commas; default both).
         #[arg(long = "model", value_name = "MODEL", value_delimiter = ',')]
         models: Vec<String>,
+    },
+    /// Build the cargo-fuzz targets of `fuzz/` and run each for `--seconds`, one at a time,
+    /// seeded from `fuzz/corpus/<target>` and `fixtures/fuzz/<target>`; report executions and
+    /// coverage per target. Needs cargo-fuzz; uses `cargo +nightly fuzz` when a nightly toolchain
+    /// is installed, else `RUSTC_BOOTSTRAP=1 cargo fuzz`.
+    Fuzz {
+        /// Seconds per target.
+        #[arg(long, default_value_t = 60)]
+        seconds: u64,
+        /// Run only this target (repeat or separate by commas; default all).
+        #[arg(long = "target", value_name = "NAME", value_delimiter = ',')]
+        targets: Vec<String>,
+        /// libFuzzer's -max_len for every target (default: per target, see xtask::fuzz::TARGETS).
+        #[arg(long, value_name = "BYTES")]
+        max_len: Option<usize>,
+        /// Only build the targets.
+        #[arg(long)]
+        build_only: bool,
     },
     /// Run the insta snapshot suite (`cargo insta test` when installed, else `cargo test`).
     Snapshots {
@@ -99,6 +119,35 @@ fn main() -> Result<()> {
             if let Some(path) = markdown {
                 std::fs::write(&path, xtask::compare::format_markdown(&rows))
                     .with_context(|| format!("{}: cannot write", path.display()))?;
+            }
+            Ok(())
+        }
+        Task::Fuzz {
+            seconds,
+            targets,
+            max_len,
+            build_only,
+        } => {
+            let workspace = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .parent()
+                .context("xtask has no parent folder")?
+                .to_path_buf();
+            let results = xtask::fuzz::run(
+                &workspace,
+                &xtask::fuzz::FuzzOptions {
+                    seconds,
+                    targets,
+                    max_len,
+                    build_only,
+                },
+            )?;
+            if !results.is_empty() {
+                print!("{}", xtask::fuzz::format_table(&results));
+            }
+            if results.iter().any(|(_, s)| s.finding.is_some()) {
+                bail!(
+                    "a fuzz target found a crash, timeout or out-of-memory input (see the table)"
+                );
             }
             Ok(())
         }

@@ -129,24 +129,38 @@ impl Config {
     /// Load `file` (when given), apply `overrides` (`key.path=value`, value parsed as TOML, else as a
     /// string), and validate.
     pub fn load(file: Option<&Path>, overrides: &[String]) -> Result<Config, ConfigError> {
-        let mut table: toml::Table = match file {
+        match file {
             Some(path) => {
                 let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
                     path: path.to_path_buf(),
                     source,
                 })?;
-                toml::from_str(&text).map_err(|source| ConfigError::Toml {
-                    path: path.to_path_buf(),
-                    source,
-                })?
+                Config::from_text(Some((&text, path)), overrides)
             }
+            None => Config::from_text(None, overrides),
+        }
+    }
+
+    /// [`Config::load`] from memory: `file` is the configuration file's text and the path that
+    /// errors name (nothing is read from disk), `None` for no file; then `overrides` are applied
+    /// and the result validated, exactly as `load` does. Every input gives a configuration or a
+    /// [`ConfigError`] (the fuzz target `config` checks this).
+    pub fn from_text(
+        file: Option<(&str, &Path)>,
+        overrides: &[String],
+    ) -> Result<Config, ConfigError> {
+        let mut table: toml::Table = match file {
+            Some((text, path)) => toml::from_str(text).map_err(|source| ConfigError::Toml {
+                path: path.to_path_buf(),
+                source,
+            })?,
             None => toml::Table::new(),
         };
         for item in overrides {
             apply_override(&mut table, item)?;
         }
         let origin = file
-            .map(|p| p.display().to_string())
+            .map(|(_, p)| p.display().to_string())
             .unwrap_or_else(|| "--set".into());
         let config: Config = toml::Value::Table(table)
             .try_into()

@@ -30,7 +30,7 @@
 use std::path::{Path, PathBuf};
 
 use crate::collider::{Collider, ColliderError, MeshOrientation, SignedDistance};
-use crate::obj::{ObjError, read_obj_triangles};
+use crate::obj::{ObjError, TriangleMesh, read_obj_triangles};
 
 /// A set of colliders in the groom's units.
 #[derive(Debug, Clone, Default)]
@@ -309,6 +309,18 @@ impl Scene {
     /// Parse scene TOML; relative mesh paths are resolved against `base`, and `path` names the
     /// source in error messages.
     pub fn from_toml_str(text: &str, base: &Path, path: &Path) -> Result<Scene, SceneError> {
+        Scene::from_toml_str_with(text, base, path, &mut read_obj_triangles)
+    }
+
+    /// [`Scene::from_toml_str`] with the mesh colliders' triangles supplied by `read_mesh`
+    /// (called with each mesh path resolved against `base`) instead of read from disk: for
+    /// tests and the `scene` fuzz target, which must not open files the input names.
+    pub fn from_toml_str_with(
+        text: &str,
+        base: &Path,
+        path: &Path,
+        read_mesh: &mut dyn FnMut(&Path) -> Result<TriangleMesh, ObjError>,
+    ) -> Result<Scene, SceneError> {
         let file: SceneFile = toml::from_str(text).map_err(|e| {
             // toml's message shows the line and the offending key; the table is the last
             // `[[collider]]` header before it.
@@ -378,7 +390,7 @@ impl Scene {
                             message,
                             source,
                         };
-                    let triangles = read_obj_triangles(&resolved)
+                    let triangles = read_mesh(&resolved)
                         .map_err(|e| mesh_error(e.to_string(), Some(Box::new(e))))?;
                     let collider = Collider::mesh(&triangles, orientation)
                         .map_err(|e| mesh_error(format!("{}: {e}", resolved.display()), None))?;
