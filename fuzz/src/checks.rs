@@ -11,8 +11,8 @@ use std::path::Path;
 use preload_groom::{Format, ReadOptions, read_bytes};
 
 /// Read `data` as a groom of `format`, with both degenerate-strand policies; a groom that
-/// reads must pass [`preload_groom::Groom::validate`] and have strands. Returns whether either
-/// read gave a groom.
+/// reads must pass [`preload_groom::Groom::validate`] and have strands. Returns whether the read
+/// with the default options (degenerate strands are an error) gave a groom.
 pub fn check_groom(format: Format, data: &[u8]) -> bool {
     let mut read = false;
     for drop_degenerate in [false, true] {
@@ -28,7 +28,7 @@ pub fn check_groom(format: Format, data: &[u8]) -> bool {
                 groom.strand_count() > 0,
                 "{format}: read returned no strands"
             );
-            read = true;
+            read |= !drop_degenerate;
         }
     }
     read

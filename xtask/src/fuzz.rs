@@ -27,6 +27,14 @@ pub const TARGETS: [(&str, usize); 8] = [
 pub const LIBFUZZER_LIMITS: [&str; 3] =
     ["-rss_limit_mb=2048", "-timeout=10", "-print_final_stats=1"];
 
+/// libFuzzer's fork mode with one worker, going on after crashes, timeouts and ooms.
+pub const FORK_FLAGS: [&str; 4] = [
+    "-fork=1",
+    "-ignore_crashes=1",
+    "-ignore_timeouts=1",
+    "-ignore_ooms=1",
+];
+
 /// How `cargo fuzz` gets a nightly compiler on this machine.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Toolchain {
@@ -97,6 +105,10 @@ pub struct RunStats {
     pub finding: Option<String>,
     /// The file the finding was written to (`Test unit written to ...`).
     pub artifact: Option<String>,
+    /// Fork mode (`--keep-going`): the last `oom/timeout/crash: a/b/c` counts.
+    pub oom_timeout_crash: Option<[u64; 3]>,
+    /// Files that appeared in the target's artifact folder during the run.
+    pub new_artifacts: Vec<PathBuf>,
 }
 
 /// The number after `key` in `line` (`cov: 123` gives 123).
@@ -114,6 +126,22 @@ impl RunStats {
     /// Fold one line of libFuzzer's output into the statistics.
     pub fn observe(&mut self, line: &str) {
         if line.starts_with('#') && line.contains(" cov: ") {
+            // `#N` counts the executions so far (the only count fork mode prints).
+            if let Some(n) = number_after(line, "#") {
+                self.executions = Some(n);
+            }
+            if let Some(at) = line.find("oom/timeout/crash: ") {
+                let counts: Vec<u64> = line[at + "oom/timeout/crash: ".len()..]
+                    .split_whitespace()
+                    .next()
+                    .unwrap_or("")
+                    .split('/')
+                    .filter_map(|n| n.parse().ok())
+                    .collect();
+                if let [o, t, c] = counts[..] {
+                    self.oom_timeout_crash = Some([o, t, c]);
+                }
+            }
             self.cov = number_after(line, " cov:").or(self.cov);
             self.ft = number_after(line, " ft:").or(self.ft);
             self.corpus = number_after(line, " corp:").or(self.corpus);
@@ -158,6 +186,30 @@ pub struct FuzzOptions {
     pub max_len: Option<usize>,
     /// Only build the targets.
     pub build_only: bool,
+    /// Keep fuzzing after a finding: libFuzzer's fork mode with one worker (`-fork=1
+    /// -ignore_crashes=1 -ignore_timeouts=1 -ignore_ooms=1`), every finding saved.
+    pub keep_going: bool,
+}
+
+/// The host target triple (`rustc -vV`), which names cargo fuzz's build folder.
+fn host_triple() -> Result<String> {
+    let out = Command::new("rustc")
+        .arg("-vV")
+        .output()
+        .context("cannot run rustc -vV")?;
+    String::from_utf8_lossy(&out.stdout)
+        .lines()
+        .find_map(|l| l.strip_prefix("host: ").map(str::to_string))
+        .context("rustc -vV names no host")
+}
+
+/// The files in `dir` (none if it does not exist).
+fn listing(dir: &Path) -> Vec<PathBuf> {
+    let mut files: Vec<PathBuf> = std::fs::read_dir(dir)
+        .map(|d| d.filter_map(|e| e.ok().map(|e| e.path())).collect())
+        .unwrap_or_default();
+    files.sort();
+    files
 }
 
 /// Build every target once, then run the chosen ones in turn. Returns the statistics per target.
@@ -202,6 +254,7 @@ pub fn run(workspace: &Path, options: &FuzzOptions) -> Result<Vec<(String, RunSt
     if options.build_only {
         return Ok(Vec::new());
     }
+    let host = host_triple()?;
     let mut results = Vec::new();
     for (target, default_len) in selected {
         let max_len = options.max_len.unwrap_or(default_len);
@@ -219,27 +272,40 @@ pub fn run(workspace: &Path, options: &FuzzOptions) -> Result<Vec<(String, RunSt
         if regressions.is_dir() {
             corpora.push(regressions);
         }
-        let mut cmd = toolchain.cargo_fuzz(&fuzz_dir, "run");
-        cmd.args(["--release", "--debug-assertions", target])
-            .args(&corpora)
-            .arg("--")
+        // The binary `cargo fuzz build` made, run directly (not through `cargo fuzz run`, which
+        // rebuilds first): every target of one invocation fuzzes the code built at its start,
+        // even if sources change meanwhile.
+        let binary = fuzz_dir
+            .join("target")
+            .join(&host)
+            .join("release")
+            .join(target);
+        let mut cmd = Command::new(&binary);
+        cmd.args(&corpora)
             .arg(format!("-max_total_time={}", options.seconds))
             .arg(format!("-max_len={max_len}"))
             .args(LIBFUZZER_LIMITS)
             .arg(format!("-artifact_prefix={}/", artifacts.display()));
-        eprintln!(
-            "fuzzing {target} for {} s (log: {}): {} run --release --debug-assertions {target} {} -- -max_total_time={} -max_len={max_len} {} -artifact_prefix={}/",
-            options.seconds,
-            log_path.display(),
-            toolchain.label(),
-            corpora
-                .iter()
-                .map(|p| p.display().to_string())
+        if options.keep_going {
+            cmd.args(FORK_FLAGS);
+        }
+        if std::env::var_os("ASAN_OPTIONS").is_none() {
+            // As cargo fuzz run sets it for Rust binaries.
+            cmd.env("ASAN_OPTIONS", "detect_odr_violation=0");
+        }
+        let before = listing(&artifacts);
+        let command_line = format!(
+            "{} {}",
+            binary.display(),
+            cmd.get_args()
+                .map(|a| a.to_string_lossy().into_owned())
                 .collect::<Vec<_>>()
-                .join(" "),
+                .join(" ")
+        );
+        eprintln!(
+            "fuzzing {target} for {} s (log: {}): {command_line}",
             options.seconds,
-            LIBFUZZER_LIMITS.join(" "),
-            artifacts.display()
+            log_path.display()
         );
         let mut child = cmd
             .stdout(Stdio::null())
@@ -256,8 +322,19 @@ pub fn run(workspace: &Path, options: &FuzzOptions) -> Result<Vec<(String, RunSt
             stats.observe(&line);
         }
         let status = child.wait()?;
-        if !status.success() && stats.finding.is_none() {
-            stats.finding = Some(format!("cargo fuzz run exited with {status}"));
+        stats.new_artifacts = listing(&artifacts)
+            .into_iter()
+            .filter(|p| !before.contains(p))
+            .collect();
+        if stats.finding.is_none() {
+            if !stats.new_artifacts.is_empty() {
+                stats.finding = Some(format!("{} new artifacts", stats.new_artifacts.len()));
+            } else if !status.success() {
+                stats.finding = Some(format!("cargo fuzz run exited with {status}"));
+            }
+        }
+        for artifact in &stats.new_artifacts {
+            eprintln!("  finding: {}", artifact.display());
         }
         eprintln!("  {}", format_row(target, &stats));
         results.push((target.to_string(), stats));
@@ -272,13 +349,15 @@ fn opt(v: Option<u64>) -> String {
 /// One line of the report.
 pub fn format_row(target: &str, s: &RunStats) -> String {
     format!(
-        "{target:<14} {:>12} {:>9} {:>7} {:>8} {:>7} {:>8}  {}",
+        "{target:<14} {:>12} {:>9} {:>7} {:>8} {:>7} {:>8} {:>9}  {}",
         opt(s.executions),
         opt(s.exec_per_sec),
         opt(s.cov),
         opt(s.ft),
         opt(s.corpus),
         opt(s.peak_rss_mb),
+        s.oom_timeout_crash
+            .map_or("-".into(), |[o, t, c]| format!("{o}/{t}/{c}")),
         match (&s.finding, &s.artifact) {
             (Some(f), Some(a)) => format!("{f} -> {a}"),
             (Some(f), None) => f.clone(),
@@ -290,8 +369,8 @@ pub fn format_row(target: &str, s: &RunStats) -> String {
 /// The report table.
 pub fn format_table(results: &[(String, RunStats)]) -> String {
     let mut s = format!(
-        "{:<14} {:>12} {:>9} {:>7} {:>8} {:>7} {:>8}  finding\n",
-        "target", "executions", "exec/s", "cov", "ft", "corpus", "rss MB"
+        "{:<14} {:>12} {:>9} {:>7} {:>8} {:>7} {:>8} {:>9}  finding\n",
+        "target", "executions", "exec/s", "cov", "ft", "corpus", "rss MB", "oom/to/cr"
     );
     for (target, stats) in results {
         s.push_str(&format_row(target, stats));
@@ -338,6 +417,12 @@ stat::number_of_executed_units: 301
 ";
         let s = RunStats::parse(log);
         assert_eq!(s.executions, Some(301));
+        let fork = RunStats::parse(
+            "#52311: cov: 1400 ft: 4100 corp: 300 exec/s 870 oom/timeout/crash: 0/1/2 time: 60s job: 3 dft_time: 0\n",
+        );
+        assert_eq!(fork.executions, Some(52_311));
+        assert_eq!((fork.cov, fork.ft), (Some(1400), Some(4100)));
+        assert_eq!(fork.oom_timeout_crash, Some([0, 1, 2]));
         assert_eq!(s.cov, Some(900));
         assert_eq!(
             s.finding.as_deref(),

@@ -59,6 +59,10 @@ enum Task {
         /// Only build the targets.
         #[arg(long)]
         build_only: bool,
+        /// Keep fuzzing after a crash, timeout or oom (libFuzzer fork mode, one worker), saving
+        /// every finding.
+        #[arg(long)]
+        keep_going: bool,
     },
     /// Run the insta snapshot suite (`cargo insta test` when installed, else `cargo test`).
     Snapshots {
@@ -127,6 +131,7 @@ fn main() -> Result<()> {
             targets,
             max_len,
             build_only,
+            keep_going,
         } => {
             let workspace = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
                 .parent()
@@ -139,6 +144,7 @@ fn main() -> Result<()> {
                     targets,
                     max_len,
                     build_only,
+                    keep_going,
                 },
             )?;
             if !results.is_empty() {

@@ -53,6 +53,9 @@
 //!   (`xformOp`s) are not applied: points are read and written in prim space.
 //! - Only `.usda` text: binary `.usdc`/`.usd` and `.usdz` are not read or written here.
 //! - `nan` and `inf` parse; validation then rejects them, naming strand and vertex.
+//! - Nesting deeper than [`MAX_NESTING`] (200) levels of `{`, `(` and `[` is an error naming the
+//!   line, found by a scan before parsing: the crate's parser recurses per level and a deeper
+//!   file would overflow the stack (issue 13, defect 6).
 
 use std::collections::BTreeMap;
 use std::collections::btree_map::Entry;
