@@ -319,6 +319,30 @@ mod tests {
     }
 
     #[test]
+    fn from_text_is_load_from_memory() {
+        let text = "[material]\nradius = 4e-5\n";
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.toml");
+        std::fs::write(&path, text).unwrap();
+        let set = ["settle.tolerance=1e-8".to_string()];
+        let from_file = Config::load(Some(&path), &set).unwrap();
+        assert_eq!(from_file.material.radius, 4e-5);
+        assert_eq!(
+            Config::from_text(Some((text, &path)), &set).unwrap(),
+            from_file
+        );
+        // Errors name the given path, though nothing is read from it.
+        let e = Config::from_text(Some(("[material\n", Path::new("x/y.toml"))), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x/y.toml"), "{e}");
+        assert!(matches!(
+            Config::from_text(None, &["nokey".into()]),
+            Err(ConfigError::OverrideSyntax { .. })
+        ));
+    }
+
+    #[test]
     fn printed_config_loads_back_identically() {
         let c = Config::load(None, &["settle.tolerance=1e-10".into()]).unwrap();
         let dir = tempfile::tempdir().unwrap();

@@ -194,3 +194,51 @@ fn closest_collider_is_the_deepest() {
     assert_eq!(index, 1);
     assert!(Scene::empty().closest([0.0; 3]).is_none());
 }
+
+#[test]
+fn meshes_can_come_from_a_callback_instead_of_the_disk() {
+    let tetrahedron = preload_qp::TriangleMesh {
+        vertices: vec![
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ],
+        triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+    };
+    let mut asked = Vec::new();
+    let text = "[[collider]]\nkind = \"mesh\"\npath = \"no_such_file.obj\"\n";
+    let scene = Scene::from_toml_str_with(
+        text,
+        Path::new("/base"),
+        Path::new("scene.toml"),
+        &mut |p: &Path| {
+            asked.push(p.to_path_buf());
+            Ok(tetrahedron.clone())
+        },
+    )
+    .unwrap();
+    assert_eq!(asked, [PathBuf::from("/base/no_such_file.obj")]);
+    assert_eq!(scene.colliders.len(), 1);
+    // A point inside the tetrahedron is inside the collider.
+    let (_, d) = scene.closest([0.1, 0.1, 0.1]).unwrap();
+    assert!(d.distance < 0.0, "{}", d.distance);
+    // The callback's error is the scene's mesh error, naming the scene file and the table.
+    let e = Scene::from_toml_str_with(
+        text,
+        Path::new("/base"),
+        Path::new("scene.toml"),
+        &mut |p: &Path| {
+            Err(preload_qp::ObjError::Empty {
+                path: p.to_path_buf(),
+                message: "no faces".into(),
+            })
+        },
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("scene.toml") && e.contains("#1") && e.contains("no faces"),
+        "{e}"
+    );
+}
