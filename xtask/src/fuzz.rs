@@ -145,6 +145,8 @@ impl RunStats {
             self.cov = number_after(line, " cov:").or(self.cov);
             self.ft = number_after(line, " ft:").or(self.ft);
             self.corpus = number_after(line, " corp:").or(self.corpus);
+            // Overwritten by the final `stat::average_exec_per_sec` where libFuzzer prints it.
+            self.exec_per_sec = number_after(line, " exec/s:").or(self.exec_per_sec);
         } else if let Some(rest) = line.strip_prefix("stat::") {
             let value = rest.split(':').nth(1).and_then(|v| v.trim().parse().ok());
             if rest.starts_with("number_of_executed_units") {
@@ -418,11 +420,12 @@ stat::number_of_executed_units: 301
         let s = RunStats::parse(log);
         assert_eq!(s.executions, Some(301));
         let fork = RunStats::parse(
-            "#52311: cov: 1400 ft: 4100 corp: 300 exec/s 870 oom/timeout/crash: 0/1/2 time: 60s job: 3 dft_time: 0\n",
+            "#52311: cov: 1400 ft: 4100 corp: 300 exec/s: 870 oom/timeout/crash: 0/1/2 time: 60s job: 3 dft_time: 0\n",
         );
         assert_eq!(fork.executions, Some(52_311));
         assert_eq!((fork.cov, fork.ft), (Some(1400), Some(4100)));
         assert_eq!(fork.oom_timeout_crash, Some([0, 1, 2]));
+        assert_eq!(fork.exec_per_sec, Some(870));
         assert_eq!(s.cov, Some(900));
         assert_eq!(
             s.finding.as_deref(),

@@ -84,6 +84,14 @@ pub const PINNED_PRIMVAR: &str = "preload:pinned";
 /// (`def Xform` ancestors, the curves prim, its points array of tuples).
 pub const MAX_NESTING: usize = 200;
 
+/// The most elements a group name (prim path) may have for the writer: each element nests one
+/// prim (`def Xform "Groom" { ... }`), and a curves prim nests at most 3 levels more (an
+/// attribute's metadata, an array, a tuple), so every file the writer makes stays within
+/// [`MAX_NESTING`] and reads back. Without it a 20 KB JSON groom whose group was named
+/// `/a/a/.../a` (10,000 elements) was written as a 600 MB `.usda` (every prim repeats its full
+/// path) that no reader could read.
+pub const MAX_PRIM_DEPTH: usize = MAX_NESTING - 10;
+
 /// USD's fallback `metersPerUnit` when a layer does not author it (centimetres).
 const FALLBACK_METERS_PER_UNIT: f64 = 0.01;
 
@@ -843,6 +851,18 @@ pub(crate) fn encode(groom: &Groom) -> Result<String> {
                 ),
             )
         })?;
+        if elements.len() > MAX_PRIM_DEPTH {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!(
+                    "group name '{}...' has {} prim path elements; at most {MAX_PRIM_DEPTH} \
+                     can be written as .usda (the reader's nesting limit)",
+                    g.name.chars().take(40).collect::<String>(),
+                    elements.len()
+                ),
+            ));
+        }
         if !curve_prims.insert(g.name.clone()) {
             return Err(GroomError::invalid(
                 None,

@@ -110,3 +110,30 @@ fn brackets_in_strings_comments_and_asset_paths_do_not_count() {
         .0;
     assert_eq!(groom.strand_count(), 1);
 }
+
+/// A groom of one strand in the group `/a/a/.../a` with `depth` elements.
+fn groom_in_group_of_depth(depth: usize) -> preload_groom::Groom {
+    let mut groom = preload_groom::Groom::from_curves(
+        vec![3],
+        vec![[0.0, 0.0, 0.0], [0.0, 0.1, 0.0], [0.0, 0.2, 0.05]],
+    );
+    groom.groups = vec![preload_groom::CurveGroup {
+        name: "/a".repeat(depth),
+        curves: 1,
+    }];
+    groom
+}
+
+#[test]
+fn the_writer_makes_no_file_the_reader_refuses() {
+    // The deepest group the writer accepts reads back.
+    let depth = preload_groom::usda::MAX_PRIM_DEPTH;
+    let groom = groom_in_group_of_depth(depth);
+    let text = preload_groom::usda::write_string(&groom).unwrap();
+    let back = preload_groom::usda::read_str(&text).unwrap();
+    assert_eq!(back.groups, groom.groups);
+    // One element more is an error, not a file (10,000 elements made a 600 MB file).
+    let err = preload_groom::usda::write_string(&groom_in_group_of_depth(depth + 1)).unwrap_err();
+    assert!(err.to_string().contains("prim path elements"), "{err}");
+    assert!(preload_groom::usda::write_string(&groom_in_group_of_depth(10_000)).is_err());
+}
