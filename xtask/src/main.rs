@@ -6,6 +6,8 @@
 //! - `cargo xtask scale [--quick] [--sizes 10k,100k,1m] [--points 25,100] [--threads 1,2]
 //!   [--paper] [--timeout S] [--json] [--out FILE]`: settle and preload cost per vertex and
 //!   peak memory as grooms grow, every phase in its own child process.
+//! - `cargo xtask fuzz --seconds N [--target NAME]`: build the cargo-fuzz targets and run each
+//!   for N seconds in turn (see `fuzz/README.md`).
 
 use anyhow::{Context, Result, bail};
 use clap::{Parser, Subcommand};
@@ -88,6 +90,28 @@ enum Task {
         /// `settle`, `fast` or `paper`.
         #[arg(long)]
         phase: String,
+    },
+    /// Build the cargo-fuzz targets of `fuzz/` and run each for `--seconds`, one at a time,
+    /// seeded from `fuzz/corpus/<target>` and `fixtures/fuzz/<target>`; report executions and
+    /// coverage per target. Needs cargo-fuzz; uses `cargo +nightly fuzz` when a nightly toolchain
+    /// is installed, else `RUSTC_BOOTSTRAP=1 cargo fuzz`.
+    Fuzz {
+        /// Seconds per target.
+        #[arg(long, default_value_t = 60)]
+        seconds: u64,
+        /// Run only this target (repeat or separate by commas; default all).
+        #[arg(long = "target", value_name = "NAME", value_delimiter = ',')]
+        targets: Vec<String>,
+        /// libFuzzer's -max_len for every target (default: per target, see xtask::fuzz::TARGETS).
+        #[arg(long, value_name = "BYTES")]
+        max_len: Option<usize>,
+        /// Only build the targets.
+        #[arg(long)]
+        build_only: bool,
+        /// Keep fuzzing after a crash, timeout or oom (libFuzzer fork mode, one worker), saving
+        /// every finding.
+        #[arg(long)]
+        keep_going: bool,
     },
     /// Run the insta snapshot suite (`cargo insta test` when installed, else `cargo test`).
     Snapshots {
@@ -253,6 +277,37 @@ fn main() -> Result<()> {
         } => {
             let m = scale::measure(vertices, points, Phase::parse(&phase)?)?;
             println!("{}", serde_json::to_string(&m)?);
+            Ok(())
+        }
+        Task::Fuzz {
+            seconds,
+            targets,
+            max_len,
+            build_only,
+            keep_going,
+        } => {
+            let workspace = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+                .parent()
+                .context("xtask has no parent folder")?
+                .to_path_buf();
+            let results = xtask::fuzz::run(
+                &workspace,
+                &xtask::fuzz::FuzzOptions {
+                    seconds,
+                    targets,
+                    max_len,
+                    build_only,
+                    keep_going,
+                },
+            )?;
+            if !results.is_empty() {
+                print!("{}", xtask::fuzz::format_table(&results));
+            }
+            if results.iter().any(|(_, s)| s.finding.is_some()) {
+                bail!(
+                    "a fuzz target found a crash, timeout or out-of-memory input (see the table)"
+                );
+            }
             Ok(())
         }
         Task::Snapshots { review } => {

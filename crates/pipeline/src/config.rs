@@ -139,24 +139,38 @@ impl Config {
     /// Load `file` (when given), apply `overrides` (`key.path=value`, value parsed as TOML, else as a
     /// string), and validate.
     pub fn load(file: Option<&Path>, overrides: &[String]) -> Result<Config, ConfigError> {
-        let mut table: toml::Table = match file {
+        match file {
             Some(path) => {
                 let text = std::fs::read_to_string(path).map_err(|source| ConfigError::Read {
                     path: path.to_path_buf(),
                     source,
                 })?;
-                toml::from_str(&text).map_err(|source| ConfigError::Toml {
-                    path: path.to_path_buf(),
-                    source,
-                })?
+                Config::from_text(Some((&text, path)), overrides)
             }
+            None => Config::from_text(None, overrides),
+        }
+    }
+
+    /// [`Config::load`] from memory: `file` is the configuration file's text and the path that
+    /// errors name (nothing is read from disk), `None` for no file; then `overrides` are applied
+    /// and the result validated, exactly as `load` does. Every input gives a configuration or a
+    /// [`ConfigError`] (the fuzz target `config` checks this).
+    pub fn from_text(
+        file: Option<(&str, &Path)>,
+        overrides: &[String],
+    ) -> Result<Config, ConfigError> {
+        let mut table: toml::Table = match file {
+            Some((text, path)) => toml::from_str(text).map_err(|source| ConfigError::Toml {
+                path: path.to_path_buf(),
+                source,
+            })?,
             None => toml::Table::new(),
         };
         for item in overrides {
             apply_override(&mut table, item)?;
         }
         let origin = file
-            .map(|p| p.display().to_string())
+            .map(|(_, p)| p.display().to_string())
             .unwrap_or_else(|| "--set".into());
         let config: Config = toml::Value::Table(table)
             .try_into()
@@ -463,6 +477,30 @@ mod tests {
         assert!(Config::load(None, &["preload.method=magic".into()]).is_err());
         assert!(Config::load(None, &["preload.step_size=0".into()]).is_err());
         assert!(Config::load(None, &["nokey".into()]).is_err());
+    }
+
+    #[test]
+    fn from_text_is_load_from_memory() {
+        let text = "[material]\nradius = 4e-5\n";
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("c.toml");
+        std::fs::write(&path, text).unwrap();
+        let set = ["settle.tolerance=1e-8".to_string()];
+        let from_file = Config::load(Some(&path), &set).unwrap();
+        assert_eq!(from_file.material.radius, 4e-5);
+        assert_eq!(
+            Config::from_text(Some((text, &path)), &set).unwrap(),
+            from_file
+        );
+        // Errors name the given path, though nothing is read from it.
+        let e = Config::from_text(Some(("[material\n", Path::new("x/y.toml"))), &[])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("x/y.toml"), "{e}");
+        assert!(matches!(
+            Config::from_text(None, &["nokey".into()]),
+            Err(ConfigError::OverrideSyntax { .. })
+        ));
     }
 
     #[test]
