@@ -1282,3 +1282,39 @@ fn a_closed_stderr_does_not_stop_the_command_and_a_failing_stdout_is_an_error() 
         );
     }
 }
+
+#[cfg(unix)]
+#[test]
+fn inputs_that_are_not_regular_files_are_refused_not_read() {
+    // `/dev/zero` would be read until memory runs out; a pipe would block.
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("zero.toml");
+    std::fs::write(
+        &scene,
+        "[[collider]]\nkind = \"mesh\"\npath = \"/dev/zero\"\n",
+    )
+    .unwrap();
+    let out = dir.path().join("r.json");
+    for extra in [
+        vec!["--colliders", scene.to_str().unwrap()],
+        vec!["--config", "/dev/zero"],
+    ] {
+        let o = run_on_example("run", &out, &extra);
+        assert_eq!(o.status.code(), Some(2), "{extra:?}: {}", stderr(&o));
+        assert!(
+            stderr(&o).contains("not a regular file"),
+            "{extra:?}: {}",
+            stderr(&o)
+        );
+    }
+    let fifo = dir.path().join("pipe.json");
+    if Command::new("mkfifo")
+        .arg(&fifo)
+        .status()
+        .is_ok_and(|s| s.success())
+    {
+        let o = run(&["info", fifo.to_str().unwrap()]);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains("not a regular file"), "{}", stderr(&o));
+    }
+}

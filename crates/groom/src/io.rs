@@ -168,6 +168,27 @@ impl ReadReport {
     }
 }
 
+/// The bytes of the regular file `path`. A folder, device, pipe or socket is refused with
+/// `InvalidInput` instead of read: `/dev/zero` would be read until memory runs out, a pipe
+/// would block. Used for every input file of the workspace (grooms, configurations, collider
+/// scenes and meshes).
+pub fn read_regular_file(path: &Path) -> std::io::Result<Vec<u8>> {
+    let meta = std::fs::metadata(path)?;
+    if !meta.is_file() {
+        return Err(std::io::Error::new(
+            std::io::ErrorKind::InvalidInput,
+            "not a regular file (a folder, device, pipe or socket)",
+        ));
+    }
+    std::fs::read(path)
+}
+
+/// [`read_regular_file`] as UTF-8 text.
+pub fn read_regular_text(path: &Path) -> std::io::Result<String> {
+    String::from_utf8(read_regular_file(path)?)
+        .map_err(|e| std::io::Error::new(std::io::ErrorKind::InvalidData, e))
+}
+
 /// Read a groom with the default [`ReadOptions`] (degenerate strands are an error).
 pub fn read(path: &Path) -> Result<Groom> {
     read_with(path, &ReadOptions::default()).map(|(groom, _)| groom)
@@ -178,7 +199,7 @@ pub fn read(path: &Path) -> Result<Groom> {
 pub fn read_with(path: &Path, options: &ReadOptions) -> Result<(Groom, ReadReport)> {
     let format = Format::from_path(path)?;
     options.validate()?;
-    let bytes = std::fs::read(path).map_err(|source| GroomError::Io {
+    let bytes = read_regular_file(path).map_err(|source| GroomError::Io {
         path: path.to_path_buf(),
         source,
     })?;

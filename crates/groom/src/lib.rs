@@ -39,9 +39,9 @@ pub mod usda;
 pub use error::{GroomError, Result};
 pub use generate::{GenerateParams, Style, generate};
 pub use io::{
-    Format, ReadOptions, ReadReport, check_output_path, read, read_bytes, read_with,
-    remove_stale_temporary_files, remove_temporary_files, temporary_file_prefix, unstorable_data,
-    write, write_atomically, write_bytes,
+    Format, ReadOptions, ReadReport, check_output_path, read, read_bytes, read_regular_file,
+    read_regular_text, read_with, remove_stale_temporary_files, remove_temporary_files,
+    temporary_file_prefix, unstorable_data, write, write_atomically, write_bytes,
 };
 pub use model::{CurveGroup, Groom, UpAxis, polyline_length};
 pub use summary::{GroomSummary, Stats};

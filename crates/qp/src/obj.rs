@@ -51,7 +51,7 @@ pub enum ObjError {
 
 /// Read the triangles of an OBJ file.
 pub fn read_obj_triangles(path: &Path) -> Result<TriangleMesh, ObjError> {
-    let text = std::fs::read_to_string(path).map_err(|source| ObjError::Io {
+    let text = preload_groom::read_regular_text(path).map_err(|source| ObjError::Io {
         path: path.to_path_buf(),
         source,
     })?;

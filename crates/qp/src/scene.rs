@@ -313,7 +313,7 @@ impl Scene {
 
     /// Read a scene file; mesh paths are resolved against the file's folder.
     pub fn load(path: &Path) -> Result<Scene, SceneError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SceneError::Io {
+        let text = preload_groom::read_regular_text(path).map_err(|source| SceneError::Io {
             path: path.to_path_buf(),
             source,
         })?;
