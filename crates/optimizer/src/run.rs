@@ -711,6 +711,8 @@ impl<'a> StrandRun<'a> {
         let mut dt = (s.fast.initial_step * n).max(1.0);
         // The last accepted ramp position and its rest shape (for the predictor).
         let mut previous: Option<(f64, Vec<[f64; 3]>)> = None;
+        // Failed attempts since the last accepted step (see `search_after_rejections`).
+        let mut failed_in_a_row = 0;
         while t < n && self.active() {
             let next_stop = stops.iter().copied().find(|&v| v > t).unwrap_or(n);
             let target = (t + dt).min(next_stop);
@@ -741,13 +743,21 @@ impl<'a> StrandRun<'a> {
                     t = target;
                     self.ramp_steps += 1;
                     dt = (dt * 2.0).min(n);
+                    failed_in_a_row = 0;
                 }
                 Attempt::Failed(reason) => {
                     self.inner_failures.record(reason);
                     self.rest = saved_rest;
                     self.warm = saved_warm;
                     let tried = target - t;
-                    if s.fast.pin_search && (target == next_stop || tried / 2.0 < 1.0) {
+                    failed_in_a_row += 1;
+                    let search_now = if s.fast.search_after_rejections == 0 {
+                        target == next_stop
+                    } else {
+                        failed_in_a_row > s.fast.search_after_rejections
+                    };
+                    if s.fast.pin_search && (search_now || tried / 2.0 < 1.0) {
+                        failed_in_a_row = 0;
                         // A failed stop (or a step at the paper's resolution): search the pin
                         // count once, at the stop, and go there (no halving down to the load
                         // the strand still stands at).

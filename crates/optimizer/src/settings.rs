@@ -159,6 +159,15 @@ pub struct FastSettings {
     pub ramp_check_fraction: f64,
     /// Failed attempts that end a ramp check (0: no ramp check). Default 3.
     pub ramp_check_failures: usize,
+    /// With `pin_search`: 0 searches the pin count as soon as an attempt at a stop fails; N > 0
+    /// first halves the ramp step N times (N + 1 failed attempts in a row), so that a strand
+    /// which stands with a load ramp gets its ramp before any pins. Default 2. Measured on the
+    /// draped 0.3 m groom (400 × 25): 0 pinned 308 strands (1,438 vertices) in 51,694 settles,
+    /// 1 pinned 143 (679) in 58,529, 2 pinned 120 (621) in 59,747, as many strands as the
+    /// stepwise fail-safe (`pin_search` off: 120, 521 vertices, 169,487 settles); on Ratboy 0,
+    /// 1 and 2 pinned 766, 765 and 765 strands (11,887, 11,894 and 11,924 vertices) in 49,167,
+    /// 60,345 and 86,399 settles, at about the same wall time.
+    pub search_after_rejections: usize,
 }
 
 impl Default for FastSettings {
@@ -173,6 +182,7 @@ impl Default for FastSettings {
             damped_fallback: true,
             pin_search: true,
             search_rejections: 2,
+            search_after_rejections: 2,
             ramp_check_fraction: 0.25,
             ramp_check_failures: 3,
         }

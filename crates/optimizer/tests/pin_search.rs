@@ -38,7 +38,7 @@ fn rising(full_support: usize, status: Option<SettleStatus>) -> RisingSupportBox
 }
 
 fn fast_without_pin_search() -> PreloadSettings {
-    let mut settings = PreloadSettings::fast();
+    let mut settings = search_first();
     settings.fast.pin_search = false;
     settings
 }
@@ -80,16 +80,30 @@ fn check_minimal_pins(
     calls
 }
 
+/// The fast method searching the pin count at the first failed attempt at a stop (the
+/// mechanism these tests examine); the default first halves the ramp step twice
+/// (`search_after_rejections`), see `the_default_ramps_before_it_searches`.
+fn search_first() -> PreloadSettings {
+    let mut settings = PreloadSettings::fast();
+    settings.fast.search_after_rejections = 0;
+    settings
+}
+
 #[test]
 fn pin_search_finds_the_minimal_count_at_full_load_for_few_settles() {
     let groom = three_lengths();
     for status in [None, Some(SettleStatus::IterationCap)] {
         let settle = rising(9, status);
-        let searched = check_minimal_pins(&groom, &settle, &PreloadSettings::fast(), 9);
+        let searched = check_minimal_pins(&groom, &settle, &search_first(), 9);
+        let default = check_minimal_pins(&groom, &settle, &PreloadSettings::fast(), 9);
         let stepwise = check_minimal_pins(&groom, &settle, &fast_without_pin_search(), 9);
-        eprintln!("status {status:?}: pin search {searched:?}, step by step {stepwise:?}");
-        for (&new, &old) in searched.iter().zip(&stepwise) {
+        eprintln!(
+            "status {status:?}: pin search {searched:?}, default {default:?}, step by step \
+             {stepwise:?}"
+        );
+        for ((&new, &old), &default) in searched.iter().zip(&stepwise).zip(&default) {
             assert!(new <= SETTLES_PER_PINNED_STRAND, "{searched:?}");
+            assert!(default <= SETTLES_PER_PINNED_STRAND, "{default:?}");
             // The bound is one the step-by-step fail-safe does not meet: the test tells them
             // apart.
             assert!(old > SETTLES_PER_PINNED_STRAND, "{stepwise:?}");
@@ -102,7 +116,7 @@ fn pin_search_finds_the_minimal_count_at_full_load_for_few_settles() {
 #[test]
 fn pin_search_reports_its_searches_and_tests() {
     let groom = three_lengths();
-    let result = run(&groom, &rising(9, None), &PreloadSettings::fast());
+    let result = run(&groom, &rising(9, None), &search_first());
     for r in &result.report.strands {
         // One search, at full load: the count found there holds at every lower load too.
         assert_eq!(r.pin_searches, 1, "{r:?}");
@@ -127,7 +141,7 @@ fn a_strand_that_needs_every_vertex_pinned_stops_after_the_search() {
     let groom = groom_of(&[horizontal([0.0; 3], 16, 0.1)]);
     // 15 pins: every vertex after the root (the settle fails with the tip free too).
     let settle = rising(15, Some(SettleStatus::IterationCap));
-    let result = run(&groom, &settle, &PreloadSettings::fast());
+    let result = run(&groom, &settle, &search_first());
     let r = &result.report.strands[0];
     assert_eq!(r.outcome, StrandOutcome::ConvergedWithPins, "{r:?}");
     assert_eq!(r.failsafe_pins, (1..=15).collect::<Vec<_>>());
@@ -143,7 +157,7 @@ fn a_strand_that_needs_every_vertex_pinned_stops_after_the_search() {
 fn a_strand_the_search_cannot_hold_fails_as_before() {
     let groom = two_straight(5, 5);
     let hopeless = status_box(usize::MAX);
-    let result = run(&groom, &hopeless, &PreloadSettings::fast());
+    let result = run(&groom, &hopeless, &search_first());
     for r in &result.report.strands {
         assert_eq!(r.outcome, StrandOutcome::Failed);
         assert_eq!(r.failsafe_pins, vec![1, 2, 3, 4]);
@@ -153,7 +167,7 @@ fn a_strand_the_search_cannot_hold_fails_as_before() {
 
 #[test]
 fn search_rejections_must_be_positive() {
-    let mut settings = PreloadSettings::fast();
+    let mut settings = search_first();
     settings.fast.search_rejections = 0;
     let err = settings.validate().unwrap_err();
     assert!(
@@ -180,16 +194,16 @@ fn a_strand_that_needs_a_ramp_but_no_pins_is_not_pinned() {
     assert_eq!(paper.report.strands[0].outcome, StrandOutcome::Converged);
     // The fast method's full-load attempt fails, the pin search finds 1 pin (the continuation
     // never preloads the pinned first edge), the ramp check carries it without.
-    let fast = run(&groom, &settle, &PreloadSettings::fast());
+    let fast = run(&groom, &settle, &search_first());
     let r = &fast.report.strands[0];
     assert_eq!(r.outcome, StrandOutcome::Converged, "{r:?}");
     assert!(r.failsafe_pins.is_empty());
     assert_eq!((r.pin_searches, r.ramp_checks), (1, 1), "{r:?}");
-    assert!(r.residual <= PreloadSettings::fast().tolerance);
+    assert!(r.residual <= search_first().tolerance);
     let check = verify(&fast.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
     assert!(check.passed, "{check:?}");
     // Without the ramp check the search's pin stays.
-    let mut unchecked = PreloadSettings::fast();
+    let mut unchecked = search_first();
     unchecked.fast.ramp_check_failures = 0;
     let pinned = run(&groom, &settle, &unchecked);
     assert_eq!(pinned.report.strands[0].failsafe_pins, vec![1]);
@@ -198,7 +212,7 @@ fn a_strand_that_needs_a_ramp_but_no_pins_is_not_pinned() {
 #[test]
 fn ramp_check_fraction_must_be_a_fraction() {
     for bad in [-0.1, 1.5, f64::NAN] {
-        let mut settings = PreloadSettings::fast();
+        let mut settings = search_first();
         settings.fast.ramp_check_fraction = bad;
         assert!(
             matches!(
@@ -223,7 +237,7 @@ fn a_map_stop_gets_its_own_search_and_pins_only_grow() {
     }
     // 8 pins at full load, ceil(8 · 0.5) = 4 at the map stop.
     let settle = rising(8, None);
-    for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
+    for settings in [PreloadSettings::paper(), search_first()] {
         let method = settings.method;
         let result = preload(&groom, &settle, gravity(), &settings, Some(&map), &|_| {}).unwrap();
         let r = &result.report.strands[0];
@@ -243,4 +257,33 @@ fn a_map_stop_gets_its_own_search_and_pins_only_grow() {
         let check = verify(&result.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
         assert!(check.passed, "{method:?}: {check:?}");
     }
+}
+
+#[test]
+fn the_default_ramps_before_it_searches() {
+    // A strand that stands with a load ramp: the default halves the step (two failed attempts
+    // in a row are allowed) and takes the ramp without searching or pinning; searching at once
+    // gives it a pin the ramp check must take back.
+    let groom = groom_of(&[horizontal([0.0; 3], 10, 0.1)]);
+    let settle = RampNeedingBox {
+        inner: BendBox::new(0.004, 0.0),
+        max_jump: 0.6,
+    };
+    let fast = run(&groom, &settle, &PreloadSettings::fast());
+    let r = &fast.report.strands[0];
+    assert_eq!(r.outcome, StrandOutcome::Converged, "{r:?}");
+    assert_eq!((r.pin_searches, r.ramp_checks), (0, 0), "{r:?}");
+    assert!(r.rejected_steps >= 1, "{r:?}");
+    let at_once = run(&groom, &settle, &search_first());
+    assert_eq!(at_once.report.strands[0].pin_searches, 1);
+    // A strand that needs pins still gets exactly the minimal count.
+    let result = run(
+        &groom_of(&[horizontal([0.0; 3], 16, 0.1)]),
+        &rising(9, None),
+        &PreloadSettings::fast(),
+    );
+    assert_eq!(
+        result.report.strands[0].failsafe_pins,
+        (1..=9).collect::<Vec<_>>()
+    );
 }
