@@ -540,31 +540,18 @@ impl<'a> StrandRun<'a> {
         };
         // Everything a converged attempt leaves behind, so that a later failed bisection attempt
         // cannot leak its residual or status into the result.
-        let mut state = (
-            self.rest.clone(),
-            self.warm.clone(),
-            self.residual,
-            self.final_status,
-        );
+        let mut state = self.solve_state();
         while ok - failed > 1 {
             let mid = failed + (ok - failed) / 2;
             if attempt(self, mid)? {
                 ok = mid;
-                state = (
-                    self.rest.clone(),
-                    self.warm.clone(),
-                    self.residual,
-                    self.final_status,
-                );
+                state = self.solve_state();
             } else {
                 failed = mid;
             }
         }
         self.failsafe = ok;
-        self.rest = state.0;
-        self.warm = state.1;
-        self.residual = state.2;
-        self.final_status = state.3;
+        self.restore_state(&state);
         Ok(true)
     }
 
@@ -597,18 +584,7 @@ impl<'a> StrandRun<'a> {
         let quick_limit = s.fast.search_rejections.min(s.growth_limit);
         // The state every test starts from: the smallest count that converged so far (its rest
         // shape, warm start, residual and status), else the state the search began with.
-        let mut from = (
-            self.rest.clone(),
-            self.warm.clone(),
-            self.residual,
-            self.final_status,
-        );
-        let restore = |run: &mut Self, state: &SearchState| {
-            run.rest.clone_from(&state.0);
-            run.warm.clone_from(&state.1);
-            run.residual = state.2;
-            run.final_status = state.3;
-        };
+        let mut from = self.solve_state();
         // A test (`quick`) gives up after `quick_limit` rejections or a settle that does not
         // converge; a polish (not `quick`) is a full attempt to `tolerance`.
         let test = |run: &mut Self,
@@ -617,7 +593,7 @@ impl<'a> StrandRun<'a> {
                     from: &SearchState|
          -> Result<bool, PreloadError> {
             run.failsafe = pins;
-            restore(run, from);
+            run.restore_state(from);
             run.search_tests += 1;
             let (tol, limit) = if quick {
                 (loose, quick_limit)
@@ -641,12 +617,7 @@ impl<'a> StrandRun<'a> {
             if test(self, mid, true, &from)? {
                 hi = mid;
                 hi_tested = true;
-                from = (
-                    self.rest.clone(),
-                    self.warm.clone(),
-                    self.residual,
-                    self.final_status,
-                );
+                from = self.solve_state();
             } else {
                 lo = mid + 1;
             }
@@ -656,7 +627,7 @@ impl<'a> StrandRun<'a> {
         let mut pins = hi;
         loop {
             let converged = if hi_tested && pins == hi && from.2 <= tolerance {
-                restore(self, &from);
+                self.restore_state(&from);
                 self.failsafe = pins;
                 true
             } else {
@@ -688,6 +659,43 @@ impl<'a> StrandRun<'a> {
     pub fn fast(&mut self, ctx: &Context<'_>) {
         if let Err(e) = self.fast_ramp(ctx) {
             self.error = Some(e);
+        }
+    }
+
+    /// Everything an attempt leaves behind that a search or a check may have to take back:
+    /// rest shape, warm start, residual and status.
+    fn solve_state(&self) -> SearchState {
+        (
+            self.rest.clone(),
+            self.warm.clone(),
+            self.residual,
+            self.final_status,
+        )
+    }
+
+    /// Go back to `state` (from [`StrandRun::solve_state`]).
+    fn restore_state(&mut self, state: &SearchState) {
+        self.rest.clone_from(&state.0);
+        self.warm.clone_from(&state.1);
+        self.residual = state.2;
+        self.final_status = state.3;
+    }
+
+    /// The secant predictor of the adaptive ramp: the free vertices' rest positions at `target`
+    /// extrapolated from `saved_rest` at `t` and the rest shape at the accepted position before
+    /// it (`previous`, if any).
+    fn predict_rest(
+        &mut self,
+        previous: Option<&(f64, Vec<[f64; 3]>)>,
+        t: f64,
+        target: f64,
+        saved_rest: &[[f64; 3]],
+    ) {
+        if let Some((t_prev, rest_prev)) = previous {
+            let w = (target - t) / (t - t_prev);
+            for j in self.free_vertices(target) {
+                self.rest[j] = add(saved_rest[j], scale(sub(saved_rest[j], rest_prev[j]), w));
+            }
         }
     }
 
@@ -723,13 +731,8 @@ impl<'a> StrandRun<'a> {
             };
             let saved_rest = self.rest.clone();
             let saved_warm = self.warm.clone();
-            if s.fast.predictor
-                && let Some((t_prev, rest_prev)) = &previous
-            {
-                let w = (target - t) / (t - t_prev);
-                for j in self.free_vertices(target) {
-                    self.rest[j] = add(saved_rest[j], scale(sub(saved_rest[j], rest_prev[j]), w));
-                }
+            if s.fast.predictor {
+                self.predict_rest(previous.as_ref(), t, target, &saved_rest);
             }
             match self.anderson_attempt(
                 ctx,
@@ -762,12 +765,7 @@ impl<'a> StrandRun<'a> {
                         // count once, at the stop, and go there (no halving down to the load
                         // the strand still stands at).
                         let before = self.rest.clone();
-                        let unpinned = (
-                            self.rest.clone(),
-                            self.warm.clone(),
-                            self.residual,
-                            self.final_status,
-                        );
+                        let unpinned = self.solve_state();
                         let base = self.failsafe;
                         self.search_pins_at_stop(ctx, next_stop, s.tolerance)?;
                         if self.failed {
@@ -782,17 +780,9 @@ impl<'a> StrandRun<'a> {
                             // Few pins: the strand stands nearly on its own, where a load ramp
                             // (which preloads the root side step by step, as the pin
                             // continuation cannot) may carry it without them.
-                            let found = (
-                                self.rest.clone(),
-                                self.warm.clone(),
-                                self.residual,
-                                self.final_status,
-                            );
+                            let found = self.solve_state();
                             self.failsafe = base;
-                            self.rest.clone_from(&unpinned.0);
-                            self.warm.clone_from(&unpinned.1);
-                            self.residual = unpinned.2;
-                            self.final_status = unpinned.3;
+                            self.restore_state(&unpinned);
                             self.ramp_checks += 1;
                             let carried = self.ramp_without_new_pins(
                                 ctx,
@@ -802,10 +792,7 @@ impl<'a> StrandRun<'a> {
                             )?;
                             if !carried {
                                 self.failsafe = base + added;
-                                self.rest = found.0;
-                                self.warm = found.1;
-                                self.residual = found.2;
-                                self.final_status = found.3;
+                                self.restore_state(&found);
                             }
                         }
                         previous = Some((t, before));
@@ -864,13 +851,8 @@ impl<'a> StrandRun<'a> {
             let tolerance = if target == stop { s.tolerance } else { loose };
             let saved_rest = self.rest.clone();
             let saved_warm = self.warm.clone();
-            if s.fast.predictor
-                && let Some((t_prev, rest_prev)) = &previous
-            {
-                let w = (target - t) / (t - t_prev);
-                for j in self.free_vertices(target) {
-                    self.rest[j] = add(saved_rest[j], scale(sub(saved_rest[j], rest_prev[j]), w));
-                }
+            if s.fast.predictor {
+                self.predict_rest(previous.as_ref(), t, target, &saved_rest);
             }
             match self.anderson_attempt(ctx, target, tolerance, s.growth_limit, false)? {
                 Attempt::Converged => {
