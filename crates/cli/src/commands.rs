@@ -623,30 +623,17 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom)?;
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), Some(args))?;
-    let whole = groom.strand_count();
-    let part = match args.strands {
-        Some(range) => Some((range, range.check(whole)?)),
-        None => None,
-    };
-    let goal = match &part {
-        Some((_, strands)) => groom.strand_subset(strands.clone()),
-        None => groom.clone(),
-    };
+    let goal = crate::shard::select(&groom, args.strands)?;
     let mut result = with_progress(&settings, goal.strand_count(), verbosity, |progress| {
         ctx.preload(&goal, &settings, args.preload.map.as_deref(), progress)
     })
     .with_context(|| format!("{}: preload failed", args.input.display()))?;
-    if let Some((range, strands)) = part {
-        result.offset_strands(strands.start);
-        let mut shard = crate::shard::Shard::new(
-            crate::shard::ShardKind::Run,
-            &args.input,
-            args.sim.read.drop_degenerate,
-            &ctx.config,
-            args.sim.colliders.as_deref(),
-            range,
-            whole,
-        )?;
+    if let Some(range) = args.strands {
+        result.offset_strands(range.start);
+        let kind = crate::shard::ShardKind::Run;
+        let total = groom.strand_count();
+        let mut shard =
+            crate::shard::Shard::new(kind, &args.input, &args.sim, &ctx.config, range, total)?;
         shard.map = args.preload.map.clone();
         shard.preload = Some(result.clone());
         shard.write(&args.output)?;
@@ -755,29 +742,16 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
         },
         hold_map: args.hold_map,
     };
-    let whole = groom.strand_count();
-    let part = match args.strands {
-        Some(range) => Some((range, range.check(whole)?)),
-        None => None,
-    };
-    let checked = match &part {
-        Some((_, strands)) => groom.strand_subset(strands.clone()),
-        None => groom.clone(),
-    };
+    let checked = crate::shard::select(&groom, args.strands)?;
     let mut report = ctx
         .verify(&checked, &settings)
         .with_context(|| format!("{}: verify failed", args.file.display()))?;
-    if let (Some((range, strands)), Some(output)) = (part, &args.output) {
-        report.offset_strands(strands.start);
-        let mut shard = crate::shard::Shard::new(
-            crate::shard::ShardKind::Verify,
-            &args.file,
-            args.sim.read.drop_degenerate,
-            &ctx.config,
-            args.sim.colliders.as_deref(),
-            range,
-            whole,
-        )?;
+    if let (Some(range), Some(output)) = (args.strands, &args.output) {
+        report.offset_strands(range.start);
+        let kind = crate::shard::ShardKind::Verify;
+        let total = groom.strand_count();
+        let mut shard =
+            crate::shard::Shard::new(kind, &args.file, &args.sim, &ctx.config, range, total)?;
         shard.verify = Some(crate::shard::VerifyOptions {
             tolerance: args.tolerance,
             from_rest: args.from_rest,

@@ -11,7 +11,9 @@
 use crate::output::{Outcome, Verbosity};
 use crate::output::{fmt_num, out, outln, write_json_atomic};
 use anyhow::{Context, Result, bail};
+use preload_groom::Groom;
 use preload_pipeline::Config;
+use std::borrow::Cow;
 use std::hash::Hasher;
 use std::path::{Path, PathBuf};
 
@@ -63,6 +65,15 @@ impl StrandRange {
         }
         Ok(self.start..self.end)
     }
+}
+
+/// The strands a command works on: the whole groom (borrowed, not copied), or with
+/// `--strands` that part of it as a groom of its own (checked against the strand count).
+pub fn select(groom: &Groom, strands: Option<StrandRange>) -> Result<Cow<'_, Groom>> {
+    Ok(match strands {
+        Some(range) => Cow::Owned(groom.strand_subset(range.check(groom.strand_count())?)),
+        None => Cow::Borrowed(groom),
+    })
 }
 
 /// What a shard holds the result of.
@@ -147,13 +158,14 @@ pub struct Shard {
 }
 
 impl Shard {
-    /// A shard of `kind` for `input` read with `drop_degenerate`, `config` and `colliders`.
+    /// A shard of `kind` for `input`, read and simulated with `sim` (its degenerate-strand
+    /// policy and collider scene) and `config`, holding `strands` of a groom of
+    /// `total_strands`; the caller sets the result.
     pub fn new(
         kind: ShardKind,
         input: &Path,
-        drop_degenerate: bool,
+        sim: &crate::SimArgs,
         config: &Config,
-        colliders: Option<&Path>,
         strands: StrandRange,
         total_strands: usize,
     ) -> Result<Shard> {
@@ -162,9 +174,9 @@ impl Shard {
             version: SHARD_VERSION,
             kind,
             input: FileDigest::of(input)?,
-            drop_degenerate,
+            drop_degenerate: sim.read.drop_degenerate,
             config: config.clone(),
-            colliders: colliders.map(FileDigest::of).transpose()?,
+            colliders: sim.colliders.as_deref().map(FileDigest::of).transpose()?,
             map: None,
             verify: None,
             strands,
