@@ -118,16 +118,12 @@ pub(crate) fn refuse_same_files(paths: &[(&str, Option<&Path>)]) -> Result<()> {
 }
 
 /// [`refuse_same_files`] with the inputs a simulating command also reads: its configuration
-/// file, its collider scene and the scene's meshes.
+/// file and its collider scene (the scene's meshes are checked by [`sim_context`], once the
+/// scene is read).
 fn refuse_same_files_sim(paths: &[(&str, Option<&Path>)], sim: &SimArgs) -> Result<()> {
-    let meshes = match &sim.colliders {
-        Some(scene) => preload_qp::Scene::load(scene)?.mesh_files,
-        None => Vec::new(),
-    };
     let mut all = paths.to_vec();
     all.push(("configuration", sim.config.as_deref()));
     all.push(("collider scene", sim.colliders.as_deref()));
-    all.extend(meshes.iter().map(|m| ("collider mesh", Some(m.as_path()))));
     refuse_same_files(&all)
 }
 
@@ -369,8 +365,13 @@ pub fn print_config(config: Option<&Path>, overrides: &[String]) -> Result<Outco
 }
 
 /// The effective config (file, `--set`, then `--backend`; colliders select `qp` by default)
-/// and the simulation context for `groom` (whose units the config may override).
-pub fn sim_context(sim: &SimArgs, groom: &mut Groom) -> Result<SimContext> {
+/// and the simulation context for `groom` (whose units the config may override). The meshes the
+/// collider scene read must not be any of the command's `paths` (checked before any work).
+pub fn sim_context(
+    sim: &SimArgs,
+    groom: &mut Groom,
+    paths: &[(&str, Option<&Path>)],
+) -> Result<SimContext> {
     let mut config = Config::load(sim.config.as_deref(), &sim.overrides)?;
     if let Some(backend) = sim.backend {
         config.settle.backend = backend;
@@ -378,6 +379,13 @@ pub fn sim_context(sim: &SimArgs, groom: &mut Groom) -> Result<SimContext> {
         config.settle.backend = BackendKind::Qp;
     }
     let ctx = SimContext::new(config, sim.colliders.as_deref(), groom)?;
+    let mut all = paths.to_vec();
+    all.extend(
+        ctx.collider_meshes
+            .iter()
+            .map(|m| ("collider mesh", Some(m.as_path()))),
+    );
+    refuse_same_files(&all)?;
     for warning in &ctx.warnings {
         errln!("warning: {warning}");
     }
@@ -406,14 +414,12 @@ struct SettleReport<'a> {
 
 /// `preload settle`.
 pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) -> Result<Outcome> {
-    refuse_same_files_sim(
-        &[
-            ("input", Some(input)),
-            ("output", Some(output)),
-            ("report", sim.report.as_deref()),
-        ],
-        sim,
-    )?;
+    let paths: [(&str, Option<&Path>); 3] = [
+        ("input", Some(input)),
+        ("output", Some(output)),
+        ("report", sim.report.as_deref()),
+    ];
+    refuse_same_files_sim(&paths, sim)?;
     // The settled groom keeps its rest shape and pins beside the settled points.
     check_outputs(&[
         (
@@ -426,7 +432,7 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
         ("report", sim.report.as_deref(), Output::Report),
     ])?;
     let mut groom = load_groom(input, sim.read, verbosity)?;
-    let ctx = sim_context(sim, &mut groom)?;
+    let ctx = sim_context(sim, &mut groom, &paths)?;
     let pins = Pins::from_groom_flags(&groom);
     let started = Instant::now();
     let settled = ctx
@@ -601,14 +607,12 @@ fn preload_settings(
 /// `preload run`.
 pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
     // Also: a run that fails can never replace its input with its failed result.
-    refuse_same_files_sim(
-        &[
-            ("input", Some(&args.input)),
-            ("output", Some(&args.output)),
-            ("report", args.sim.report.as_deref()),
-        ],
-        &args.sim,
-    )?;
+    let paths: [(&str, Option<&Path>); 3] = [
+        ("input", Some(&args.input)),
+        ("output", Some(&args.output)),
+        ("report", args.sim.report.as_deref()),
+    ];
+    refuse_same_files_sim(&paths, &args.sim)?;
     // A result the output cannot hold would be computed and then lost: refuse up front.
     let output_kind = match args.strands {
         Some(_) => Output::Json,
@@ -621,7 +625,7 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         ("report", args.sim.report.as_deref(), Output::Report),
     ])?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
-    let ctx = sim_context(&args.sim, &mut groom)?;
+    let ctx = sim_context(&args.sim, &mut groom, &paths)?;
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), Some(args))?;
     let goal = crate::shard::select(&groom, args.strands)?;
     let mut result = with_progress(&settings, goal.strand_count(), verbosity, |progress| {
@@ -707,20 +711,18 @@ pub struct VerifyArgs {
 
 /// `preload verify`.
 pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
-    refuse_same_files_sim(
-        &[
-            ("input", Some(&args.file)),
-            ("output", args.output.as_deref()),
-            ("report", args.sim.report.as_deref()),
-        ],
-        &args.sim,
-    )?;
+    let paths: [(&str, Option<&Path>); 3] = [
+        ("input", Some(&args.file)),
+        ("output", args.output.as_deref()),
+        ("report", args.sim.report.as_deref()),
+    ];
+    refuse_same_files_sim(&paths, &args.sim)?;
     check_outputs(&[
         ("report", args.sim.report.as_deref(), Output::Report),
         ("output", args.output.as_deref(), Output::Json),
     ])?;
     let mut groom = load_groom(&args.file, args.sim.read, verbosity)?;
-    let ctx = sim_context(&args.sim, &mut groom)?;
+    let ctx = sim_context(&args.sim, &mut groom, &paths)?;
     if groom.rest_points.is_none() && verbosity.normal() {
         errln!(
             "warning: {} has no rest points: verifying the groom itself as rest shape",
@@ -980,20 +982,18 @@ pub struct FigureArgs {
 
 /// `preload figure`: groom, settled with preload, settled without, with residuals.
 pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
-    refuse_same_files_sim(
-        &[
-            ("input", Some(&args.input)),
-            ("figure", Some(&args.image.output)),
-            ("report", args.sim.report.as_deref()),
-        ],
-        &args.sim,
-    )?;
+    let paths: [(&str, Option<&Path>); 3] = [
+        ("input", Some(&args.input)),
+        ("figure", Some(&args.image.output)),
+        ("report", args.sim.report.as_deref()),
+    ];
+    refuse_same_files_sim(&paths, &args.sim)?;
     check_outputs(&[
         ("figure", Some(&args.image.output), Output::Image),
         ("report", args.sim.report.as_deref(), Output::Report),
     ])?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
-    let ctx = sim_context(&args.sim, &mut groom)?;
+    let ctx = sim_context(&args.sim, &mut groom, &paths)?;
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), None)?;
     let preload = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
         ctx.preload(&groom, &settings, args.preload.map.as_deref(), progress)

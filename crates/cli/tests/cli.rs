@@ -1141,9 +1141,20 @@ fn configs_scenes_meshes_links_and_special_files_are_not_overwritten() {
     )
     .unwrap();
     std::fs::copy(&example, p("g.usda")).unwrap();
+    // A collider mesh (OBJ text, far below the groom) in a file an output names.
+    std::fs::write(
+        p("mesh.json"),
+        "v 0 -10 0\nv 1 -10 0\nv 0 -10 1\nv 0 -11 0\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n",
+    )
+    .unwrap();
+    std::fs::write(
+        p("mesh_scene.toml"),
+        "[[collider]]\nkind = \"mesh\"\npath = \"mesh.json\"\n",
+    )
+    .unwrap();
     std::fs::hard_link(p("g.usda"), p("g_link.usda")).unwrap();
     std::os::unix::fs::symlink(p("elsewhere.json"), p("link.json")).unwrap();
-    let before: Vec<(String, Vec<u8>)> = ["cfg.toml", "scene.toml", "g.usda"]
+    let before: Vec<(String, Vec<u8>)> = ["cfg.toml", "scene.toml", "g.usda", "mesh.json"]
         .iter()
         .map(|n| (n.to_string(), std::fs::read(p(n)).unwrap()))
         .collect();
@@ -1173,6 +1184,17 @@ fn configs_scenes_meshes_links_and_special_files_are_not_overwritten() {
                 s(&p("scene.toml")),
             ],
             "the collider scene",
+        ),
+        (
+            vec![
+                "run".into(),
+                example.clone(),
+                "-o".into(),
+                s(&p("mesh.json")),
+                "--colliders".into(),
+                s(&p("mesh_scene.toml")),
+            ],
+            "the collider mesh",
         ),
         (
             vec![

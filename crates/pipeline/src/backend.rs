@@ -8,7 +8,7 @@ use preload_optimizer::{PreloadResult, PreloadSettings, Progress, VerifyReport, 
 use preload_qp::{QpSettings, Scene};
 use preload_settle::{Load, Settle};
 use preload_sim::{Material, ModelKind, NewtonSettings};
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 /// The closed box as the pipeline hands it out: shareable between threads, behind one pointer.
 pub type Backend = Box<dyn Settle + Send + Sync>;
@@ -104,6 +104,8 @@ pub struct SimContext {
     /// What the configuration silently does to this groom, for the user to read (see
     /// [`Config::check_physical`]).
     pub warnings: Vec<String>,
+    /// The mesh files the collider scene read: inputs a caller must not overwrite.
+    pub collider_meshes: Vec<PathBuf>,
 }
 
 impl SimContext {
@@ -127,6 +129,7 @@ impl SimContext {
             (_, None) => Scene::default(),
         };
         check_roots_outside(&scene, groom)?;
+        let collider_meshes = scene.mesh_files.clone();
         let backend = BackendSpec::from_config(&config, scene).build()?;
         let load = config.load_for(groom.up_axis.vector());
         Ok(SimContext {
@@ -134,6 +137,7 @@ impl SimContext {
             backend,
             load,
             warnings,
+            collider_meshes,
         })
     }
 
