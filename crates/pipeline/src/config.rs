@@ -286,67 +286,80 @@ impl Config {
             let thinnest = radii.iter().copied().fold(f64::INFINITY, f64::min);
             let thickest = radii.iter().copied().fold(0.0, f64::max);
             for r in [thinnest, thickest] {
-                let radius = match widths {
-                    Some(_) => format!("the groom's widths (material.use_widths) and {units}"),
-                    None => format!("material.radius = {}", exact(r)),
-                };
                 let section = material.section(r);
                 let weight = section.mass_per_length * g_norm;
-                let (rho, e, shear) = (
-                    exact(material.density),
-                    exact(material.youngs_modulus),
-                    exact(material.shear_modulus),
-                );
+                // What each quantity follows from besides the radius; the message is written
+                // only for the quantity refused.
                 let quantities = [
-                    ("the fibre radius", r, "m", String::new()),
+                    ("the fibre radius", r, "m", None),
                     (
                         "the mass per length",
                         section.mass_per_length,
                         "kg/m",
-                        format!("material.density = {rho}"),
+                        Some(Source::Density),
                     ),
                     (
                         "the stretch stiffness EA",
                         section.stretch,
                         "N",
-                        format!("material.youngs_modulus = {e}"),
+                        Some(Source::Youngs),
                     ),
                     (
                         "the bend stiffness EI",
                         section.bend,
                         "N·m²",
-                        format!("material.youngs_modulus = {e}"),
+                        Some(Source::Youngs),
                     ),
                     (
                         "the twist stiffness GJ",
                         section.twist,
                         "N·m²",
-                        format!("material.shear_modulus = {shear}"),
+                        Some(Source::Shear),
                     ),
                     (
                         "the weight per length",
                         weight,
                         "N/m",
-                        format!("{gravity}, material.density = {rho}"),
+                        Some(Source::Gravity),
                     ),
                     (
                         "the strand weight",
                         weight * length,
                         "N",
-                        format!("{gravity}, material.density = {rho}, its length and {units}"),
+                        Some(Source::GravityAndLength),
                     ),
                 ];
-                for (what, value, unit, from) in quantities {
+                for (what, value, unit, source) in quantities {
                     // Zero gravity is a valid load (the settle keeps the rest shape).
                     let weightless = g_norm == 0.0 && what.contains("weight");
-                    if !weightless && !in_range(value) {
-                        let from = if from.is_empty() {
-                            radius
-                        } else {
-                            format!("{from} and {radius}")
-                        };
-                        return refuse(what, value, unit, from);
+                    if weightless || in_range(value) {
+                        continue;
                     }
+                    let radius = match widths {
+                        Some(_) => format!("the groom's widths (material.use_widths) and {units}"),
+                        None => format!("material.radius = {}", exact(r)),
+                    };
+                    let rho = exact(material.density);
+                    let from = match source {
+                        None => radius,
+                        Some(Source::Density) => format!("material.density = {rho} and {radius}"),
+                        Some(Source::Youngs) => format!(
+                            "material.youngs_modulus = {} and {radius}",
+                            exact(material.youngs_modulus)
+                        ),
+                        Some(Source::Shear) => format!(
+                            "material.shear_modulus = {} and {radius}",
+                            exact(material.shear_modulus)
+                        ),
+                        Some(Source::Gravity) => {
+                            format!("{gravity}, material.density = {rho} and {radius}")
+                        }
+                        Some(Source::GravityAndLength) => format!(
+                            "{gravity}, material.density = {rho}, its length and {units} and \
+                             {radius}"
+                        ),
+                    };
+                    return refuse(what, value, unit, from);
                 }
             }
         }
@@ -389,6 +402,22 @@ impl Config {
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot print config: {e}\n"))
     }
+}
+
+/// The settings a derived quantity of [`Config::check_physical`] follows from, besides the
+/// fibre radius.
+#[derive(Debug, Clone, Copy)]
+enum Source {
+    /// `material.density`.
+    Density,
+    /// `material.youngs_modulus`.
+    Youngs,
+    /// `material.shear_modulus`.
+    Shear,
+    /// `scene.gravity` and `material.density`.
+    Gravity,
+    /// `scene.gravity`, `material.density` and the strand's length.
+    GravityAndLength,
 }
 
 /// A setting's value as the user would write it, exactly: plain where that is short, else in
