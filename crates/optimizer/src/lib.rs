@@ -117,6 +117,7 @@
 //! ```
 
 pub mod deformation;
+mod drive;
 mod error;
 mod input;
 mod report;
@@ -140,7 +141,7 @@ pub use shard::{join_preload_results, join_verify_reports};
 pub use summary::{format_summary, format_verify_summary, round_sci, vertex_ranges};
 
 use preload_groom::Groom;
-use preload_settle::{Load, Pins, Settle};
+use preload_settle::{Drive, Load, Pins, Settle};
 use rayon::prelude::*;
 use run::{Context, ProgressState, StrandRun};
 use std::sync::atomic::{AtomicU64, AtomicUsize};
@@ -194,7 +195,7 @@ pub fn preload(
     let last_free = input::last_free_steps(goal, map, settings.steps)?;
     let ranges = goal.strand_ranges();
     let radii = radii(goal);
-    let ctx = Context {
+    let mut ctx = Context {
         settle,
         full_load: gravity,
         settings,
@@ -210,6 +211,7 @@ pub fn preload(
             completed: AtomicUsize::new(0),
             settles: AtomicU64::new(0),
         },
+        rounds: None,
     };
     let mut runs: Vec<StrandRun<'_>> = ranges
         .iter()
@@ -224,29 +226,39 @@ pub fn preload(
         })
         .collect();
     let strands = runs.len();
-    match settings.method {
-        Method::Paper => {
-            // Strands are independent, so each runs all its outer steps in one task: a strand
-            // that needs many fail-safe attempts at one step then holds up only itself, not a
-            // barrier of every strand at every step (one Ratboy mohawk strand kept the second
-            // core idle for most of a run). The result is the same, step for step.
-            // A strand stops at its own error only (no early abort of the others), so that the
-            // error reported, the first in strand order, does not depend on the schedule.
-            runs.par_iter_mut().for_each(|run| {
-                for i in 1..=settings.steps {
-                    run.paper_step(&ctx, i);
-                    if run.error.is_some() {
-                        return;
-                    }
-                    ctx.progress.completed_one();
-                }
-            });
-        }
-        Method::Fast => {
-            runs.par_iter_mut().for_each(|run| {
-                run.fast(&ctx);
-                ctx.progress.completed_one();
-            });
+    let drive = settle.drive();
+    let mut rounds = drive::Rounds::default();
+    match drive {
+        Drive::PerStrand => match settings.method {
+            Method::Paper => {
+                // Strands are independent, so each runs all its outer steps in one task: a
+                // strand that needs many fail-safe attempts at one step then holds up only
+                // itself, not a barrier of every strand at every step (one Ratboy mohawk strand
+                // kept the second core idle for most of a run). The result is the same, step
+                // for step. A strand stops at its own error only (no early abort of the
+                // others), so that the error reported, the first in strand order, does not
+                // depend on the schedule.
+                runs.par_iter_mut()
+                    .for_each(|run| drive::run_now(paper_run(run, &ctx)));
+            }
+            Method::Fast => {
+                runs.par_iter_mut()
+                    .for_each(|run| drive::run_now(fast_run(run, &ctx)));
+            }
+        },
+        Drive::LockStep => {
+            ctx.rounds = Some((0..strands).map(|_| Default::default()).collect());
+            let ctx = &ctx;
+            let tasks: Vec<Option<drive::Task<'_>>> = runs
+                .iter_mut()
+                .map(|run| -> Option<drive::Task<'_>> {
+                    Some(match settings.method {
+                        Method::Paper => Box::pin(paper_run(run, ctx)),
+                        Method::Fast => Box::pin(fast_run(run, ctx)),
+                    })
+                })
+                .collect();
+            rounds = drive::lock_step(ctx, tasks);
         }
     }
     // The first error in strand order, whatever the thread schedule was.
@@ -288,9 +300,29 @@ pub fn preload(
             load: gravity,
             strands: reports,
             totals,
+            drive,
+            batches: rounds.batches,
+            largest_batch: rounds.largest,
             wall_seconds: start.elapsed().as_secs_f64(),
         },
     })
+}
+
+/// One strand's paper method: every outer step, the progress told after each.
+async fn paper_run(run: &mut StrandRun<'_>, ctx: &Context<'_>) {
+    for i in 1..=ctx.settings.steps {
+        run.paper_step(ctx, i).await;
+        if run.error.is_some() {
+            return;
+        }
+        ctx.progress.completed_one();
+    }
+}
+
+/// One strand's fast method, the progress told at its end.
+async fn fast_run(run: &mut StrandRun<'_>, ctx: &Context<'_>) {
+    run.fast(ctx).await;
+    ctx.progress.completed_one();
 }
 
 /// Where a verify settle starts.

@@ -2,7 +2,7 @@
 
 use crate::{Method, PreloadSettings};
 use preload_groom::Groom;
-use preload_settle::{Load, SettleStatus};
+use preload_settle::{Drive, Load, SettleStatus};
 
 /// How a strand's preload ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -282,6 +282,15 @@ pub struct PreloadReport {
     pub strands: Vec<StrandPreloadReport>,
     /// Totals.
     pub totals: PreloadTotals,
+    /// How the strands were driven: the backend's preference ([`preload_settle::Settle::drive`]).
+    #[serde(default)]
+    pub drive: Drive,
+    /// Batch calls of the lock-step drive (0 when driven per strand).
+    #[serde(default)]
+    pub batches: u64,
+    /// Strands in the largest batch of the lock-step drive (0 when driven per strand).
+    #[serde(default)]
+    pub largest_batch: usize,
     /// Wall time of the run in seconds (not deterministic; summaries omit it).
     pub wall_seconds: f64,
 }

@@ -13,10 +13,13 @@ use crate::report::{
 use crate::{Method, PreloadError, PreloadSettings, Progress};
 use preload_math::vec3::{Vec3, add, distance, is_finite, scale, sub};
 use preload_settle::{
-    Clamp, Load, Pin, Settle, SettleStatus, StrandProblem, StrandSettled, StrandState,
+    BatchEntry, Clamp, Load, Pin, Settle, SettleError, SettleStatus, StrandProblem, StrandSettled,
+    StrandState,
 };
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Mutex, PoisonError};
+use std::task::{Context as TaskContext, Poll};
 
 /// What a pin-search test starts from: rest shape, warm start, residual, last settle status.
 type SearchState = (Vec<[f64; 3]>, Option<StrandState>, f64, SettleStatus);
@@ -29,6 +32,86 @@ pub(crate) struct Context<'a> {
     pub units_per_meter: f64,
     /// The caller's progress callback and the counts it is told.
     pub progress: ProgressState<'a>,
+    /// The lock-step drive ([`preload_settle::Drive::LockStep`]): one request slot per strand (the strand's
+    /// index in the run), through which its settles go into the round's batch. `None`: each
+    /// strand calls [`Settle::settle_strand`] itself.
+    pub rounds: Option<Vec<Mutex<Slot>>>,
+}
+
+/// A strand's settle as it waits for its round's batch: the problem (owned, since the strand's
+/// task is suspended while the batch runs) and, once the batch is back, the answer.
+#[derive(Default)]
+pub(crate) struct Slot {
+    pub request: Option<SettleRequest>,
+    pub answer: Option<Result<StrandSettled, SettleError>>,
+}
+
+/// An owned [`StrandProblem`] with its warm start.
+pub(crate) struct SettleRequest {
+    strand: usize,
+    rest: Vec<[f64; 3]>,
+    radii: Option<Vec<f64>>,
+    units_per_meter: f64,
+    load: Load,
+    clamp: Clamp,
+    pins: Vec<Pin>,
+    warm: Option<StrandState>,
+}
+
+impl SettleRequest {
+    fn of(problem: &StrandProblem<'_>, warm: Option<&StrandState>) -> SettleRequest {
+        SettleRequest {
+            strand: problem.strand,
+            rest: problem.rest.to_vec(),
+            radii: problem.radii.map(<[f64]>::to_vec),
+            units_per_meter: problem.units_per_meter,
+            load: problem.load,
+            clamp: problem.clamp,
+            pins: problem.pins.to_vec(),
+            warm: warm.cloned(),
+        }
+    }
+
+    /// The batch entry this request stands for.
+    pub fn entry(&self) -> BatchEntry<'_> {
+        BatchEntry {
+            problem: StrandProblem {
+                strand: self.strand,
+                rest: &self.rest,
+                radii: self.radii.as_deref(),
+                units_per_meter: self.units_per_meter,
+                load: self.load,
+                clamp: self.clamp,
+                pins: &self.pins,
+            },
+            warm: self.warm.as_ref(),
+        }
+    }
+}
+
+/// A settle of the lock-step drive: the first poll leaves the request in the strand's slot and
+/// waits; the driver runs the round's batch and puts the answer there; the next poll takes it.
+struct LockStepSettle<'c> {
+    slot: &'c Mutex<Slot>,
+    request: Option<SettleRequest>,
+}
+
+impl Future for LockStepSettle<'_> {
+    type Output = Result<StrandSettled, SettleError>;
+
+    fn poll(mut self: std::pin::Pin<&mut Self>, _: &mut TaskContext<'_>) -> Poll<Self::Output> {
+        let request = self.request.take();
+        // A poisoned slot only means another strand's task panicked; the data is whole.
+        let mut slot = self.slot.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(request) = request {
+            slot.request = Some(request);
+            return Poll::Pending;
+        }
+        match slot.answer.take() {
+            Some(answer) => Poll::Ready(answer),
+            None => Poll::Pending,
+        }
+    }
 }
 
 /// How far a preload is, over all strands and threads; the callback hears of it when a strand
@@ -220,7 +303,7 @@ impl<'a> StrandRun<'a> {
     /// shape the closed-box update cannot pin down: the pin reaction, not the rest shape,
     /// would carry the tip. Frozen vertices before a free one are held: the free part beyond
     /// them is preloaded relative to the goal, as the paper's map does.
-    fn evaluate(
+    async fn evaluate(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
@@ -259,7 +342,16 @@ impl<'a> StrandRun<'a> {
         } else {
             self.warm.as_ref()
         };
-        let settled = ctx.settle.settle_strand(&problem, warm)?;
+        let settled = match &ctx.rounds {
+            None => ctx.settle.settle_strand(&problem, warm)?,
+            Some(slots) => {
+                LockStepSettle {
+                    slot: &slots[self.strand],
+                    request: Some(SettleRequest::of(&problem, warm)),
+                }
+                .await?
+            }
+        };
         ctx.progress.settled();
         self.settle_calls += 1;
         self.solver_iterations += u64::from(settled.report.solver_iterations);
@@ -309,7 +401,7 @@ impl<'a> StrandRun<'a> {
 
     /// The paper's damped inner loop at ramp position `t`: settle, stop when the residual is at
     /// most `tolerance`, else `X += α F⁻¹ dx` at the free vertices.
-    fn damped_attempt(
+    async fn damped_attempt(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
@@ -322,7 +414,7 @@ impl<'a> StrandRun<'a> {
         let mut best = f64::INFINITY;
         let mut since_best = 0;
         for iteration in 0..=s.max_inner_iterations {
-            let ev = self.evaluate(ctx, t, &free)?;
+            let ev = self.evaluate(ctx, t, &free).await?;
             if !ev.settled.report.status.is_converged() {
                 return Ok(Attempt::Failed(FailureReason::SettleStatus));
             }
@@ -376,7 +468,7 @@ impl<'a> StrandRun<'a> {
     /// rejections fail the attempt, and so does, with `status_ends`, the first settle whose
     /// status is not converged (the pin search then answers it instead of a retry: a strand
     /// that falls over under the load makes Newton run to its cap settle after settle).
-    fn anderson_attempt(
+    async fn anderson_attempt(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
@@ -394,7 +486,7 @@ impl<'a> StrandRun<'a> {
         let mut rejected = 0;
         for _ in 0..s.fast.max_iterations {
             unpack(&z, &free, &mut self.rest);
-            let ev = self.evaluate(ctx, t, &free)?;
+            let ev = self.evaluate(ctx, t, &free).await?;
             let usable = ev.settled.report.status.is_converged()
                 && ev.residual.is_finite()
                 && ev.settled.state.positions.iter().all(|p| is_finite(*p));
@@ -445,7 +537,7 @@ impl<'a> StrandRun<'a> {
     /// loop fails (each retry starts again from the rest shape and warm start the step began
     /// with). With `accelerated`, each pin count first tries the Anderson loop, then the paper's
     /// damped loop (unless `fast.damped_fallback` is off).
-    fn solve_with_failsafe(
+    async fn solve_with_failsafe(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
@@ -456,7 +548,10 @@ impl<'a> StrandRun<'a> {
         let saved_warm = self.warm.clone();
         loop {
             if accelerated {
-                match self.anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false)? {
+                match self
+                    .anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false)
+                    .await?
+                {
                     Attempt::Converged => return Ok(()),
                     Attempt::Failed(reason) => {
                         self.inner_failures.record(reason);
@@ -467,7 +562,7 @@ impl<'a> StrandRun<'a> {
             }
             // With `damped_fallback` off the accelerated method goes straight to the pin search.
             if !accelerated || ctx.settings.fast.damped_fallback {
-                match self.damped_attempt(ctx, t, tolerance)? {
+                match self.damped_attempt(ctx, t, tolerance).await? {
                     Attempt::Converged => return Ok(()),
                     Attempt::Failed(reason) => self.inner_failures.record(reason),
                 }
@@ -478,7 +573,9 @@ impl<'a> StrandRun<'a> {
                 return Ok(());
             };
             if accelerated
-                && self.search_failsafe_pins(ctx, t, tolerance, &saved_rest, &saved_warm)?
+                && self
+                    .search_failsafe_pins(ctx, t, tolerance, &saved_rest, &saved_warm)
+                    .await?
             {
                 return Ok(());
             }
@@ -495,7 +592,7 @@ impl<'a> StrandRun<'a> {
     /// `failsafe` set; `false` (state restored) when even every vertex pinned fails, so that the
     /// paper's one-at-a-time loop decides. Fail-safe pins stay a prefix from the root, as in the
     /// paper.
-    fn search_failsafe_pins(
+    async fn search_failsafe_pins(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
@@ -509,18 +606,6 @@ impl<'a> StrandRun<'a> {
         };
         let last = self.vertex_count() - 1;
         let base = self.failsafe;
-        let attempt = |run: &mut Self, pins: usize| -> Result<bool, PreloadError> {
-            run.failsafe = pins;
-            run.rest.copy_from_slice(saved_rest);
-            run.warm.clone_from(saved_warm);
-            match run.anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false)? {
-                Attempt::Converged => Ok(true),
-                Attempt::Failed(reason) => {
-                    run.inner_failures.record(reason);
-                    Ok(false)
-                }
-            }
-        };
         // Galloping: `failed` fails, `ok` converges.
         let mut failed = (next_pin - 1).max(base);
         let mut step = 1;
@@ -532,7 +617,10 @@ impl<'a> StrandRun<'a> {
                 self.warm.clone_from(saved_warm);
                 return Ok(false);
             }
-            if attempt(self, pins)? {
+            if self
+                .gallop_attempt(ctx, t, tolerance, pins, saved_rest, saved_warm)
+                .await?
+            {
                 break pins;
             }
             failed = pins;
@@ -543,7 +631,10 @@ impl<'a> StrandRun<'a> {
         let mut state = self.solve_state();
         while ok - failed > 1 {
             let mid = failed + (ok - failed) / 2;
-            if attempt(self, mid)? {
+            if self
+                .gallop_attempt(ctx, t, tolerance, mid, saved_rest, saved_warm)
+                .await?
+            {
                 ok = mid;
                 state = self.solve_state();
             } else {
@@ -553,6 +644,32 @@ impl<'a> StrandRun<'a> {
         self.failsafe = ok;
         self.restore_state(&state);
         Ok(true)
+    }
+
+    /// One attempt of the accelerated fail-safe with `pins` fail-safe pins, from the state the
+    /// step began with: `true` when its Anderson loop converges.
+    async fn gallop_attempt(
+        &mut self,
+        ctx: &Context<'_>,
+        t: f64,
+        tolerance: f64,
+        pins: usize,
+        saved_rest: &[[f64; 3]],
+        saved_warm: &Option<StrandState>,
+    ) -> Result<bool, PreloadError> {
+        self.failsafe = pins;
+        self.rest.copy_from_slice(saved_rest);
+        self.warm.clone_from(saved_warm);
+        match self
+            .anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false)
+            .await?
+        {
+            Attempt::Converged => Ok(true),
+            Attempt::Failed(reason) => {
+                self.inner_failures.record(reason);
+                Ok(false)
+            }
+        }
     }
 
     /// Fast fail-safe (`fast.pin_search`): the smallest fail-safe pin count (at least the
@@ -571,50 +688,27 @@ impl<'a> StrandRun<'a> {
     /// attempt at `tolerance`). Returns with `failsafe`, rest shape, warm start, residual and
     /// status of the accepted attempt, or `failed` when even the whole strand pinned does not
     /// converge.
-    fn search_pins_at_stop(
+    async fn search_pins_at_stop(
         &mut self,
         ctx: &Context<'_>,
         stop: f64,
         tolerance: f64,
     ) -> Result<(), PreloadError> {
-        let s = ctx.settings;
         self.pin_searches += 1;
         let last = self.vertex_count() - 1;
-        let loose = s.fast.intermediate_tolerance.max(tolerance);
-        let quick_limit = s.fast.search_rejections.min(s.growth_limit);
         // The state every test starts from: the smallest count that converged so far (its rest
         // shape, warm start, residual and status), else the state the search began with.
         let mut from = self.solve_state();
-        // A test (`quick`) gives up after `quick_limit` rejections or a settle that does not
-        // converge; a polish (not `quick`) is a full attempt to `tolerance`.
-        let test = |run: &mut Self,
-                    pins: usize,
-                    quick: bool,
-                    from: &SearchState|
-         -> Result<bool, PreloadError> {
-            run.failsafe = pins;
-            run.restore_state(from);
-            run.search_tests += 1;
-            let (tol, limit) = if quick {
-                (loose, quick_limit)
-            } else {
-                (tolerance, s.growth_limit)
-            };
-            match run.anderson_attempt(ctx, stop, tol, limit, quick)? {
-                Attempt::Converged => Ok(true),
-                Attempt::Failed(reason) => {
-                    run.inner_failures.record(reason);
-                    Ok(false)
-                }
-            }
-        };
         // Invariant: the smallest converging count lies in `lo..=hi`; `hi` converged loosely
         // (from `from`), or is `last` and untested.
         let (mut lo, mut hi) = (self.failsafe.min(last), last);
         let mut hi_tested = false;
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
-            if test(self, mid, true, &from)? {
+            if self
+                .pin_test(ctx, stop, tolerance, mid, true, &from)
+                .await?
+            {
                 hi = mid;
                 hi_tested = true;
                 from = self.solve_state();
@@ -631,7 +725,8 @@ impl<'a> StrandRun<'a> {
                 self.failsafe = pins;
                 true
             } else {
-                test(self, pins, false, &from)?
+                self.pin_test(ctx, stop, tolerance, pins, false, &from)
+                    .await?
             };
             if converged {
                 return Ok(());
@@ -644,20 +739,57 @@ impl<'a> StrandRun<'a> {
         }
     }
 
+    /// One test of the pin search at `stop` with `pins` fail-safe pins, from the state `from`.
+    /// A `quick` test is an accelerated attempt to the loose intermediate tolerance that gives
+    /// up after `fast.search_rejections` rejections or a settle that does not converge; a polish
+    /// (not `quick`) is a full attempt to `tolerance`. `true` when it converges.
+    async fn pin_test(
+        &mut self,
+        ctx: &Context<'_>,
+        stop: f64,
+        tolerance: f64,
+        pins: usize,
+        quick: bool,
+        from: &SearchState,
+    ) -> Result<bool, PreloadError> {
+        let s = ctx.settings;
+        self.failsafe = pins;
+        self.restore_state(from);
+        self.search_tests += 1;
+        let (tol, limit) = if quick {
+            (
+                s.fast.intermediate_tolerance.max(tolerance),
+                s.fast.search_rejections.min(s.growth_limit),
+            )
+        } else {
+            (tolerance, s.growth_limit)
+        };
+        match self.anderson_attempt(ctx, stop, tol, limit, quick).await? {
+            Attempt::Converged => Ok(true),
+            Attempt::Failed(reason) => {
+                self.inner_failures.record(reason);
+                Ok(false)
+            }
+        }
+    }
+
     /// Paper method, outer step `i` (1-based).
-    pub fn paper_step(&mut self, ctx: &Context<'_>, i: usize) {
+    pub async fn paper_step(&mut self, ctx: &Context<'_>, i: usize) {
         if !self.active() {
             return;
         }
-        match self.solve_with_failsafe(ctx, i as f64, ctx.settings.tolerance, false) {
+        match self
+            .solve_with_failsafe(ctx, i as f64, ctx.settings.tolerance, false)
+            .await
+        {
             Ok(()) => self.ramp_steps += u64::from(!self.failed),
             Err(e) => self.error = Some(e),
         }
     }
 
     /// Fast method: the whole adaptive ramp of this strand.
-    pub fn fast(&mut self, ctx: &Context<'_>) {
-        if let Err(e) = self.fast_ramp(ctx) {
+    pub async fn fast(&mut self, ctx: &Context<'_>) {
+        if let Err(e) = self.fast_ramp(ctx).await {
             self.error = Some(e);
         }
     }
@@ -699,7 +831,7 @@ impl<'a> StrandRun<'a> {
         }
     }
 
-    fn fast_ramp(&mut self, ctx: &Context<'_>) -> Result<(), PreloadError> {
+    async fn fast_ramp(&mut self, ctx: &Context<'_>) -> Result<(), PreloadError> {
         let s = ctx.settings;
         let n = ctx.steps();
         // The ramp goes on to full load after the map has frozen every vertex: the rest shape
@@ -734,13 +866,10 @@ impl<'a> StrandRun<'a> {
             if s.fast.predictor {
                 self.predict_rest(previous.as_ref(), t, target, &saved_rest);
             }
-            match self.anderson_attempt(
-                ctx,
-                target,
-                tolerance,
-                s.growth_limit,
-                s.fast.pin_search,
-            )? {
+            match self
+                .anderson_attempt(ctx, target, tolerance, s.growth_limit, s.fast.pin_search)
+                .await?
+            {
                 Attempt::Converged => {
                     previous = Some((t, saved_rest));
                     t = target;
@@ -767,7 +896,8 @@ impl<'a> StrandRun<'a> {
                         let before = self.rest.clone();
                         let unpinned = self.solve_state();
                         let base = self.failsafe;
-                        self.search_pins_at_stop(ctx, next_stop, s.tolerance)?;
+                        self.search_pins_at_stop(ctx, next_stop, s.tolerance)
+                            .await?;
                         if self.failed {
                             break;
                         }
@@ -784,12 +914,14 @@ impl<'a> StrandRun<'a> {
                             self.failsafe = base;
                             self.restore_state(&unpinned);
                             self.ramp_checks += 1;
-                            let carried = self.ramp_without_new_pins(
-                                ctx,
-                                t,
-                                next_stop,
-                                s.fast.ramp_check_failures,
-                            )?;
+                            let carried = self
+                                .ramp_without_new_pins(
+                                    ctx,
+                                    t,
+                                    next_stop,
+                                    s.fast.ramp_check_failures,
+                                )
+                                .await?;
                             if !carried {
                                 self.failsafe = base + added;
                                 self.restore_state(&found);
@@ -810,7 +942,8 @@ impl<'a> StrandRun<'a> {
                         // Already at the paper's resolution: its damped loop and the fail-safe.
                         self.fallbacks += 1;
                         let before = self.rest.clone();
-                        self.solve_with_failsafe(ctx, target, tolerance, true)?;
+                        self.solve_with_failsafe(ctx, target, tolerance, true)
+                            .await?;
                         if self.failed {
                             break;
                         }
@@ -830,7 +963,7 @@ impl<'a> StrandRun<'a> {
     /// after each failed attempt, at most `budget` failed attempts and never finer than the
     /// paper's step, with no damped fallback and no new pins. `true`: it reached `stop` (the
     /// state is the converged one there); `false`: the caller restores its own state.
-    fn ramp_without_new_pins(
+    async fn ramp_without_new_pins(
         &mut self,
         ctx: &Context<'_>,
         t0: f64,
@@ -854,7 +987,10 @@ impl<'a> StrandRun<'a> {
             if s.fast.predictor {
                 self.predict_rest(previous.as_ref(), t, target, &saved_rest);
             }
-            match self.anderson_attempt(ctx, target, tolerance, s.growth_limit, false)? {
+            match self
+                .anderson_attempt(ctx, target, tolerance, s.growth_limit, false)
+                .await?
+            {
                 Attempt::Converged => {
                     previous = Some((t, saved_rest));
                     t = target;

@@ -700,3 +700,98 @@ fn reports_serialize_to_json() {
     );
     assert!(serde_json::from_str::<PreloadSettings>(r#"{"stpes": 50}"#).is_err());
 }
+
+/// The lock-step drive (one batch per round, every unfinished strand's next settle in it) gives
+/// the per-strand drive's result bit for bit, with as many rounds as the busiest strand has
+/// settles and every settle in exactly one batch.
+#[test]
+fn lock_step_rounds_give_the_per_strand_result() {
+    let groom = groom_of(&[
+        horizontal([0.0; 3], 9, 0.1),
+        wavy([0.0, 0.0, 0.5], 12, 0.08, 0.3),
+        wavy([0.3, 0.0, -0.5], 8, 0.1, 2.0),
+        horizontal([0.0, 0.0, 2.0], 8, 0.1),
+        wavy([0.0, 0.0, 3.0], 10, 0.1, 1.0),
+    ]);
+    let map: Vec<f64> = (0..groom.vertex_count())
+        .map(|i| 1.0 - 0.4 * (i % 7) as f64 / 6.0)
+        .collect();
+    for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
+        for map in [None, Some(map.as_slice())] {
+            let per_strand = run(&groom, &buckling(), &settings, map);
+            let lock_step = LockStep::new(buckling());
+            let rounds = run(&groom, &lock_step, &settings, map);
+            let batches = lock_step.batches.into_inner().unwrap();
+            let report = &rounds.report;
+            assert_eq!(report.drive, preload_settle::Drive::LockStep);
+            assert_eq!(per_strand.report.drive, preload_settle::Drive::PerStrand);
+            assert_eq!(
+                (per_strand.report.batches, per_strand.report.largest_batch),
+                (0, 0)
+            );
+            let busiest = report.strands.iter().map(|s| s.settle_calls).max().unwrap();
+            assert_eq!(report.batches, busiest, "{:?}", settings.method);
+            assert_eq!(batches.len() as u64, busiest);
+            assert_eq!(report.largest_batch, groom.strand_count());
+            let settles: u64 = report.strands.iter().map(|s| s.settle_calls).sum();
+            assert_eq!(batches.iter().map(Vec::len).sum::<usize>() as u64, settles);
+            for batch in &batches {
+                assert!(batch.windows(2).all(|w| w[0] < w[1]), "{batch:?}");
+            }
+            assert!(batches.windows(2).all(|w| w[1].len() <= w[0].len()));
+            assert_eq!(rounds.rest_points, per_strand.rest_points);
+            assert_eq!(rounds.pin_kinds, per_strand.pin_kinds);
+            assert_eq!(rounds.compensation, per_strand.compensation);
+            assert_eq!(report.strands, per_strand.report.strands);
+            assert_eq!(report.totals, per_strand.report.totals);
+        }
+    }
+}
+
+/// A batch backend that fails as a whole, or answers a batch with the wrong number of
+/// results, fails the run with its message (an error, not a status).
+#[test]
+fn a_failing_batch_backend_is_an_error() {
+    struct Broken(bool);
+    impl Settle for Broken {
+        fn name(&self) -> String {
+            "mock/broken".into()
+        }
+        fn settle_strand(
+            &self,
+            _: &preload_settle::StrandProblem<'_>,
+            _: Option<&preload_settle::StrandState>,
+        ) -> Result<preload_settle::StrandSettled, preload_settle::SettleError> {
+            Err(preload_settle::SettleError::Backend(
+                "the server exited".into(),
+            ))
+        }
+        fn settle_batch(
+            &self,
+            batch: &[preload_settle::BatchEntry<'_>],
+        ) -> Vec<Result<preload_settle::StrandSettled, preload_settle::SettleError>> {
+            if self.0 {
+                Vec::new()
+            } else {
+                batch
+                    .iter()
+                    .map(|e| self.settle_strand(&e.problem, e.warm))
+                    .collect()
+            }
+        }
+        fn drive(&self) -> preload_settle::Drive {
+            preload_settle::Drive::LockStep
+        }
+    }
+    let groom = sag_groom();
+    for (short, message) in [
+        (false, "settle: the server exited"),
+        (true, "settle: returned 0 results for a batch of 3 strands"),
+    ] {
+        for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
+            let e =
+                preload(&groom, &Broken(short), gravity(), &settings, None, &|_| {}).unwrap_err();
+            assert_eq!(e.to_string(), message);
+        }
+    }
+}

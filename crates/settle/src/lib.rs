@@ -315,6 +315,34 @@ pub enum SettleError {
     /// The backend's configuration cannot serve this problem.
     #[error("{0}")]
     Unsupported(String),
+    /// The backend failed as a whole or broke its contract (an external settle process that
+    /// exited, timed out or answered outside the protocol). Not a numerical outcome: the job
+    /// cannot go on.
+    #[error("{0}")]
+    Backend(String),
+}
+
+/// One entry of a batch of settles: a strand's problem and the warm start to begin from.
+#[derive(Debug, Clone, Copy)]
+pub struct BatchEntry<'a> {
+    /// The problem.
+    pub problem: StrandProblem<'a>,
+    /// Where to start (a state this backend returned earlier), else the rest shape.
+    pub warm: Option<&'a StrandState>,
+}
+
+/// How a backend prefers its caller to drive the strands of a groom.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Drive {
+    /// Each strand runs on its own (in parallel) and calls [`Settle::settle_strand`] whenever it
+    /// needs a settle: best for in-process backends, where a call costs nothing.
+    #[default]
+    PerStrand,
+    /// Strands advance in lock-step rounds: each round, every unfinished strand's next settle
+    /// goes into one [`Settle::settle_batch`] call. For backends where a call is expensive (a
+    /// process round trip) or that settle many strands at once (GPU solvers, hair-hair contact).
+    LockStep,
 }
 
 /// The closed box `S(X, f) -> x`.
@@ -334,6 +362,22 @@ pub trait Settle: Sync {
         warm: Option<&StrandState>,
     ) -> Result<StrandSettled, SettleError>;
 
+    /// Static equilibria of a batch of strands, one result per entry in entry order. The
+    /// default settles each entry with [`Settle::settle_strand`], in parallel; a backend that
+    /// settles many strands at once overrides it. A failure of the backend as a whole (an
+    /// external process that died) is an error on every entry.
+    fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
+        batch
+            .par_iter()
+            .map(|entry| self.settle_strand(&entry.problem, entry.warm))
+            .collect()
+    }
+
+    /// How this backend prefers to be driven (see [`Drive`]); the default is per strand.
+    fn drive(&self) -> Drive {
+        Drive::PerStrand
+    }
+
     /// Lumped mass of every vertex of a strand, in kg: what a load's force is computed from.
     ///
     /// Closed-box callers use this only for reporting; the default returns `None`.
@@ -343,7 +387,8 @@ pub trait Settle: Sync {
 
     /// Static equilibrium of every strand of `groom`: rest positions are
     /// `groom.rest_or_points()`, the clamp comes from `groom.points` (the groomed root and root
-    /// direction), radii from `groom.widths`. Strands run in parallel.
+    /// direction), radii from `groom.widths`. One [`Settle::settle_batch`] call (strands in
+    /// parallel by default); the error returned is the first in strand order.
     fn settle(
         &self,
         groom: &Groom,
@@ -364,8 +409,8 @@ pub trait Settle: Sync {
             .widths
             .as_ref()
             .map(|w| w.iter().map(|d| 0.5 * d).collect());
-        let strands = ranges
-            .into_par_iter()
+        let batch = ranges
+            .into_iter()
             .enumerate()
             .map(|(s, range)| {
                 let clamp = Clamp::of_polyline(&groom.points[range.clone()]).ok_or_else(|| {
@@ -376,21 +421,29 @@ pub trait Settle: Sync {
                             .into(),
                     }
                 })?;
-                let problem = StrandProblem {
-                    strand: s,
-                    rest: &rest[range.clone()],
-                    radii: radii.as_ref().map(|r| &r[range.clone()]),
-                    units_per_meter: groom.units_per_meter,
-                    load: *load,
-                    clamp,
-                    pins: &pins.per_strand[s],
-                };
-                self.settle_strand(
-                    &problem,
-                    warm.and_then(|w| w.strands.get(s)).map(|w| &w.state),
-                )
+                Ok(BatchEntry {
+                    problem: StrandProblem {
+                        strand: s,
+                        rest: &rest[range.clone()],
+                        radii: radii.as_ref().map(|r| &r[range.clone()]),
+                        units_per_meter: groom.units_per_meter,
+                        load: *load,
+                        clamp,
+                        pins: &pins.per_strand[s],
+                    },
+                    warm: warm.and_then(|w| w.strands.get(s)).map(|w| &w.state),
+                })
             })
-            .collect::<Result<Vec<_>, _>>()?;
+            .collect::<Result<Vec<_>, SettleError>>()?;
+        let settled = self.settle_batch(&batch);
+        if settled.len() != batch.len() {
+            return Err(SettleError::Backend(format!(
+                "returned {} results for a batch of {} strands",
+                settled.len(),
+                batch.len()
+            )));
+        }
+        let strands = settled.into_iter().collect::<Result<Vec<_>, _>>()?;
         Ok(Settled { strands })
     }
 }

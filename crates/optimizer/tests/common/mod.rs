@@ -459,3 +459,52 @@ impl<S: Settle> Settle for WarmCheck<S> {
         Ok(out)
     }
 }
+
+/// `inner` driven in lock-step rounds ([`Drive::LockStep`]): its batches go through the default
+/// `settle_batch` (each entry by `settle_strand`), and their sizes and strands are recorded.
+pub struct LockStep<S> {
+    pub inner: S,
+    /// Per batch call, the strands it held, in order.
+    pub batches: std::sync::Mutex<Vec<Vec<usize>>>,
+}
+
+impl<S> LockStep<S> {
+    pub fn new(inner: S) -> LockStep<S> {
+        LockStep {
+            inner,
+            batches: std::sync::Mutex::new(Vec::new()),
+        }
+    }
+}
+
+impl<S: Settle> Settle for LockStep<S> {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+
+    fn settle_strand(
+        &self,
+        problem: &StrandProblem<'_>,
+        warm: Option<&StrandState>,
+    ) -> Result<StrandSettled, SettleError> {
+        self.inner.settle_strand(problem, warm)
+    }
+
+    fn settle_batch(
+        &self,
+        batch: &[preload_settle::BatchEntry<'_>],
+    ) -> Vec<Result<StrandSettled, SettleError>> {
+        self.batches
+            .lock()
+            .unwrap()
+            .push(batch.iter().map(|e| e.problem.strand).collect());
+        batch
+            .iter()
+            .map(|e| self.inner.settle_strand(&e.problem, e.warm))
+            .collect()
+    }
+
+    fn drive(&self) -> preload_settle::Drive {
+        preload_settle::Drive::LockStep
+    }
+}
