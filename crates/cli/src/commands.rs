@@ -373,8 +373,13 @@ pub fn sim_context(
     paths: &[(&str, Option<&Path>)],
 ) -> Result<SimContext> {
     let mut config = Config::load(sim.config.as_deref(), &sim.overrides)?;
+    if let Some(command) = &sim.settle_cmd {
+        config.settle.command.clone_from(command);
+    }
     if let Some(backend) = sim.backend {
         config.settle.backend = backend;
+    } else if sim.settle_cmd.is_some() {
+        config.settle.backend = BackendKind::External;
     } else if sim.colliders.is_some() {
         config.settle.backend = BackendKind::Qp;
     }

@@ -4,10 +4,12 @@
 //! Exit codes: 0 success; 1 a numerical outcome failed (a strand did not converge, a residual is
 //! above tolerance); 2 bad input or usage (message on stderr). Outputs are written to a temporary
 //! file and renamed, so a failure never leaves a partial output. Ctrl-C (SIGINT) and SIGTERM
-//! print one line, remove the temporary files of writes in progress and exit 130 and 143.
+//! print one line, remove the temporary files of writes in progress, end any settle server and
+//! exit 130 and 143. A settle server that fails during a job (`--backend external`) exits 1.
 
 mod commands;
 mod output;
+mod serve;
 mod shard;
 
 use clap::{Args, Parser, Subcommand};
@@ -40,6 +42,10 @@ pub struct SimArgs {
     /// Settle backend (overrides `settle.backend`).
     #[arg(long, value_enum)]
     pub backend: Option<preload_pipeline::BackendKind>,
+    /// The settle server's command line for the `external` backend, which it selects by
+    /// default (overrides `settle.command`), e.g. `--settle-cmd "python3 server.py"`.
+    #[arg(long, value_name = "CMD")]
+    pub settle_cmd: Option<String>,
     /// Collider scene (TOML, groom units); requires the `qp` backend, which it selects by default.
     #[arg(long, value_name = "FILE")]
     pub colliders: Option<PathBuf>,
@@ -103,6 +109,9 @@ enum Command {
     Figure(commands::FigureArgs),
     /// Join the shards of `run --strands` (or `verify --strands`) into the whole result.
     Merge(shard::MergeArgs),
+    /// Serve this project's settle backends over the settle protocol on stdin/stdout (what
+    /// `--backend external --settle-cmd "preload serve"` starts; see docs/settle-protocol.md).
+    Serve(serve::ServeArgs),
 }
 
 impl Command {
@@ -119,6 +128,7 @@ impl Command {
             Command::Render(args) => ("render", args.files.first()),
             Command::Figure(args) => ("figure", Some(&args.input)),
             Command::Merge(args) => ("merge", Some(&args.output)),
+            Command::Serve(_) => ("serve", None),
         };
         match file {
             Some(f) => format!("{name} {}", f.display()),
@@ -141,6 +151,8 @@ fn end_cleanly_on_interrupt(what: String) {
     };
     std::thread::spawn(move || {
         if let Some(signal) = signals.forever().next() {
+            // Settle servers run in their own process groups: end them with us.
+            preload_external::end_all_servers();
             let removed = preload_groom::remove_temporary_files();
             let name = if signal == SIGINT {
                 "SIGINT"
@@ -190,6 +202,7 @@ fn main() -> ExitCode {
         Command::Render(args) => commands::render(&args, verbosity),
         Command::Figure(args) => commands::figure(&args, verbosity),
         Command::Merge(args) => shard::merge(&args, verbosity),
+        Command::Serve(args) => serve::serve(&args, verbosity),
     };
     match result {
         // What the command printed is lost (a full disk under `> file`): not a success.
@@ -197,7 +210,11 @@ fn main() -> ExitCode {
         Ok(outcome) => outcome.exit_code(),
         Err(err) => {
             output::errln!("error: {}", error_message(&err));
-            ExitCode::from(2)
+            // A settle server that failed during the job: the input was fine, the run failed.
+            let fault = err
+                .downcast_ref::<preload_pipeline::PipelineError>()
+                .is_some_and(preload_pipeline::PipelineError::is_backend_fault);
+            ExitCode::from(if fault { 1 } else { 2 })
         }
     }
 }

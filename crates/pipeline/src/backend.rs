@@ -25,6 +25,8 @@ pub enum Solver {
         /// The colliders (an empty scene: none).
         scene: Scene,
     },
+    /// A settle server in another process (`preload-external`).
+    External(preload_external::ExternalSettings),
 }
 
 /// Everything that decides a backend: rod model, material and solver.
@@ -66,6 +68,7 @@ impl BackendSpec {
                 },
                 scene,
             },
+            BackendKind::External => Solver::External(settle.external()),
         };
         BackendSpec {
             model: config.material.model,
@@ -88,6 +91,10 @@ impl BackendSpec {
                 settings.validate().map_err(|e| invalid(&e))?;
                 preload_qp::qp_backend(self.model, self.material, settings, scene)
             }
+            Solver::External(settings) => Box::new(
+                preload_external::ExternalSettle::start(settings)
+                    .map_err(|e| PipelineError::ServerStart(e.to_string()))?,
+            ),
         })
     }
 }
@@ -120,7 +127,7 @@ impl SimContext {
         config.apply_units(groom);
         let warnings = config.check_physical(groom)?;
         let scene = match (config.settle.backend, colliders) {
-            (BackendKind::Newton, Some(path)) => {
+            (BackendKind::Newton | BackendKind::External, Some(path)) => {
                 return Err(PipelineError::CollidersNeedQp {
                     path: path.to_path_buf(),
                 });

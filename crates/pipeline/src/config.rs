@@ -20,6 +20,9 @@ pub enum BackendKind {
     Newton,
     /// Sequential QP through clarabel, with colliders and pins as constraints.
     Qp,
+    /// A settle server in another process (`settle.command`), spoken to through the settle
+    /// protocol (`docs/settle-protocol.md`); its own material and model, not `[material]`'s.
+    External,
 }
 
 impl BackendKind {
@@ -28,6 +31,7 @@ impl BackendKind {
         match self {
             BackendKind::Newton => "newton",
             BackendKind::Qp => "qp",
+            BackendKind::External => "external",
         }
     }
 }
@@ -91,13 +95,21 @@ pub struct SceneConfig {
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SettleConfig {
-    /// Backend: `newton` (default) or `qp`.
+    /// Backend: `newton` (default), `qp`, or `external` (a settle server: `settle.command`).
     pub backend: BackendKind,
     /// Converged when the force residual (inf-norm over strand weight) is below this (default 1e-9).
     pub tolerance: f64,
     /// Newton (or SQP) iteration cap per strand and settle (default 100; a settle that needs more
     /// is reported `iteration_cap`, and the optimizer treats it as a failed inner iteration).
     pub max_iterations: u32,
+    /// The `external` backend's server command line (program and arguments, split like a shell
+    /// does; no shell runs), e.g. `"python3 examples/python-settle/server.py"`. Default empty;
+    /// required by `external` (`--settle-cmd` sets it). `tolerance` and `max_iterations` are
+    /// the server's business then.
+    pub command: String,
+    /// Seconds the `external` server may take for one request (the handshake included) before
+    /// the job fails, its process group killed (default 600).
+    pub timeout: f64,
 }
 
 impl Default for SettleConfig {
@@ -106,6 +118,19 @@ impl Default for SettleConfig {
             backend: BackendKind::Newton,
             tolerance: 1e-9,
             max_iterations: 100,
+            command: String::new(),
+            timeout: 600.0,
+        }
+    }
+}
+
+impl SettleConfig {
+    /// The external backend's settings from `command` and `timeout`.
+    pub fn external(&self) -> preload_external::ExternalSettings {
+        preload_external::ExternalSettings {
+            command: self.command.clone(),
+            timeout: self.timeout,
+            ..preload_external::ExternalSettings::new("")
         }
     }
 }
@@ -215,6 +240,20 @@ impl Config {
                 "must be at least 1",
             ));
         }
+        if !(self.settle.timeout.is_finite() && self.settle.timeout > 0.0) {
+            return Err(ConfigError::value(
+                "settle.timeout",
+                format!(
+                    "must be a positive number of seconds, got {}",
+                    self.settle.timeout
+                ),
+            ));
+        }
+        if self.settle.backend == BackendKind::External
+            && let Err(message) = self.settle.external().validate()
+        {
+            return Err(ConfigError::value("settle.command", message));
+        }
         self.preload.validate()?;
         Ok(())
     }
@@ -278,6 +317,10 @@ impl Config {
                 if !in_range(value) {
                     return refuse(what, value, "m", format!("its coordinates and {units}"));
                 }
+            }
+            if self.settle.backend == BackendKind::External {
+                // The server has its own material: `[material]` derives nothing it uses.
+                continue;
             }
             let radii: Vec<f64> = match widths {
                 Some(w) => w[range.clone()].iter().map(|d| 0.5 * d / upm).collect(),

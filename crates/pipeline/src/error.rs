@@ -148,4 +148,21 @@ pub enum PipelineError {
     /// A settle refused its input.
     #[error(transparent)]
     Settle(#[from] preload_settle::SettleError),
+    /// The external settle server could not be started or refused the handshake.
+    #[error("{0}")]
+    ServerStart(String),
+}
+
+impl PipelineError {
+    /// Whether the error is a fault of the settle backend during the job (an external server
+    /// that exited, timed out or broke the protocol): the input was fine, the run failed.
+    pub fn is_backend_fault(&self) -> bool {
+        use preload_optimizer::PreloadError;
+        use preload_settle::SettleError;
+        matches!(
+            self,
+            PipelineError::Settle(SettleError::Backend(_))
+                | PipelineError::Preload(PreloadError::Settle(SettleError::Backend(_)))
+        )
+    }
 }

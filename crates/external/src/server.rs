@@ -1,0 +1,133 @@
+//! The server end: answer the protocol on a reader and a writer with any [`Settle`] backend
+//! (`preload serve` puts this project's own backends behind it).
+
+use crate::protocol::{
+    ErrorReply, HelloReply, PROTOCOL, Request, SettleReply, WireSettled, encode,
+};
+use preload_settle::{Settle, StrandState};
+use std::io::{BufRead, Write};
+
+/// Why a session ended other than by `bye` or the end of its input.
+#[derive(Debug, thiserror::Error)]
+pub enum ServeError {
+    /// A line that is not a request of this protocol (the client was told, then the server
+    /// stopped).
+    #[error("request {line}: {message}")]
+    BadRequest {
+        /// The line number (1-based) of the request.
+        line: usize,
+        /// What is wrong.
+        message: String,
+    },
+    /// Reading requests or writing replies failed.
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+}
+
+/// How a session ended well.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum SessionEnd {
+    /// The client said `bye`.
+    Bye,
+    /// The input ended (the client went away).
+    EndOfInput,
+}
+
+/// Counts of a session, for the server's log.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct SessionCounts {
+    /// Settle requests answered.
+    pub requests: u64,
+    /// Strands settled.
+    pub strands: u64,
+}
+
+/// Serve `backend` (announced as `name`, taking batches of any size) on `input` and `output`
+/// until `bye` or the end of the input. A malformed request is answered with an error message
+/// (`{"error": ...}`) and ends the session with [`ServeError::BadRequest`]; a strand's bad input
+/// is that strand's `error` entry, and the session goes on.
+pub fn serve(
+    backend: &dyn Settle,
+    name: &str,
+    input: impl BufRead,
+    mut output: impl Write,
+    counts: &mut SessionCounts,
+) -> Result<SessionEnd, ServeError> {
+    let mut greeted = false;
+    for (index, line) in input.lines().enumerate() {
+        let line = line?;
+        let number = index + 1;
+        let bad = |output: &mut dyn Write, message: String| -> ServeError {
+            let _ = writeln!(
+                output,
+                "{}",
+                encode(&ErrorReply {
+                    error: message.clone()
+                })
+            );
+            let _ = output.flush();
+            ServeError::BadRequest {
+                line: number,
+                message,
+            }
+        };
+        if line.trim().is_empty() {
+            continue;
+        }
+        let request: Request = match serde_json::from_str(&line) {
+            Ok(r) => r,
+            Err(e) => {
+                return Err(bad(
+                    &mut output,
+                    format!("not a request of protocol {PROTOCOL}: {e}"),
+                ));
+            }
+        };
+        match request {
+            Request::Hello { protocol } => {
+                if protocol != PROTOCOL {
+                    return Err(bad(
+                        &mut output,
+                        format!("this server speaks protocol {PROTOCOL}, the client {protocol}"),
+                    ));
+                }
+                greeted = true;
+                let hello = HelloReply {
+                    protocol: PROTOCOL,
+                    name: name.to_string(),
+                    batch: true,
+                    max_batch: None,
+                };
+                writeln!(output, "{}", encode(&hello))?;
+                output.flush()?;
+            }
+            Request::Settle { batch, strands } => {
+                if !greeted {
+                    return Err(bad(&mut output, "a settle request before the hello".into()));
+                }
+                let warm: Vec<Option<StrandState>> =
+                    strands.iter().map(|p| p.warm_state()).collect();
+                let entries: Vec<_> = strands
+                    .iter()
+                    .zip(&warm)
+                    .map(|(p, w)| p.entry(w.as_ref()))
+                    .collect();
+                let results = backend.settle_batch(&entries);
+                let reply = SettleReply {
+                    batch,
+                    strands: strands
+                        .iter()
+                        .zip(results)
+                        .map(|(p, r)| WireSettled::of(p.id, r))
+                        .collect(),
+                };
+                writeln!(output, "{}", encode(&reply))?;
+                output.flush()?;
+                counts.requests += 1;
+                counts.strands += strands.len() as u64;
+            }
+            Request::Bye => return Ok(SessionEnd::Bye),
+        }
+    }
+    Ok(SessionEnd::EndOfInput)
+}
