@@ -114,6 +114,8 @@ struct Session {
     events: Receiver<Event>,
     /// Bytes a reply line may have before it is refused (set per request).
     line_limit: Arc<AtomicUsize>,
+    /// Bytes of the line the reader has begun and not finished.
+    partial: Arc<AtomicUsize>,
     next_batch: u64,
     /// The fault that ended the session, repeated to every later call.
     broken: Option<String>,
@@ -160,6 +162,7 @@ impl ExternalSettle {
             .push(group);
         let (events_tx, events) = channel();
         let line_limit = Arc::new(AtomicUsize::new(HELLO_LINE_LIMIT));
+        let partial = Arc::new(AtomicUsize::new(0));
         let stderr = Arc::new(Mutex::new(VecDeque::new()));
         let stderr_done = Arc::new(AtomicUsize::new(0));
         // take(): the pipes exist, they were asked for above.
@@ -169,7 +172,8 @@ impl ExternalSettle {
         if let Some(stdout) = stdout {
             let tx = events_tx.clone();
             let limit = Arc::clone(&line_limit);
-            std::thread::spawn(move || read_lines(stdout, &limit, &tx));
+            let begun = Arc::clone(&partial);
+            std::thread::spawn(move || read_lines(stdout, &limit, &begun, &tx));
         }
         if let Some(err) = child_stderr {
             let tail = Arc::clone(&stderr);
@@ -204,6 +208,7 @@ impl ExternalSettle {
                 requests,
                 events,
                 line_limit,
+                partial,
                 next_batch: 1,
                 broken: None,
             }),
@@ -276,9 +281,13 @@ impl ExternalSettle {
         }
         let timeout = Duration::from_secs_f64(self.settings.timeout);
         let deadline = Instant::now() + timeout;
+        // The server's exit is watched too, not only its stdout: a helper it started may hold
+        // the pipe open after it died.
+        let mut exited: Option<Instant> = None;
         loop {
             let left = deadline.saturating_duration_since(Instant::now());
-            let what = match session.events.recv_timeout(left) {
+            let slice = left.min(Duration::from_millis(50));
+            let what = match session.events.recv_timeout(slice) {
                 Ok(Event::Line(line)) => return Ok(line),
                 Ok(Event::WriteFailed(e)) if e.kind() == std::io::ErrorKind::BrokenPipe => {
                     // The server closed stdin (usually: it exited); its stdout says more.
@@ -296,6 +305,27 @@ impl ExternalSettle {
                     "exited in the middle of a line ({partial} bytes without a newline; {})",
                     self.exit_status(session)
                 ),
+                Err(RecvTimeoutError::Timeout) if left > slice => {
+                    // A reply written just before the exit may still be on its way: give the
+                    // reader 200 ms after the exit is seen.
+                    match exited {
+                        None => {
+                            if let Ok(Some(_)) = session.child.try_wait() {
+                                exited = Some(Instant::now());
+                            }
+                            continue;
+                        }
+                        Some(at) if at.elapsed() < Duration::from_millis(200) => continue,
+                        Some(_) => match session.partial.load(Ordering::Relaxed) {
+                            0 => format!("exited before answering ({})", self.exit_status(session)),
+                            bytes => format!(
+                                "exited in the middle of a line ({bytes} bytes without a \
+                                 newline; {})",
+                                self.exit_status(session)
+                            ),
+                        },
+                    }
+                }
                 Err(RecvTimeoutError::Timeout) => format!(
                     "did not answer within {} s (settle.timeout)",
                     self.settings.timeout
@@ -498,7 +528,12 @@ fn excerpt(line: &str) -> String {
 }
 
 /// The reader thread: stdout lines to the channel, each at most `limit` bytes.
-fn read_lines(stdout: impl Read, limit: &AtomicUsize, events: &Sender<Event>) {
+fn read_lines(
+    stdout: impl Read,
+    limit: &AtomicUsize,
+    partial: &AtomicUsize,
+    events: &Sender<Event>,
+) {
     let mut reader = BufReader::with_capacity(1 << 16, stdout);
     let mut line: Vec<u8> = Vec::new();
     loop {
@@ -525,6 +560,7 @@ fn read_lines(stdout: impl Read, limit: &AtomicUsize, events: &Sender<Event>) {
         }
         line.extend_from_slice(&buffer[..take]);
         reader.consume(take);
+        partial.store(if complete { 0 } else { line.len() }, Ordering::Relaxed);
         if complete {
             line.pop();
             if line.last() == Some(&b'\r') {
