@@ -148,6 +148,22 @@ impl SimContext {
         })
     }
 
+    /// The context for `groom` with a backend the caller built (a settle implemented outside
+    /// this workspace, e.g. a Python function): applies `scene.units_per_meter` to the groom
+    /// and builds the full load. `[material]` and `settle.backend` are not used (the backend is
+    /// its own material), so no physical range is checked and there are no colliders.
+    pub fn with_backend(config: Config, backend: Backend, groom: &mut Groom) -> SimContext {
+        config.apply_units(groom);
+        let load = config.load_for(groom.up_axis.vector());
+        SimContext {
+            config,
+            backend,
+            load,
+            warnings: Vec::new(),
+            collider_meshes: Vec::new(),
+        }
+    }
+
     /// The groom the backend sees (see [`Config::physical_view`]).
     pub fn physical_view(&self, groom: &Groom) -> Groom {
         self.config.physical_view(groom)
