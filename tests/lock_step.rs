@@ -70,7 +70,7 @@ fn both_drives(groom: &Groom, model: ModelKind, settings: &PreloadSettings) {
         .max()
         .unwrap();
     assert_eq!(lock_step.batches.load(Ordering::Relaxed), busiest, "{what}");
-    assert_eq!(rounds.report.batches, busiest);
+    assert_eq!(rounds.report.rounds, busiest);
 }
 
 #[test]

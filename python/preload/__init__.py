@@ -19,6 +19,7 @@ running job at its next settle and raises ``KeyboardInterrupt``.
 from __future__ import annotations
 
 import math
+import os
 from typing import Any, Callable, Dict, Iterable, List, Mapping, Optional, Sequence, Union
 
 import numpy as np
@@ -68,6 +69,13 @@ and returns a list of dicts in the same order:
 These are the fields of the settle protocol (docs/settle-protocol.md)."""
 
 
+def _points(name: str, value: Any) -> np.ndarray:
+    array = np.ascontiguousarray(value, dtype=np.float64)
+    if array.ndim != 2 or array.shape[1] != 3:
+        raise InputError(f"{name} must be an N×3 array (3 columns), got shape {array.shape}")
+    return array
+
+
 class Groom:
     """A hair groom: linear curves, root first, every per-vertex array one entry per point.
 
@@ -95,14 +103,10 @@ class Groom:
         units_per_meter: float = 1.0,
         groups: Optional[Sequence[tuple]] = None,
     ) -> None:
-        self.points = np.ascontiguousarray(points, dtype=np.float64).reshape(-1, 3)
+        self.points = _points("points", points)
         self.curve_vertex_counts = np.ascontiguousarray(curve_vertex_counts, dtype=np.int64)
         self.widths = None if widths is None else np.ascontiguousarray(widths, dtype=np.float64)
-        self.rest_points = (
-            None
-            if rest_points is None
-            else np.ascontiguousarray(rest_points, dtype=np.float64).reshape(-1, 3)
-        )
+        self.rest_points = None if rest_points is None else _points("rest_points", rest_points)
         self.pinned = None if pinned is None else np.ascontiguousarray(pinned, dtype=bool)
         self.primvars = {
             str(k): np.ascontiguousarray(v, dtype=np.float64) for k, v in (primvars or {}).items()
@@ -331,4 +335,3 @@ def settle(
     return SettleResult(_native.settle(groom, _overrides(config), settle, colliders))
 
 
-import os  # noqa: E402  (for the annotations above)

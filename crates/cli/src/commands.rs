@@ -375,6 +375,12 @@ pub fn sim_context(
     let mut config = Config::load(sim.config.as_deref(), &sim.overrides)?;
     if let Some(command) = &sim.settle_cmd {
         config.settle.command.clone_from(command);
+        if let Some(backend) = sim.backend.filter(|b| *b != BackendKind::External) {
+            bail!(
+                "--settle-cmd is the external backend's server, but --backend is {}",
+                backend.label()
+            );
+        }
     }
     if let Some(backend) = sim.backend {
         config.settle.backend = backend;

@@ -213,7 +213,11 @@ fn main() -> ExitCode {
             // A settle server that failed during the job: the input was fine, the run failed.
             let fault = err
                 .downcast_ref::<preload_pipeline::PipelineError>()
-                .is_some_and(preload_pipeline::PipelineError::is_backend_fault);
+                .is_some_and(preload_pipeline::PipelineError::is_backend_fault)
+                || matches!(
+                    err.downcast_ref::<preload_settle::SettleError>(),
+                    Some(preload_settle::SettleError::Backend(_))
+                );
             ExitCode::from(if fault { 1 } else { 2 })
         }
     }

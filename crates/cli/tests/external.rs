@@ -78,7 +78,7 @@ fn serve_matches_in_process(groom: &Path, extra: &[&str]) {
         .map(|s| s["settle_calls"].as_u64().unwrap())
         .max()
         .unwrap();
-    assert_eq!(ro["batches"].as_u64().unwrap(), busiest);
+    assert_eq!(ro["rounds"].as_u64().unwrap(), busiest);
 }
 
 #[test]
@@ -287,7 +287,7 @@ fn every_server_fault_is_a_clear_error_without_output_or_orphans() {
     let dir = tempfile::tempdir().unwrap();
     let example = workspace().join("fixtures/examples/wavy.usda");
     let script = workspace().join("crates/cli/tests/servers/faulty.py");
-    let cases: [(&str, i32, &str); 13] = [
+    let cases: [(&str, i32, &str); 15] = [
         (
             "exit_at_start",
             2,
@@ -337,10 +337,20 @@ fn every_server_fault_is_a_clear_error_without_output_or_orphans() {
             "strand 0: unknown status `mostly_converged`",
         ),
         ("hang", 1, "did not answer within 2 s (settle.timeout)"),
+        (
+            "error_beside_reply",
+            1,
+            "answered request 1 with an error: GPU lost",
+        ),
+        ("stderr_flood", 1, "| settling "),
     ];
-    for (fault, code, message) in cases {
-        let out = dir.path().join(format!("{fault}.usda"));
-        let pids = dir.path().join(format!("{fault}.pids"));
+    for ((fault, code, message), command) in
+        cases.into_iter().flat_map(|c| [(c, "run"), (c, "settle")])
+    {
+        // `settle` is one request: the handshake faults and the first-request faults alike.
+        let out = dir.path().join(format!("{fault}_{command}.usda"));
+        let pids = dir.path().join(format!("{fault}_{command}.pids"));
+        let subcommand = command;
         let command = format!(
             "python3 '{}' {fault} '{}'",
             script.display(),
@@ -348,7 +358,7 @@ fn every_server_fault_is_a_clear_error_without_output_or_orphans() {
         );
         let started = Instant::now();
         let o = run(&[
-            "run",
+            subcommand,
             example.to_str().unwrap(),
             "-o",
             out.to_str().unwrap(),
@@ -358,14 +368,21 @@ fn every_server_fault_is_a_clear_error_without_output_or_orphans() {
             "settle.timeout=2",
         ]);
         let err = stderr(&o);
-        assert_eq!(o.status.code(), Some(code), "{fault}: {err}");
+        assert_eq!(o.status.code(), Some(code), "{fault} {subcommand}: {err}");
+        // The stderr tail is cut: a line of 3 MB shows as 500 bytes.
+        assert!(
+            err.len() < 20_000,
+            "{fault}: {} bytes of message",
+            err.len()
+        );
         assert!(err.contains(message), "{fault}: {err}");
         assert!(
             err.contains(&format!("settle server `{command}`")),
             "{fault}: {err}"
         );
+        // Its first stderr line, unless a flood of later ones pushed it out of the tail.
         assert!(
-            err.contains(&format!("| faulty server: fault {fault}")),
+            fault == "stderr_flood" || err.contains(&format!("| faulty server: fault {fault}")),
             "{fault}: {err}"
         );
         assert!(!out.exists(), "{fault}: an output was written");
@@ -415,6 +432,28 @@ fn a_server_that_cannot_start_or_a_bad_command_is_bad_usage() {
         assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
         assert!(stderr(&o).contains(message), "{}", stderr(&o));
         assert!(!out.exists());
+    }
+    // A timeout beyond what a deadline holds, and a backend that contradicts --settle-cmd.
+    for (args, message) in [
+        (
+            vec!["--settle-cmd", "x", "--set", "settle.timeout=1e20"],
+            "settle.timeout must be a number of seconds above 0 and at most 1e7",
+        ),
+        (
+            vec!["--settle-cmd", "x", "--backend", "qp"],
+            "--settle-cmd is the external backend's server, but --backend is qp",
+        ),
+    ] {
+        let mut a = vec![
+            "run",
+            example.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+        ];
+        a.extend(args);
+        let o = run(&a);
+        assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+        assert!(stderr(&o).contains(message), "{}", stderr(&o));
     }
     // Colliders need qp; serve does not serve itself.
     let o = run(&[

@@ -8,7 +8,8 @@
 //! [`end_all_servers`]) when the CLI is interrupted.
 
 use crate::protocol::{
-    ErrorReply, HelloReply, PROTOCOL, Request, SettleReply, WireProblem, WireSettled, encode,
+    ErrorReply, HelloReply, PROTOCOL, Request, SettleReply, WireProblem, WireSettled, cut, encode,
+    sanitize,
 };
 use preload_settle::{
     BatchEntry, Drive, Settle, SettleError, StrandProblem, StrandSettled, StrandState,
@@ -46,34 +47,41 @@ impl ExternalSettings {
         }
     }
 
-    /// Check the settings (the messages name the config keys).
-    pub fn validate(&self) -> Result<(), String> {
-        if !(self.timeout.is_finite() && self.timeout > 0.0) {
-            return Err(format!(
-                "settle.timeout must be a positive number of seconds, got {}",
-                self.timeout
+    /// Check the settings: `Err((key, message))`, the config key and what is wrong with it.
+    pub fn validate(&self) -> Result<(), (&'static str, String)> {
+        if !(self.timeout.is_finite() && self.timeout > 0.0 && self.timeout <= MAX_TIMEOUT) {
+            return Err((
+                "settle.timeout",
+                format!(
+                    "must be a number of seconds above 0 and at most {MAX_TIMEOUT:e} (about four \
+                     months), got {:e}",
+                    self.timeout
+                ),
             ));
         }
-        self.argv().map(|_| ())
+        self.argv().map(|_| ()).map_err(|m| ("settle.command", m))
     }
 
     fn argv(&self) -> Result<Vec<String>, String> {
         let argv = shlex::split(&self.command).ok_or_else(|| {
             format!(
-                "settle.command `{}` has an unclosed quote or a trailing backslash",
+                "`{}` has an unclosed quote or a trailing backslash",
                 self.command
             )
         })?;
         if argv.is_empty() {
             return Err(
-                "settle.command is empty: the external backend needs the server's command line \
-                 (--settle-cmd \"CMD ARGS...\")"
+                "is empty: the external backend needs the server's command line (--settle-cmd \
+                 \"CMD ARGS...\")"
                     .into(),
             );
         }
         Ok(argv)
     }
 }
+
+/// The longest `settle.timeout` accepted, seconds (a `Duration` and a deadline must hold it).
+pub const MAX_TIMEOUT: f64 = 1e7;
 
 /// The process groups of the servers running now, for [`end_all_servers`].
 static SERVERS: Mutex<Vec<i32>> = Mutex::new(Vec::new());
@@ -125,10 +133,13 @@ struct Session {
 pub struct ExternalSettle {
     settings: ExternalSettings,
     hello: HelloReply,
-    stderr: Arc<Mutex<VecDeque<String>>>,
+    stderr: Arc<Mutex<StderrTail>>,
     stderr_done: Arc<AtomicUsize>,
     session: Mutex<Session>,
 }
+
+/// The opaque state a reply may carry, numbers per vertex of the strand (the protocol's bound).
+pub const STATE_PER_VERTEX: usize = 64;
 
 /// What the handshake needs room for: a hello reply is short.
 const HELLO_LINE_LIMIT: usize = 1 << 20;
@@ -138,8 +149,12 @@ impl ExternalSettle {
     /// not answer the handshake within the timeout, speaks another protocol version) name the
     /// command and show its last stderr lines.
     pub fn start(settings: ExternalSettings) -> Result<ExternalSettle, SettleError> {
-        settings.validate().map_err(SettleError::Unsupported)?;
-        let argv = settings.argv().map_err(SettleError::Unsupported)?;
+        settings
+            .validate()
+            .map_err(|(key, m)| SettleError::Unsupported(format!("{key} {m}")))?;
+        let argv = settings
+            .argv()
+            .map_err(|m| SettleError::Unsupported(format!("settle.command {m}")))?;
         let mut child = Command::new(&argv[0])
             .args(&argv[1..])
             .stdin(Stdio::piped())
@@ -163,7 +178,7 @@ impl ExternalSettle {
         let (events_tx, events) = channel();
         let line_limit = Arc::new(AtomicUsize::new(HELLO_LINE_LIMIT));
         let partial = Arc::new(AtomicUsize::new(0));
-        let stderr = Arc::new(Mutex::new(VecDeque::new()));
+        let stderr = Arc::new(Mutex::new(StderrTail::default()));
         let stderr_done = Arc::new(AtomicUsize::new(0));
         // take(): the pipes exist, they were asked for above.
         let stdout = child.stdout.take();
@@ -233,10 +248,10 @@ impl ExternalSettle {
             Ok(reply) => reply,
             Err(e) => {
                 let what = match serde_json::from_str::<ErrorReply>(&line) {
-                    Ok(err) => format!("refused the handshake: {}", err.error),
+                    Ok(err) => format!("refused the handshake: {}", cut(&err.error, STDERR_LINE)),
                     Err(_) => format!(
                         "answered the handshake with `{}`, which is not a hello reply ({e})",
-                        excerpt(&line)
+                        cut(&line, 200)
                     ),
                 };
                 return Err(self.fail(&mut session, &what));
@@ -249,6 +264,8 @@ impl ExternalSettle {
             );
             return Err(self.fail(&mut session, &what));
         }
+        let mut reply = reply;
+        reply.name = cut(&reply.name, 100);
         if reply.max_batch == Some(0) {
             return Err(self.fail(&mut session, "announced max_batch 0"));
         }
@@ -279,8 +296,13 @@ impl ExternalSettle {
         if !sent {
             return Err(self.fail(session, "closed its standard input"));
         }
-        let timeout = Duration::from_secs_f64(self.settings.timeout);
-        let deadline = Instant::now() + timeout;
+        // validate() bounds the timeout, so both always succeed; a day is the fallback.
+        let timeout = Duration::try_from_secs_f64(self.settings.timeout)
+            .unwrap_or(Duration::from_secs(86_400));
+        let now = Instant::now();
+        let deadline = now
+            .checked_add(timeout)
+            .unwrap_or(now + Duration::from_secs(86_400));
         // The server's exit is watched too, not only its stdout: a helper it started may hold
         // the pipe open after it died.
         let mut exited: Option<Instant> = None;
@@ -357,7 +379,11 @@ impl ExternalSettle {
         while self.stderr_done.load(Ordering::Acquire) == 0 && Instant::now() < until {
             std::thread::sleep(Duration::from_millis(10));
         }
-        let tail = self.stderr.lock().unwrap_or_else(PoisonError::into_inner);
+        let tail = self
+            .stderr
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .lines();
         let mut message = format!("settle server `{}` {what}", self.settings.command);
         if tail.is_empty() {
             message.push_str(" (it wrote nothing to stderr)");
@@ -386,22 +412,35 @@ impl ExternalSettle {
             .iter()
             .map(|e| e.warm.map_or(0, |w| w.internal.len()))
             .sum();
-        // Room for every number in its longest form, with keys and a report per strand.
-        let limit = (vertices + state) * 128 + entries.len() * 4096 + HELLO_LINE_LIMIT;
+        // Room for every number in its longest form (about 25 bytes), with keys and a report
+        // per strand, and a state of up to STATE_PER_VERTEX numbers per vertex.
+        let limit = (vertices * (3 + STATE_PER_VERTEX) + state) * 32
+            + entries.len() * 4096
+            + HELLO_LINE_LIMIT;
         let line = self.exchange(session, &Request::Settle { batch, strands }, limit)?;
         let reply: SettleReply = match serde_json::from_str(&line) {
             Ok(reply) => reply,
             Err(e) => {
                 let what = match serde_json::from_str::<ErrorReply>(&line) {
-                    Ok(err) => format!("answered request {batch} with an error: {}", err.error),
+                    Ok(err) => format!(
+                        "answered request {batch} with an error: {}",
+                        cut(&err.error, STDERR_LINE)
+                    ),
                     Err(_) => format!(
                         "answered request {batch} with `{}`, which is not a settle reply ({e})",
-                        excerpt(&line)
+                        cut(&line, 200)
                     ),
                 };
                 return Err(self.fail(session, &what));
             }
         };
+        if let Some(error) = &reply.error {
+            let what = format!(
+                "answered request {batch} with an error: {}",
+                cut(error, STDERR_LINE)
+            );
+            return Err(self.fail(session, &what));
+        }
         if reply.batch != batch {
             let what = format!("answered request {} when {batch} was asked", reply.batch);
             return Err(self.fail(session, &what));
@@ -515,18 +554,6 @@ fn end_session(session: &mut Session) {
         .retain(|&g| g != session.group);
 }
 
-fn excerpt(line: &str) -> String {
-    const MAX: usize = 200;
-    if line.len() <= MAX {
-        return line.to_string();
-    }
-    let mut end = MAX;
-    while !line.is_char_boundary(end) {
-        end -= 1;
-    }
-    format!("{}… ({} bytes)", &line[..end], line.len())
-}
-
 /// The reader thread: stdout lines to the channel, each at most `limit` bytes.
 fn read_lines(
     stdout: impl Read,
@@ -575,24 +602,66 @@ fn read_lines(
     }
 }
 
-/// The stderr thread: keep the last `keep` lines (each cut to 500 bytes).
-fn keep_tail(stderr: impl Read, tail: &Mutex<VecDeque<String>>, keep: usize) {
-    let reader = BufReader::new(stderr);
-    for line in reader.split(b'\n') {
-        let Ok(line) = line else { return };
-        let mut text = String::from_utf8_lossy(&line).into_owned();
-        if text.len() > 500 {
-            let mut end = 500;
-            while !text.is_char_boundary(end) {
-                end -= 1;
-            }
-            text.truncate(end);
+/// The longest stderr line kept, bytes (the rest of the line is dropped).
+const STDERR_LINE: usize = 500;
+
+/// What the stderr thread keeps: the last whole lines and the one being written.
+#[derive(Default)]
+struct StderrTail {
+    lines: VecDeque<String>,
+    current: Vec<u8>,
+    /// The current line was longer than [`STDERR_LINE`].
+    cut: bool,
+}
+
+impl StderrTail {
+    fn text(bytes: &[u8], cut: bool) -> String {
+        let mut text = sanitize(&String::from_utf8_lossy(bytes));
+        if cut {
             text.push('…');
         }
+        text
+    }
+
+    /// The kept lines, the unfinished one last.
+    fn lines(&self) -> Vec<String> {
+        let mut out: Vec<String> = self.lines.iter().cloned().collect();
+        if !self.current.is_empty() {
+            out.push(Self::text(&self.current, self.cut));
+        }
+        out
+    }
+}
+
+/// The stderr thread: keep the last `keep` lines, each cut to [`STDERR_LINE`] bytes, whatever
+/// the server writes (a progress bar redrawn with `\r`, megabytes without a newline): memory
+/// stays bounded.
+fn keep_tail(mut stderr: impl Read, tail: &Mutex<StderrTail>, keep: usize) {
+    let mut buffer = vec![0u8; 1 << 16];
+    loop {
+        let n = match stderr.read(&mut buffer) {
+            Ok(0) => return,
+            Ok(n) => n,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => continue,
+            Err(_) => return,
+        };
         let mut tail = tail.lock().unwrap_or_else(PoisonError::into_inner);
-        tail.push_back(text);
-        while tail.len() > keep {
-            tail.pop_front();
+        for &byte in &buffer[..n] {
+            if byte == b'\n' || byte == b'\r' {
+                if !tail.current.is_empty() {
+                    let line = StderrTail::text(&tail.current, tail.cut);
+                    tail.lines.push_back(line);
+                    while tail.lines.len() > keep {
+                        tail.lines.pop_front();
+                    }
+                }
+                tail.current.clear();
+                tail.cut = false;
+            } else if tail.current.len() < STDERR_LINE {
+                tail.current.push(byte);
+            } else {
+                tail.cut = true;
+            }
         }
     }
 }

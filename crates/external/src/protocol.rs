@@ -82,6 +82,9 @@ pub struct WireState {
 pub struct SettleReply {
     /// The request's number.
     pub batch: u64,
+    /// A server-level error beside the reply: the reply is refused.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub error: Option<String>,
     /// One entry per strand of the request, in its order.
     pub strands: Vec<WireSettled>,
 }
@@ -277,7 +280,7 @@ impl WireSettled {
             return Ok(Err(SettleError::InvalidInput {
                 strand: id,
                 vertex: error.vertex,
-                message: error.message,
+                message: cut(&error.message, 500),
             }));
         }
         let label = self
@@ -285,8 +288,9 @@ impl WireSettled {
             .ok_or_else(|| format!("strand {id}: the reply has neither `status` nor `error`"))?;
         let status = status_of_label(&label).ok_or_else(|| {
             format!(
-                "strand {id}: unknown status `{label}` (known: converged, iteration_cap, \
-                 line_search_stalled, factorization_failed, non_finite, unstable)"
+                "strand {id}: unknown status `{}` (known: converged, iteration_cap, \
+                 line_search_stalled, factorization_failed, non_finite, unstable)",
+                cut(&label, 100)
             )
         })?;
         let positions = self
@@ -355,4 +359,21 @@ pub fn encode<T: serde::Serialize>(message: &T) -> String {
         })
         .unwrap_or_default()
     })
+}
+
+/// Text from the server made safe for a terminal: control characters (escape sequences, NUL,
+/// line breaks) become `?`.
+pub(crate) fn sanitize(text: &str) -> String {
+    text.chars()
+        .map(|c| if c.is_control() && c != '\t' { '?' } else { c })
+        .collect()
+}
+
+/// At most `max` characters of server text, sanitised.
+pub(crate) fn cut(text: &str, max: usize) -> String {
+    let clean = sanitize(text);
+    match clean.char_indices().nth(max) {
+        Some((end, _)) => format!("{}… ({} bytes)", &clean[..end], text.len()),
+        None => clean,
+    }
 }

@@ -5,7 +5,11 @@ use crate::protocol::{
     ErrorReply, HelloReply, PROTOCOL, Request, SettleReply, WireSettled, encode,
 };
 use preload_settle::{Settle, StrandState};
-use std::io::{BufRead, Write};
+use std::io::{BufRead, Read, Write};
+
+/// The longest request line a server reads, bytes (4 GiB: a million-vertex groom's round is
+/// about 200 MB).
+pub const MAX_REQUEST: usize = 1 << 32;
 
 /// Why a session ended other than by `bye` or the end of its input.
 #[derive(Debug, thiserror::Error)]
@@ -54,9 +58,17 @@ pub fn serve(
     counts: &mut SessionCounts,
 ) -> Result<SessionEnd, ServeError> {
     let mut greeted = false;
-    for (index, line) in input.lines().enumerate() {
-        let line = line?;
-        let number = index + 1;
+    let mut input = input;
+    let mut bytes = Vec::new();
+    for number in 1.. {
+        bytes.clear();
+        // A bounded line: a client cannot make the server hold more than MAX_REQUEST bytes.
+        let n = (&mut input)
+            .take(MAX_REQUEST as u64 + 1)
+            .read_until(b'\n', &mut bytes)?;
+        if n == 0 {
+            break;
+        }
         let bad = |output: &mut dyn Write, message: String| -> ServeError {
             let _ = writeln!(
                 output,
@@ -71,10 +83,19 @@ pub fn serve(
                 message,
             }
         };
+        if bytes.len() > MAX_REQUEST {
+            return Err(bad(
+                &mut output,
+                format!("a request line longer than {MAX_REQUEST} bytes"),
+            ));
+        }
+        let Ok(line) = std::str::from_utf8(&bytes) else {
+            return Err(bad(&mut output, "a request line that is not UTF-8".into()));
+        };
         if line.trim().is_empty() {
             continue;
         }
-        let request: Request = match serde_json::from_str(&line) {
+        let request: Request = match serde_json::from_str(line) {
             Ok(r) => r,
             Err(e) => {
                 return Err(bad(
@@ -115,6 +136,7 @@ pub fn serve(
                 let results = backend.settle_batch(&entries);
                 let reply = SettleReply {
                     batch,
+                    error: None,
                     strands: strands
                         .iter()
                         .zip(results)

@@ -301,8 +301,8 @@ pub fn preload(
             strands: reports,
             totals,
             drive,
-            batches: rounds.batches,
-            largest_batch: rounds.largest,
+            rounds: rounds.batches,
+            largest_round: rounds.largest,
             wall_seconds: start.elapsed().as_secs_f64(),
         },
     })

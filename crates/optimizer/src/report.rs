@@ -285,12 +285,13 @@ pub struct PreloadReport {
     /// How the strands were driven: the backend's preference ([`preload_settle::Settle::drive`]).
     #[serde(default)]
     pub drive: Drive,
-    /// Batch calls of the lock-step drive (0 when driven per strand).
+    /// Rounds of the lock-step drive, each one `settle_batch` call (0 when driven per strand;
+    /// an external server that limits its batch size receives more requests than rounds).
     #[serde(default)]
-    pub batches: u64,
-    /// Strands in the largest batch of the lock-step drive (0 when driven per strand).
+    pub rounds: u64,
+    /// Strands in the largest round of the lock-step drive (0 when driven per strand).
     #[serde(default)]
-    pub largest_batch: usize,
+    pub largest_round: usize,
     /// Wall time of the run in seconds (not deterministic; summaries omit it).
     pub wall_seconds: f64,
 }

@@ -101,8 +101,8 @@ pub fn join_preload_results(parts: Vec<PreloadResult>) -> Result<PreloadResult, 
         whole.compensation.extend(part.compensation);
         whole.report.strands.extend(part.report.strands);
         whole.report.wall_seconds += part.report.wall_seconds;
-        whole.report.batches += part.report.batches;
-        whole.report.largest_batch = whole.report.largest_batch.max(part.report.largest_batch);
+        whole.report.rounds += part.report.rounds;
+        whole.report.largest_round = whole.report.largest_round.max(part.report.largest_round);
     }
     whole.report.totals = PreloadTotals::of(&whole.report.strands);
     Ok(whole)

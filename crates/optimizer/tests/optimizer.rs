@@ -726,13 +726,13 @@ fn lock_step_rounds_give_the_per_strand_result() {
             assert_eq!(report.drive, preload_settle::Drive::LockStep);
             assert_eq!(per_strand.report.drive, preload_settle::Drive::PerStrand);
             assert_eq!(
-                (per_strand.report.batches, per_strand.report.largest_batch),
+                (per_strand.report.rounds, per_strand.report.largest_round),
                 (0, 0)
             );
             let busiest = report.strands.iter().map(|s| s.settle_calls).max().unwrap();
-            assert_eq!(report.batches, busiest, "{:?}", settings.method);
+            assert_eq!(report.rounds, busiest, "{:?}", settings.method);
             assert_eq!(batches.len() as u64, busiest);
-            assert_eq!(report.largest_batch, groom.strand_count());
+            assert_eq!(report.largest_round, groom.strand_count());
             let settles: u64 = report.strands.iter().map(|s| s.settle_calls).sum();
             assert_eq!(batches.iter().map(Vec::len).sum::<usize>() as u64, settles);
             for batch in &batches {

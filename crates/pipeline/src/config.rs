@@ -240,19 +240,12 @@ impl Config {
                 "must be at least 1",
             ));
         }
-        if !(self.settle.timeout.is_finite() && self.settle.timeout > 0.0) {
-            return Err(ConfigError::value(
-                "settle.timeout",
-                format!(
-                    "must be a positive number of seconds, got {}",
-                    self.settle.timeout
-                ),
-            ));
-        }
-        if self.settle.backend == BackendKind::External
-            && let Err(message) = self.settle.external().validate()
-        {
-            return Err(ConfigError::value("settle.command", message));
+        let external = self.settle.external();
+        if let Err((key, message)) = external.validate() {
+            // The timeout is checked whatever the backend; the command only for `external`.
+            if key != "settle.command" || self.settle.backend == BackendKind::External {
+                return Err(ConfigError::value(key, message));
+            }
         }
         self.preload.validate()?;
         Ok(())

@@ -78,6 +78,16 @@ for line in sys.stdin:
         send(reply)
     elif fault == "hang":
         time.sleep(600)
+    elif fault == "error_beside_reply":
+        reply["error"] = "GPU lost"
+        send(reply)
+    elif fault == "stderr_flood":
+        # 2 MB of a progress bar redrawn with \r, then a line without a newline, then a hang.
+        for i in range(100000):
+            sys.stderr.write(f"\rsettling {i}/100000")
+        sys.stderr.write("\nlast words " + "x" * 3_000_000)
+        sys.stderr.flush()
+        time.sleep(600)
     elif fault == "error_reply":
         send({"error": "out of GPU memory"})
         sys.exit(2)

@@ -1,0 +1,108 @@
+//! Runs the Python module's pytest suite (`python/tests/`) from `cargo test`: builds the module
+//! with maturin into a venv under the target directory (packages pinned in
+//! `python/requirements-test.txt`), then runs pytest. Skips, saying why, only where no `python3`
+//! exists.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+fn workspace() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+}
+
+fn check(what: &str, output: std::process::Output) {
+    assert!(
+        output.status.success(),
+        "{what} failed:\n{}\n{}",
+        String::from_utf8_lossy(&output.stdout),
+        String::from_utf8_lossy(&output.stderr)
+    );
+}
+
+#[test]
+fn pytest_suite_of_the_python_module() {
+    if Command::new("python3").arg("--version").output().is_err() {
+        println!("skipped: no python3 on this machine");
+        return;
+    }
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    let venv = tmp.join("py-venv-module");
+    let bin = venv.join("bin");
+    let python = bin.join("python");
+    let requirements = workspace().join("python/requirements-test.txt");
+    let stamp = venv.join("requirements.installed");
+    let wanted = std::fs::read(&requirements).unwrap();
+    if std::fs::read(&stamp).ok().as_ref() != Some(&wanted) || !python.exists() {
+        check(
+            "python3 -m venv",
+            Command::new("python3")
+                .args(["-m", "venv", "--clear"])
+                .arg(&venv)
+                .output()
+                .unwrap(),
+        );
+        check(
+            "pip install -r python/requirements-test.txt",
+            Command::new(&python)
+                .args([
+                    "-m",
+                    "pip",
+                    "install",
+                    "--quiet",
+                    "--disable-pip-version-check",
+                    "-r",
+                ])
+                .arg(&requirements)
+                .output()
+                .unwrap(),
+        );
+        std::fs::write(&stamp, wanted).unwrap();
+    }
+    // maturin runs cargo in this workspace (the target directory of this test run, so the
+    // dependencies built for it are reused); its executable must be on PATH.
+    let path = format!(
+        "{}:{}",
+        bin.display(),
+        std::env::var("PATH").unwrap_or_default()
+    );
+    check(
+        "pip install ./python",
+        Command::new(&python)
+            .args([
+                "-m",
+                "pip",
+                "install",
+                "--quiet",
+                "--disable-pip-version-check",
+                "--no-build-isolation",
+                "--no-deps",
+                "--force-reinstall",
+            ])
+            .arg(workspace().join("python"))
+            .env("PATH", &path)
+            .output()
+            .unwrap(),
+    );
+    // The CLI the tests compare with: this run's own build of it.
+    let cli = tmp.join("../debug/preload");
+    if !cli.exists() {
+        check(
+            "cargo build -p preload-cli",
+            Command::new(env!("CARGO"))
+                .args(["build", "-p", "preload-cli"])
+                .current_dir(workspace())
+                .output()
+                .unwrap(),
+        );
+    }
+    let output = Command::new(&python)
+        .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
+        .arg(workspace().join("python/tests"))
+        .env("PRELOAD_CLI", &cli)
+        .env("PRELOAD_WORKSPACE", workspace())
+        .env("PATH", &path)
+        .output()
+        .unwrap();
+    println!("{}", String::from_utf8_lossy(&output.stdout));
+    check("pytest python/tests", output);
+}
