@@ -95,9 +95,12 @@ fn pytest_suite_of_the_python_module() {
                 .unwrap(),
         );
     }
+    // Not from python/: `python -m` puts the working directory first on sys.path, where the
+    // source tree's `preload/` (without its compiled part) would shadow the installed module.
     let output = Command::new(&python)
         .args(["-m", "pytest", "-q", "-p", "no:cacheprovider"])
         .arg(workspace().join("python/tests"))
+        .current_dir(tmp)
         .env("PRELOAD_CLI", &cli)
         .env("PRELOAD_WORKSPACE", workspace())
         .env("PATH", &path)
