@@ -214,7 +214,7 @@ impl<M: RodModel> QpSettle<M> {
                 break SettleStatus::NonFinite;
             }
             exact_band.clear();
-            model.hessian(&st.rest, &it.at.frames, &it.at.q, false, &mut exact_band);
+            st.hessian(&it.at.frames, &it.at.q, false, &mut exact_band);
             if !exact_band.raw().iter().all(|v| v.is_finite()) {
                 break SettleStatus::NonFinite;
             }
@@ -229,7 +229,7 @@ impl<M: RodModel> QpSettle<M> {
                 Some(f) if set.exact_hessian_first => (exact_band.clone(), f),
                 _ => {
                     projected_band.clear();
-                    model.hessian(&st.rest, &it.at.frames, &it.at.q, true, &mut projected_band);
+                    st.hessian(&it.at.frames, &it.at.q, true, &mut projected_band);
                     if !projected_band.raw().iter().all(|v| v.is_finite()) {
                         break SettleStatus::NonFinite;
                     }

@@ -32,6 +32,11 @@ impl Band {
         self.bandwidth
     }
 
+    /// Multiply every entry by `f`.
+    pub fn scale(&mut self, f: f64) {
+        self.data.iter_mut().for_each(|v| *v *= f);
+    }
+
     /// Set every entry to zero, keeping the shape.
     pub fn clear(&mut self) {
         self.data.iter_mut().for_each(|v| *v = 0.0);

@@ -9,6 +9,7 @@ pub use model::{ClampSi, ModelError, RodModel};
 pub mod material;
 pub use material::{Material, ModelKind, Section};
 pub mod der;
+pub mod dynamics;
 pub use der::Der;
 pub mod linsolve;
 pub mod mass_spring;

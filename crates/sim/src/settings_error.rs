@@ -7,6 +7,8 @@ use std::fmt;
 pub enum Requirement {
     /// A finite number above zero.
     FinitePositive,
+    /// A finite number, zero or above.
+    FiniteNonNegative,
     /// A count of at least one.
     AtLeastOne,
     /// Strictly between `low` and `high`.
@@ -82,6 +84,15 @@ impl SettingsError {
         }
     }
 
+    /// `Err` unless `value` is finite and not negative.
+    pub fn check_non_negative(setting: &'static str, value: f64) -> Result<(), SettingsError> {
+        if value.is_finite() && value >= 0.0 {
+            Ok(())
+        } else {
+            Err(Self::new(setting, value, Requirement::FiniteNonNegative))
+        }
+    }
+
     /// `Err` unless the count `value` is at least 1.
     pub fn check_count(setting: &'static str, value: u32) -> Result<(), SettingsError> {
         if value >= 1 {
@@ -104,6 +115,9 @@ impl fmt::Display for SettingsError {
         let (s, v) = (self.setting, &self.value);
         match &self.requirement {
             Requirement::FinitePositive => write!(f, "{s} must be finite and positive, got {v}"),
+            Requirement::FiniteNonNegative => {
+                write!(f, "{s} must be finite and not negative, got {v}")
+            }
             Requirement::AtLeastOne => write!(f, "{s} must be at least 1"),
             Requirement::OpenInterval { low, high } => {
                 write!(f, "{s} must lie in ({low}, {high}), got {v}")

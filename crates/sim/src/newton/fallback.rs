@@ -33,7 +33,7 @@ impl<M: RodModel> NewtonSettle<M> {
         report: &mut StrandReport,
     ) -> bool {
         let set = &self.settings;
-        let pattern = st.pattern;
+        let pattern = &*st.pattern;
         let n = it.q.len();
         let noise = st.energy_noise_with(&it.frames, &it.q, &it.grad);
         let mut hp = vec![0.0; n];

@@ -1,6 +1,7 @@
 //! The Newton loop of one strand.
 
 use std::ops::Deref;
+use std::sync::Arc;
 
 use preload_settle::{SettleStatus, StrandReport};
 
@@ -9,7 +10,7 @@ use super::{NewtonSettings, NewtonSettle};
 use crate::band::Band;
 use crate::linsolve::{LdltWorkspace, ReducedPattern};
 use crate::model::RodModel;
-use crate::strand::StrandSystem;
+use crate::strand::{Iterate, StrandSystem};
 
 /// Consecutive iterations at the rounding floor after which the forces count as converged even
 /// if the Newton step still moves (a real residual would have been removed by the first of
@@ -26,10 +27,10 @@ const TRUSTED_REDUCTIONS: u32 = 4;
 
 /// One strand's problem as the Newton loop sees it: the shared strand problem, the settings
 /// and the sparsity pattern of its free DOFs.
-pub(super) struct Strand<'a, M: RodModel> {
+pub(crate) struct Strand<'a, M: RodModel> {
     pub sys: StrandSystem<'a, M>,
     pub settings: &'a NewtonSettings,
-    pub pattern: &'a ReducedPattern,
+    pub pattern: Arc<ReducedPattern>,
 }
 
 // Everything but the settings and the pattern is the shared problem's.
@@ -43,16 +44,26 @@ impl<'a, M: RodModel> Deref for Strand<'a, M> {
 impl<M: RodModel> NewtonSettle<M> {
     /// The Newton loop from `q`; returns the last iterate and the report.
     pub(super) fn iterate(&self, st: &Strand<'_, M>, q: Vec<f64>) -> (Vec<f64>, StrandReport) {
+        let (it, report) = self.iterate_from(st, st.iterate_at(q));
+        (it.q, report)
+    }
+
+    /// The Newton loop from the iterate `it` (its frames kept: a time step carries the model's
+    /// frames from step to step); returns the last iterate and the report.
+    pub(crate) fn iterate_from(
+        &self,
+        st: &Strand<'_, M>,
+        mut it: Iterate<M::Frames>,
+    ) -> (Iterate<M::Frames>, StrandReport) {
         let model = st.model;
         let set = st.settings;
-        let pattern = st.pattern;
+        let pattern = &*st.pattern;
         let free = pattern.free_dofs();
-        let n_dofs = q.len();
+        let n_dofs = it.q.len();
         let mut report = StrandReport::default();
         let mut ws = LdltWorkspace::new(pattern);
         let mut exact_band = Band::zeros(n_dofs, model.bandwidth());
         let mut projected_band = Band::zeros(n_dofs, model.bandwidth());
-        let mut it = st.iterate_at(q);
         let mut iterations = 0u32;
         let mut floor_streak = 0u32;
         let mut pivot_floor = set.pivot_floor;
@@ -66,7 +77,7 @@ impl<M: RodModel> NewtonSettle<M> {
                 break SettleStatus::NonFinite;
             }
             exact_band.clear();
-            model.hessian(&st.rest, &it.frames, &it.q, false, &mut exact_band);
+            st.hessian(&it.frames, &it.q, false, &mut exact_band);
             if !exact_band.raw().iter().all(|v| v.is_finite()) {
                 break SettleStatus::NonFinite;
             }
@@ -196,7 +207,7 @@ impl<M: RodModel> NewtonSettle<M> {
             }
             if !moved {
                 projected_band.clear();
-                model.hessian(&st.rest, &it.frames, &it.q, true, &mut projected_band);
+                st.hessian(&it.frames, &it.q, true, &mut projected_band);
                 if !self.factor_regularized(pattern, &mut ws, &projected_band, &mut report) {
                     break SettleStatus::FactorizationFailed;
                 }
@@ -222,6 +233,6 @@ impl<M: RodModel> NewtonSettle<M> {
         report.status = status;
         report.solver_iterations = iterations;
         report.residual = st.residual_norm(&it.grad);
-        (it.q, report)
+        (it, report)
     }
 }

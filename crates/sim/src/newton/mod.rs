@@ -86,7 +86,7 @@ use crate::mass_spring::MassSpring;
 use crate::material::{Material, ModelKind};
 use crate::model::RodModel;
 use crate::strand::StrandSystem;
-use iterate::Strand;
+pub(crate) use iterate::Strand;
 use pattern::PatternCache;
 
 /// The Newton settle backend over a rod model `M`; implements [`Settle`].
@@ -135,6 +135,16 @@ impl<M: RodModel> NewtonSettle<M> {
         &self.settings
     }
 
+    /// The cached symbolic factorisation of a DOF count and sorted held-DOF list (this model's
+    /// bandwidth), for another loop on the same problem (a time step).
+    pub(crate) fn pattern_for(
+        &self,
+        dofs: usize,
+        fixed: Vec<usize>,
+    ) -> Option<std::sync::Arc<crate::linsolve::ReducedPattern>> {
+        self.patterns.get(dofs, self.model.bandwidth(), fixed)
+    }
+
     /// How many symbolic factorisations this settle has computed (one per distinct pattern).
     pub fn symbolic_analyses(&self) -> u64 {
         self.patterns.analyses()
@@ -162,7 +172,7 @@ impl<M: RodModel> Settle for NewtonSettle<M> {
         let strand = Strand {
             sys,
             settings: &self.settings,
-            pattern: &pattern,
+            pattern,
         };
         let (q, report) = self.iterate(&strand, q);
         Ok(StrandSettled {

@@ -283,7 +283,7 @@ impl<M: RodModel> NewtonSettle<M> {
         report: &mut StrandReport,
     ) -> Result<Vec<f64>, Escape> {
         let set = &self.settings;
-        let pattern = st.pattern;
+        let pattern = &*st.pattern;
         let free = pattern.free_dofs();
         let nf = free.len();
         let direction = if eigenvector {

@@ -30,19 +30,39 @@ impl<M: RodModel> StrandSystem<'_, M> {
         (e, magnitude)
     }
 
-    /// Total energy `E_int − f·q`, J.
-    pub fn energy(&self, frames: &M::Frames, q: &[f64]) -> f64 {
-        self.model.energy(&self.rest, frames, q) + self.external_energy(q).0
+    /// The inertia term's value at `q` (0 without one), J.
+    fn inertia_energy(&self, q: &[f64]) -> f64 {
+        self.inertia.as_ref().map_or(0.0, |i| i.energy(q))
     }
 
-    /// Total energy, with its gradient `∇E_int − f` written into `grad`.
+    /// Total energy `E_int − f·q` (plus the [`super::Inertia`] term when set), J.
+    pub fn energy(&self, frames: &M::Frames, q: &[f64]) -> f64 {
+        self.model.energy(&self.rest, frames, q)
+            + self.external_energy(q).0
+            + self.inertia_energy(q)
+    }
+
+    /// Total energy, with its gradient `∇E_int − f` (plus the inertia term's) written into
+    /// `grad`.
     pub fn gradient(&self, frames: &M::Frames, q: &[f64], grad: &mut [f64]) -> f64 {
         grad.iter_mut().for_each(|g| *g = 0.0);
         let e = self.model.gradient(&self.rest, frames, q, grad);
         for (g, f) in grad.iter_mut().zip(&self.force) {
             *g -= f;
         }
-        e + self.external_energy(q).0
+        if let Some(inertia) = &self.inertia {
+            inertia.add_gradient(q, grad);
+        }
+        e + self.external_energy(q).0 + self.inertia_energy(q)
+    }
+
+    /// The Hessian of the total energy at `q` added into `hess`: the model's (per-element
+    /// projected with `project`, see [`RodModel::hessian`]) plus the inertia term's when set.
+    pub fn hessian(&self, frames: &M::Frames, q: &[f64], project: bool, hess: &mut Band) {
+        self.model.hessian(&self.rest, frames, q, project, hess);
+        if let Some(inertia) = &self.inertia {
+            inertia.add_hessian(hess);
+        }
     }
 
     /// The rounding level of the total energy at `q`: below it, energies cannot rank points.
@@ -71,14 +91,21 @@ impl<M: RodModel> StrandSystem<'_, M> {
     /// force carried across that edge, pin reactions included).
     pub fn energy_noise_with(&self, frames: &M::Frames, q: &[f64], grad: &[f64]) -> f64 {
         let model = self.model;
-        let internal = model.energy(&self.rest, frames, q).abs();
+        let internal = model.energy(&self.rest, frames, q).abs() + self.inertia_energy(q).abs();
+        // The carried forces are the internal energy's: take the inertia term's gradient out.
+        let inertia_grad = self.inertia.as_ref().map(|i| {
+            let mut g = vec![0.0; q.len()];
+            i.add_gradient(q, &mut g);
+            g
+        });
         let mut carried = [0.0; 3];
         let mut lengths = 0.0;
         for i in (1..self.n_vertices).rev() {
             let (a, b) = (model.vertex_dof(i - 1), model.vertex_dof(i));
             let mut axial = 0.0;
             for c in 0..3 {
-                carried[c] += grad[b + c] + self.force[b + c];
+                let inertial = inertia_grad.as_ref().map_or(0.0, |g| g[b + c]);
+                carried[c] += grad[b + c] + self.force[b + c] - inertial;
                 axial += carried[c] * (q[b + c] - q[a + c]);
             }
             lengths += axial.abs();

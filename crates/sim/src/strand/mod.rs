@@ -19,6 +19,7 @@
 
 mod energy;
 mod frame;
+mod inertia;
 mod pins;
 mod rest;
 mod trial;
@@ -26,6 +27,7 @@ mod warm;
 
 pub use energy::ResidualCheck;
 pub use frame::SiFrame;
+pub use inertia::Inertia;
 pub use rest::{invalid, prepare_strand_rest, vertex_masses};
 pub use trial::Iterate;
 pub use warm::{held_prefix, load_warm_start, rebuild_with_rest_lengths};
@@ -78,6 +80,9 @@ pub struct StrandSystem<'a, M: RodModel> {
     /// Whether trial points follow the arc-length preserving curve (only with a held prefix,
     /// see [`StrandSystem::trial_point`]).
     pub arc_length: bool,
+    /// The inertia term of an implicit time step ([`Inertia`]), added to the energy, gradient
+    /// and Hessian when set; `None` (a static settle) from [`StrandSystem::new`].
+    pub inertia: Option<Inertia>,
 }
 
 impl<'a, M: RodModel> StrandSystem<'a, M> {
@@ -177,7 +182,21 @@ impl<'a, M: RodModel> StrandSystem<'a, M> {
             n_vertices,
             held_prefix,
             arc_length: arc_length && held_prefix.is_some(),
+            inertia: None,
         })
+    }
+
+    /// Set the body acceleration to `a` (m/s², e.g. gravity turned into a moving frame): the
+    /// external force follows. The weight and the residual scales stay those of
+    /// [`StrandSystem::new`] (a rotated gravity has the same magnitude).
+    pub fn set_acceleration(&mut self, a: [f64; 3]) {
+        self.acceleration = a;
+        for (i, m) in self.masses.iter().enumerate() {
+            let k = self.model.vertex_dof(i);
+            for (f, ac) in self.force[k..k + 3].iter_mut().zip(a) {
+                *f = m * ac;
+            }
+        }
     }
 
     /// The starting DOF vector: the rest configuration, or `warm` (positions in groom units,

@@ -1,0 +1,107 @@
+//! Time stepping: backward (implicit) Euler on the shared strand problem, with the scalp in
+//! rigid motion.
+//!
+//! Each step minimises the incremental potential (the strand problem's energy plus the inertia
+//! term [`crate::strand::Inertia`], lumped masses from the material, optional Rayleigh damping)
+//! with a settle backend's own loop: the Newton loop here ([`NewtonStep`]), the constrained SQP
+//! in `preload-qp` (colliders act in every step). The clamp and the pins are fixed in the
+//! scalp's frame and move with it ([`Motion`], [`RigidTransform`]); see [`stepper`] for the
+//! frame, energy and momentum behaviour.
+//!
+//! [`Dynamics`] is the object-safe face a pipeline holds (`Box<dyn Dynamics>`), like
+//! [`preload_settle::Settle`] for the static settle.
+
+pub mod motion;
+pub mod stepper;
+
+pub use motion::{Keyframe, Motion, MotionError, PRESETS, RigidTransform};
+pub use stepper::{
+    Energies, NewtonStep, StepReport, StepSettings, StepSolver, StrandStepper, step_converged,
+};
+
+use preload_settle::{SettleError, StrandProblem, StrandState};
+
+use crate::der::Der;
+use crate::mass_spring::MassSpring;
+use crate::material::{Material, ModelKind};
+use crate::model::RodModel;
+use crate::newton::{NewtonSettings, NewtonSettle};
+
+/// One strand in time, behind a pointer (see [`StrandStepper`]).
+pub trait StrandDynamics: Send {
+    /// One backward-Euler step of `h` seconds to the scalp pose `pose`.
+    fn step(&mut self, pose: &RigidTransform, h: f64) -> StepReport;
+    /// World positions, groom units.
+    fn positions(&self) -> &[[f64; 3]];
+    /// Positions in the scalp's frame, groom units.
+    fn local_positions(&self) -> Vec<[f64; 3]>;
+    /// The energies of the current state, J.
+    fn energies(&self) -> Energies;
+    /// The rest length of the strand, groom units.
+    fn length(&self) -> f64;
+}
+
+impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandDynamics for StrandStepper<'a, M, S> {
+    fn step(&mut self, pose: &RigidTransform, h: f64) -> StepReport {
+        StrandStepper::step(self, pose, h)
+    }
+    fn positions(&self) -> &[[f64; 3]] {
+        StrandStepper::positions(self)
+    }
+    fn local_positions(&self) -> Vec<[f64; 3]> {
+        StrandStepper::local_positions(self)
+    }
+    fn energies(&self) -> Energies {
+        StrandStepper::energies(self)
+    }
+    fn length(&self) -> f64 {
+        let sys = self.system();
+        sys.length * sys.frame.units_per_meter
+    }
+}
+
+/// A time-stepping backend: makes the stepper of each strand.
+pub trait Dynamics: Send + Sync {
+    /// A short name, e.g. `newton/der`.
+    fn name(&self) -> String;
+
+    /// The stepper of `problem`'s strand, at rest at `start` (positions in groom units, in the
+    /// scalp's frame; internal DOFs empty for their rest values) with the scalp at `pose`. Bad
+    /// input (problem, start, settings) is an error.
+    fn strand<'s>(
+        &'s self,
+        problem: &StrandProblem<'_>,
+        start: &StrandState,
+        pose: &RigidTransform,
+        settings: StepSettings,
+    ) -> Result<Box<dyn StrandDynamics + 's>, SettleError>;
+}
+
+impl<M: RodModel> Dynamics for NewtonSettle<M> {
+    fn name(&self) -> String {
+        format!("newton/{}", self.model().name())
+    }
+
+    fn strand<'s>(
+        &'s self,
+        problem: &StrandProblem<'_>,
+        start: &StrandState,
+        pose: &RigidTransform,
+        settings: StepSettings,
+    ) -> Result<Box<dyn StrandDynamics + 's>, SettleError> {
+        let solver = NewtonStep::new(self, problem)?;
+        Ok(Box::new(StrandStepper::new(solver, start, pose, settings)?))
+    }
+}
+
+/// A Newton time-stepping backend of the given model kind.
+pub fn newton_dynamics(
+    kind: ModelKind,
+    material: Material,
+    settings: NewtonSettings,
+) -> Box<dyn Dynamics> {
+    match kind {
+        ModelKind::Der => Box::new(NewtonSettle::new(Der::new(material), settings)),
+        ModelKind::MassSpring => Box::new(NewtonSettle::new(MassSpring::new(material), settings)),
+    }
+}
