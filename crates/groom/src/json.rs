@@ -33,6 +33,7 @@
 //! | `rest_points` | array of `[x, y, z]`, optional | per-vertex rest positions (preload result) |
 //! | `pinned` | boolean array, optional | per-vertex pinned flags |
 //! | `groups` | array of `{"name", "curves"}`, optional | runs of consecutive curves (USD prims) |
+//! | `frames` | array of arrays of `[x, y, z]`, optional | an animation (`preload simulate`): per frame all vertices as in `points`; the reader accepts and ignores it ([`write_string_with_frames`]) |
 //!
 //! Optional keys are left out when empty. Unknown keys are rejected (a misspelt key would
 //! otherwise be silently ignored). Numbers are written as the shortest decimal that reads back
@@ -64,6 +65,43 @@ pub fn write_string(groom: &Groom) -> Result<String> {
     Ok(encode(groom))
 }
 
+/// Encode a groom as JSON with an animation: `"frames"` holds, per frame, every vertex
+/// position (groom units, the layout of `points`). Validates the groom first; every frame must
+/// have one finite position per point.
+pub fn write_string_with_frames(groom: &Groom, frames: &[Vec<[f64; 3]>]) -> Result<String> {
+    check_writable(groom)?;
+    for (f, frame) in frames.iter().enumerate() {
+        if frame.len() != groom.points.len() {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!(
+                    "frame {f} has {} positions, the groom {} points",
+                    frame.len(),
+                    groom.points.len()
+                ),
+            ));
+        }
+        if let Some(v) = frame.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!("frame {f}: vertex {v} is not finite"),
+            ));
+        }
+    }
+    let mut out = encode(groom);
+    // `encode` ends with "\n}\n": the frames go before the closing brace.
+    out.truncate(out.len() - 3);
+    out.push_str(",\n  \"frames\": [");
+    for (f, frame) in frames.iter().enumerate() {
+        out.push_str(if f > 0 { ",\n  " } else { "\n  " });
+        points(&mut out, frame);
+    }
+    out.push_str("\n  ]\n}\n");
+    Ok(out)
+}
+
 #[derive(serde::Deserialize)]
 struct Probe {
     format: Option<serde_json::Value>,
@@ -93,6 +131,10 @@ struct JsonGroom {
     pinned: Option<Vec<bool>>,
     #[serde(default)]
     groups: Vec<JsonGroup>,
+    /// An animation's frames (written by [`write_string_with_frames`]): not part of the groom.
+    #[serde(default)]
+    #[allow(dead_code)] // accepted, not read
+    frames: Option<serde::de::IgnoredAny>,
 }
 
 #[derive(serde::Deserialize)]

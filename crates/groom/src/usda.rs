@@ -106,6 +106,56 @@ pub fn write_string(groom: &Groom) -> Result<String> {
     encode(groom)
 }
 
+/// An animation of a groom's points: one position per point per frame, and its timing.
+#[derive(Debug, Clone, Copy)]
+pub struct Animation<'a> {
+    /// Per frame every vertex position, groom units (the layout of `Groom::points`).
+    pub frames: &'a [Vec<[f64; 3]>],
+    /// Frames per second (`timeCodesPerSecond` and `framesPerSecond`).
+    pub fps: f64,
+    /// The time code of the first frame (`startTimeCode`); frame `i` is at `start + i`.
+    pub start: f64,
+}
+
+/// Encode a groom as `.usda` text with time-sampled `points` (validates first): the layer sets
+/// `timeCodesPerSecond`, `framesPerSecond`, `startTimeCode` and `endTimeCode`, and each
+/// curves prim's `points` keeps the groom's points as its default and gets one time sample
+/// (`point3f[]`) per frame. Every frame must have one finite position per point.
+pub fn write_string_animated(groom: &Groom, animation: &Animation<'_>) -> Result<String> {
+    check_writable(groom)?;
+    if !(animation.fps.is_finite() && animation.fps > 0.0 && animation.start.is_finite()) {
+        return Err(GroomError::invalid(
+            None,
+            None,
+            format!(
+                "animation timing must be finite with positive fps, got {} fps from {}",
+                animation.fps, animation.start
+            ),
+        ));
+    }
+    for (f, frame) in animation.frames.iter().enumerate() {
+        if frame.len() != groom.points.len() {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!(
+                    "frame {f} has {} positions, the groom {} points",
+                    frame.len(),
+                    groom.points.len()
+                ),
+            ));
+        }
+        if let Some(v) = frame.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!("frame {f}: vertex {v} is not finite"),
+            ));
+        }
+    }
+    encode_with(groom, Some(animation))
+}
+
 fn invalid_at(prim: &str, message: impl std::fmt::Display) -> GroomError {
     GroomError::invalid(None, None, format!("prim {prim}: {message}"))
 }
@@ -835,6 +885,11 @@ fn floats_f32(values: &[f64]) -> Value {
 
 /// Encode an already validated groom.
 pub(crate) fn encode(groom: &Groom) -> Result<String> {
+    encode_with(groom, None)
+}
+
+/// [`encode`], with the points time-sampled when `animation` is given.
+fn encode_with(groom: &Groom, animation: Option<&Animation<'_>>) -> Result<String> {
     check_f32_range(groom, false)?;
     let default_group = [CurveGroup {
         name: DEFAULT_PRIM_PATH.to_string(),
@@ -941,6 +996,13 @@ pub(crate) fn encode(groom: &Groom) -> Result<String> {
         if let Some(first) = children.get("/").and_then(|c| c.first()) {
             spec.add("defaultPrim", token(first));
         }
+        if let Some(a) = animation {
+            let last = a.start + a.frames.len().saturating_sub(1) as f64;
+            spec.add("timeCodesPerSecond", Value::Double(a.fps));
+            spec.add("framesPerSecond", Value::Double(a.fps));
+            spec.add("startTimeCode", Value::Double(a.start));
+            spec.add("endTimeCode", Value::Double(last));
+        }
     }
     for (prim, kids) in &children {
         let path = sdf::path(prim).map_err(|e| GroomError::invalid(None, None, e.to_string()))?;
@@ -1002,6 +1064,21 @@ pub(crate) fn encode(groom: &Groom) -> Result<String> {
         w.add("curveVertexCounts", "int[]", Value::IntVec(counts), None)?;
         let points = &groom.points[v.clone()];
         w.add("points", "point3f[]", vec3f(points), None)?;
+        if let Some(a) = animation {
+            let samples: sdf::TimeSampleMap = a
+                .frames
+                .iter()
+                .enumerate()
+                .map(|(f, frame)| (a.start + f as f64, vec3f(&frame[v.clone()])))
+                .collect();
+            let attribute = w.prim.append_property("points").map_err(|e| {
+                GroomError::invalid(None, None, format!("bad property name 'points': {e}"))
+            })?;
+            w.data
+                .spec_mut(&attribute)
+                .ok_or_else(|| GroomError::invalid(None, None, "internal: missing points spec"))?
+                .add("timeSamples", Value::TimeSamples(samples));
+        }
         let widths = groom.widths.as_ref().map(|w| &w[v.clone()]);
         if let Some(widths) = widths {
             w.add("widths", "float[]", floats_f32(widths), Some("vertex"))?;
@@ -1026,7 +1103,16 @@ pub(crate) fn encode(groom: &Groom) -> Result<String> {
             w.add(&property, "bool[]", value, Some("vertex"))?;
         }
         if !points.is_empty() {
-            w.add("extent", "float3[]", vec3f(&extent(points, widths)), None)?;
+            // An animation's extent bounds every frame (a renderer culls by it).
+            let mut bounds = extent(points, widths);
+            for frame in animation.iter().flat_map(|a| a.frames) {
+                let b = extent(&frame[v.clone()], widths);
+                for k in 0..3 {
+                    bounds[0][k] = bounds[0][k].min(b[0][k]);
+                    bounds[1][k] = bounds[1][k].max(b[1][k]);
+                }
+            }
+            w.add("extent", "float3[]", vec3f(&bounds), None)?;
         }
         w.finish()?;
     }
