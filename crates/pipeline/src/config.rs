@@ -133,6 +133,10 @@ pub struct Config {
     /// Preload optimizer (`preload.method`, `preload.steps`, `preload.step_size`,
     /// `preload.tolerance`, `preload.fast.*`; see `preload_optimizer::PreloadSettings`).
     pub preload: PreloadSettings,
+    /// Time stepping of `preload simulate` (`dynamics.fps`, `dynamics.substeps`,
+    /// `dynamics.mass_damping`, `dynamics.stiffness_damping`; see
+    /// `preload_sim::dynamics::StepSettings`).
+    pub dynamics: preload_sim::dynamics::StepSettings,
 }
 
 impl Config {
@@ -216,6 +220,9 @@ impl Config {
             ));
         }
         self.preload.validate()?;
+        self.dynamics
+            .validate()
+            .map_err(|e| ConfigError::Dynamics(e.to_string()))?;
         Ok(())
     }
 

@@ -80,6 +80,9 @@ pub enum ConfigError {
     /// A `preload.*` setting is out of range (the message names the field).
     #[error(transparent)]
     Preload(#[from] preload_optimizer::PreloadError),
+    /// A `dynamics.*` setting is out of range (the message names the key).
+    #[error("{0}")]
+    Dynamics(String),
 }
 
 impl ConfigError {
@@ -148,4 +151,13 @@ pub enum PipelineError {
     /// A settle refused its input.
     #[error(transparent)]
     Settle(#[from] preload_settle::SettleError),
+    /// A motion (`--motion`) that is no preset and cannot be read, or is not valid; the message
+    /// names the file and the key.
+    #[error("{origin}: {message}")]
+    Motion {
+        /// The motion file, or the `--motion` value.
+        origin: String,
+        /// What is wrong, naming the key (`key[1].time: ...`).
+        message: String,
+    },
 }

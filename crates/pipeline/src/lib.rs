@@ -14,6 +14,7 @@
 
 mod backend;
 mod config;
+mod dynamics;
 mod error;
 mod figure;
 mod settings;
@@ -22,6 +23,9 @@ pub use backend::{
     Backend, BackendSpec, ROOT_DEPTH_TOLERANCE, SimContext, Solver, check_roots_outside, primvar,
 };
 pub use config::{BackendKind, Config, MaterialConfig, PHYSICAL_RANGE, SceneConfig, SettleConfig};
+pub use dynamics::{
+    DynamicsContext, FrameReport, Simulation, StrandSummary, load_motion, parse_motion,
+};
 pub use error::{ConfigError, PipelineError};
 pub use figure::{SettledView, Triptych, collider_shapes, fmt_num, max_residual, residuals};
 pub use settings::PreloadOverrides;

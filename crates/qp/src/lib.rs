@@ -11,6 +11,8 @@
 //!   equalities, solved by clarabel and polished by an exact active-set solve, with a line
 //!   search on an exact-penalty merit; [`qp_backend`] builds one for a model kind.
 //! - [`settings`]: [`QpSettings`], every field documented with its default.
+//! - [`dynamics`]: backward-Euler time stepping with the colliders acting in every step
+//!   ([`qp_dynamics`]); each step is the SQP loop on the strand problem with its inertia term.
 //!
 //! Contact forces are reported per strand in [`preload_settle::StrandReport`] (`contacts`,
 //! `max_contact_force`, `min_contact_force`, newtons).
@@ -20,6 +22,7 @@
 
 mod band_cholesky;
 pub mod collider;
+pub mod dynamics;
 pub mod obj;
 pub mod scene;
 pub mod settings;
@@ -28,6 +31,7 @@ mod strand;
 mod subproblem;
 mod tangent;
 
+pub use dynamics::qp_dynamics;
 pub use collider::{
     Collider, ColliderError, ColliderShapeData, MeshInfo, MeshOrientation, SignedDistance,
     SupportingPlane,

@@ -181,7 +181,7 @@ impl<M: RodModel> QpSettle<M> {
     }
 
     /// The SQP loop from `q`; returns the last iterate and the report.
-    fn iterate(&self, st: &Strand<'_, M>, q: Vec<f64>) -> (Vec<f64>, StrandReport) {
+    pub(crate) fn iterate(&self, st: &Strand<'_, M>, q: Vec<f64>) -> (Vec<f64>, StrandReport) {
         let model = st.model;
         let set = st.settings;
         let n_dofs = q.len();
