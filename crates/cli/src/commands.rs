@@ -18,7 +18,7 @@ pub struct ReadArgs {
 }
 
 /// Read a groom, applying the degenerate-strand policy (and saying what it dropped).
-fn load_groom(path: &Path, read: ReadArgs, verbosity: Verbosity) -> Result<Groom> {
+pub(crate) fn load_groom(path: &Path, read: ReadArgs, verbosity: Verbosity) -> Result<Groom> {
     let options = preload_groom::ReadOptions {
         drop_degenerate: read.drop_degenerate,
         ..Default::default()
@@ -129,7 +129,7 @@ fn refuse_same_files_sim(paths: &[(&str, Option<&Path>)], sim: &SimArgs) -> Resu
 
 /// What a command writes at an output path, so that the path is checked before any work.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Output {
+pub(crate) enum Output {
     /// A groom; `holds_preload`: the result has rest points, pins or compensation, so the
     /// format must hold them.
     Groom { holds_preload: bool },
@@ -144,7 +144,7 @@ enum Output {
 /// Check every output of a command before it computes anything: the extension names a format
 /// that can hold what will be written, and the folder exists and takes new files. A long run
 /// must not end in "cannot write" (or write one output and then fail on the next).
-fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
+pub(crate) fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
     for &(role, path, kind) in outputs {
         let Some(path) = path else { continue };
         match kind {

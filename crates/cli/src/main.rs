@@ -9,6 +9,7 @@
 mod commands;
 mod output;
 mod shard;
+mod simulate;
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -103,6 +104,8 @@ enum Command {
     Figure(commands::FigureArgs),
     /// Join the shards of `run --strands` (or `verify --strands`) into the whole result.
     Merge(shard::MergeArgs),
+    /// Step the groom in time (backward Euler) under a rigid scalp motion; write an animation.
+    Simulate(simulate::SimulateArgs),
 }
 
 impl Command {
@@ -119,6 +122,7 @@ impl Command {
             Command::Render(args) => ("render", args.files.first()),
             Command::Figure(args) => ("figure", Some(&args.input)),
             Command::Merge(args) => ("merge", Some(&args.output)),
+            Command::Simulate(args) => ("simulate", Some(&args.input)),
         };
         match file {
             Some(f) => format!("{name} {}", f.display()),
@@ -190,6 +194,7 @@ fn main() -> ExitCode {
         Command::Render(args) => commands::render(&args, verbosity),
         Command::Figure(args) => commands::figure(&args, verbosity),
         Command::Merge(args) => shard::merge(&args, verbosity),
+        Command::Simulate(args) => simulate::simulate(&args, verbosity),
     };
     match result {
         // What the command printed is lost (a full disk under `> file`): not a success.

@@ -19,7 +19,12 @@ fn groom() -> Groom {
 
 fn frames(g: &Groom) -> Vec<Vec<[f64; 3]>> {
     (0..3)
-        .map(|f| g.points.iter().map(|p| [p[0] + f as f64 * 0.5, p[1], p[2]]).collect())
+        .map(|f| {
+            g.points
+                .iter()
+                .map(|p| [p[0] + f as f64 * 0.5, p[1], p[2]])
+                .collect()
+        })
         .collect()
 }
 
@@ -42,7 +47,10 @@ fn usda_points_are_time_sampled_and_the_file_reads_back() {
     assert!(text.contains("points.timeSamples = {"), "{text}");
     // The last frame's last point of the second curve.
     assert!(text.contains("3.0: [(1.0, 0.0, 0.0)"), "{text}");
-    assert!(text.contains("extent = [(0.0, 0.0, 0.0), (2.0, 2.0, 0.0)]"), "{text}");
+    assert!(
+        text.contains("extent = [(0.0, 0.0, 0.0), (2.0, 2.0, 0.0)]"),
+        "{text}"
+    );
     // The reader reads the default points (the groom).
     let back = preload_groom::usda::read_str(&text).unwrap();
     assert_eq!(back.points, g.points);

@@ -110,8 +110,8 @@ fn vector(origin: &str, key: &str, v: &toml::Value) -> Result<[f64; 3], Pipeline
 /// ```
 pub fn parse_motion(text: &str, path: &Path) -> Result<Motion, PipelineError> {
     let origin = path.display().to_string();
-    let table: toml::Table = toml::from_str(text)
-        .map_err(|e| motion_error(&origin, format!("invalid TOML: {e}")))?;
+    let table: toml::Table =
+        toml::from_str(text).map_err(|e| motion_error(&origin, format!("invalid TOML: {e}")))?;
     let mut pivot = None;
     let mut keys = None;
     for (name, value) in &table {
@@ -294,7 +294,9 @@ fn median(values: &[f64]) -> f64 {
 fn sag_of(a: &[[f64; 3]], b: &[[f64; 3]], length: f64) -> f64 {
     a.iter()
         .zip(b)
-        .map(|(p, q)| ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt())
+        .map(|(p, q)| {
+            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
+        })
         .fold(0.0, f64::max)
         / length
 }
@@ -434,7 +436,8 @@ impl DynamicsContext {
                 for _ in 0..settings.substeps {
                     step += 1;
                     let pose = motion.at(step as f64 * h);
-                    let reports: Vec<_> = strands.par_iter_mut().map(|s| s.step(&pose, h)).collect();
+                    let reports: Vec<_> =
+                        strands.par_iter_mut().map(|s| s.step(&pose, h)).collect();
                     for (s, r) in reports.iter().enumerate() {
                         iterations += u64::from(r.solver_iterations);
                         if !r.status.is_converged() {

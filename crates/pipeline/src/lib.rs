@@ -28,4 +28,6 @@ pub use dynamics::{
 };
 pub use error::{ConfigError, PipelineError};
 pub use figure::{SettledView, Triptych, collider_shapes, fmt_num, max_residual, residuals};
+/// The scalp motion of `preload simulate` (see [`load_motion`]).
+pub use preload_sim::dynamics::Motion;
 pub use settings::PreloadOverrides;

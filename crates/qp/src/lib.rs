@@ -31,11 +31,11 @@ mod strand;
 mod subproblem;
 mod tangent;
 
-pub use dynamics::qp_dynamics;
 pub use collider::{
     Collider, ColliderError, ColliderShapeData, MeshInfo, MeshOrientation, SignedDistance,
     SupportingPlane,
 };
+pub use dynamics::qp_dynamics;
 pub use obj::{ObjError, TriangleMesh, parse_obj_triangles, read_obj_triangles};
 pub use scene::{Scene, SceneError};
 pub use settings::QpSettings;

@@ -1,0 +1,364 @@
+//! `preload simulate`: the groom in time under a rigid scalp motion (backward Euler), written
+//! as `.usda` with time-sampled points or `.json` with `frames`, with a per-frame report.
+
+use crate::SimArgs;
+use crate::commands::{Output, check_outputs, load_groom, refuse_same_files};
+use crate::output::{
+    Outcome, Progress, Verbosity, errln, fmt_num, outln, write_bytes_atomic, write_json_atomic,
+};
+use anyhow::{Result, bail};
+use preload_groom::Groom;
+use preload_pipeline::{
+    BackendKind, Config, DynamicsContext, FrameReport, Motion, Simulation, StrandSummary,
+};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Arguments of `preload simulate`.
+#[derive(Debug, clap::Args)]
+pub struct SimulateArgs {
+    /// Input groom: its `rest_points` are the rest shape (else its points), its `pinned` flags
+    /// the pins, its points the start (at rest).
+    pub input: PathBuf,
+    /// Output: `.usda` (time-sampled points) or `.json` (the groom plus `frames`).
+    #[arg(short, long)]
+    pub output: PathBuf,
+    /// Frames to write; frame 1 is the start (t = 0), frame N is at (N − 1) / fps s.
+    #[arg(long, default_value_t = 49)]
+    pub frames: usize,
+    /// Frames per second (overrides `dynamics.fps`, default 24).
+    #[arg(long)]
+    pub fps: Option<f64>,
+    /// Backward-Euler steps per frame (overrides `dynamics.substeps`, default 1).
+    #[arg(long)]
+    pub substeps: Option<u32>,
+    /// Scalp motion: a preset (`still`, `turn`, `nod`, `shake`) or a TOML motion file.
+    #[arg(long, default_value = "still")]
+    pub motion: String,
+    /// A strand counts as off the groom at the end when its last frame is more than this many
+    /// strand lengths from the groom (it left the groom's basin).
+    #[arg(long, default_value_t = 1e-3)]
+    pub basin_tolerance: f64,
+    #[command(flatten)]
+    pub sim: SimArgs,
+}
+
+/// The effective configuration of a simulating command (file, `--set`, `--backend`, colliders
+/// select `qp`), with `--fps` and `--substeps` applied and validated.
+pub(crate) fn dynamics_config(
+    sim: &SimArgs,
+    fps: Option<f64>,
+    substeps: Option<u32>,
+) -> Result<Config> {
+    let mut config = Config::load(sim.config.as_deref(), &sim.overrides)?;
+    if let Some(backend) = sim.backend {
+        config.settle.backend = backend;
+    } else if sim.colliders.is_some() {
+        config.settle.backend = BackendKind::Qp;
+    }
+    if let Some(f) = fps {
+        config.dynamics.fps = f;
+    }
+    if let Some(k) = substeps {
+        config.dynamics.substeps = k;
+    }
+    config.validate()?;
+    Ok(config)
+}
+
+/// The dynamics context for `groom`, refusing a collider mesh among `paths`.
+pub(crate) fn dynamics_context(
+    config: Config,
+    sim: &SimArgs,
+    groom: &mut Groom,
+    paths: &[(&str, Option<&Path>)],
+) -> Result<DynamicsContext> {
+    let ctx = DynamicsContext::new(config, sim.colliders.as_deref(), groom)?;
+    let mut all = paths.to_vec();
+    all.push(("configuration", sim.config.as_deref()));
+    all.push(("collider scene", sim.colliders.as_deref()));
+    all.extend(
+        ctx.collider_meshes
+            .iter()
+            .map(|m| ("collider mesh", Some(m.as_path()))),
+    );
+    refuse_same_files(&all)?;
+    for warning in &ctx.warnings {
+        errln!("warning: {warning}");
+    }
+    Ok(ctx)
+}
+
+/// Simulate with a progress bar by frame.
+pub(crate) fn simulate_with_progress(
+    ctx: &DynamicsContext,
+    groom: &Groom,
+    motion: &Motion,
+    frames: usize,
+    label: &str,
+    verbosity: Verbosity,
+) -> Result<Simulation> {
+    let progress = Progress::new(label, frames as u64, verbosity);
+    let result = ctx.simulate(groom, motion, frames, &|frame, total| {
+        progress.update(
+            frame as u64,
+            total as u64,
+            &format!("frame {frame}/{total}"),
+        );
+    });
+    progress.finish();
+    Ok(result?)
+}
+
+/// Totals of a simulation report.
+#[derive(Debug, serde::Serialize)]
+pub(crate) struct SimulationTotals {
+    /// Frames written.
+    pub frames: usize,
+    /// Strands.
+    pub strands: usize,
+    /// Vertices.
+    pub vertices: usize,
+    /// Backward-Euler steps per strand.
+    pub steps: usize,
+    /// Step length, s.
+    pub step_seconds: f64,
+    /// Newton (or SQP) iterations, summed over strands and steps.
+    pub solver_iterations: u64,
+    /// Strand steps whose solve did not converge.
+    pub failed_steps: usize,
+    /// Wall time of the stepping, s.
+    pub wall_seconds: f64,
+    /// Wall time per frame per 1,000 vertices, ms.
+    pub ms_per_frame_per_1000_vertices: f64,
+    /// Largest displacement from the groom over strand length, over every strand and frame.
+    pub max_sag: f64,
+    /// Median over strands of each strand's largest displacement over the run.
+    pub median_max_sag: f64,
+    /// Time the motion stops, s.
+    pub motion_end: f64,
+    /// Largest kinetic energy of a frame after the motion stopped, J (0 when no frame is).
+    pub max_kinetic_energy_after_motion: f64,
+    /// Kinetic energy of the last frame, J.
+    pub final_kinetic_energy: f64,
+    /// The strand-length tolerance of `off_groom`.
+    pub basin_tolerance: f64,
+    /// Strands whose last frame is more than `basin_tolerance` from the groom.
+    pub off_groom: usize,
+}
+
+/// The totals of `sim`.
+pub(crate) fn totals(
+    sim: &Simulation,
+    groom: &Groom,
+    motion: &Motion,
+    step_seconds: f64,
+    substeps: u32,
+    wall_seconds: f64,
+    basin_tolerance: f64,
+) -> SimulationTotals {
+    let frames = sim.reports.len();
+    let vertices = groom.points.len();
+    let mut max_sag: Vec<f64> = sim.strands.iter().map(|s| s.max_sag).collect();
+    max_sag.sort_by(f64::total_cmp);
+    let median_max_sag = match max_sag.len() {
+        0 => 0.0,
+        n if n % 2 == 1 => max_sag[n / 2],
+        n => 0.5 * (max_sag[n / 2 - 1] + max_sag[n / 2]),
+    };
+    let motion_end = motion.end_time();
+    let stepped = frames.saturating_sub(1).max(1) as f64;
+    SimulationTotals {
+        frames,
+        strands: groom.strand_count(),
+        vertices,
+        steps: frames.saturating_sub(1) * substeps as usize,
+        step_seconds,
+        solver_iterations: sim.solver_iterations(),
+        failed_steps: sim.failed_steps(),
+        wall_seconds,
+        ms_per_frame_per_1000_vertices: 1e3 * wall_seconds / stepped / (vertices as f64 / 1e3),
+        max_sag: max_sag.last().copied().unwrap_or(0.0),
+        median_max_sag,
+        motion_end,
+        max_kinetic_energy_after_motion: sim
+            .reports
+            .iter()
+            .filter(|r| r.time > motion_end)
+            .map(|r| r.kinetic_energy)
+            .fold(0.0, f64::max),
+        final_kinetic_energy: sim.reports.last().map_or(0.0, |r| r.kinetic_energy),
+        basin_tolerance,
+        off_groom: sim.off_groom(basin_tolerance).len(),
+    }
+}
+
+/// The JSON report of `preload simulate`.
+#[derive(Debug, serde::Serialize)]
+struct SimulateReport<'a> {
+    command: &'static str,
+    input: String,
+    output: String,
+    backend: String,
+    motion: &'a Motion,
+    config: &'a Config,
+    totals: SimulationTotals,
+    frames: &'a [FrameReport],
+    /// Strands off the groom at the end: `(strand, displacement over length)`.
+    off_groom: Vec<(usize, f64)>,
+    strands: &'a [StrandSummary],
+}
+
+/// `preload simulate`.
+pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
+    let paths: [(&str, Option<&Path>); 3] = [
+        ("input", Some(&args.input)),
+        ("output", Some(&args.output)),
+        ("report", args.sim.report.as_deref()),
+    ];
+    let mut with_sim = paths.to_vec();
+    with_sim.push(("configuration", args.sim.config.as_deref()));
+    with_sim.push(("collider scene", args.sim.colliders.as_deref()));
+    refuse_same_files(&with_sim)?;
+    let extension = args
+        .output
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(str::to_ascii_lowercase);
+    if !matches!(extension.as_deref(), Some("usda" | "json")) {
+        bail!(
+            "{}: simulate writes an animation as .usda (time-sampled points) or .json (frames)",
+            args.output.display()
+        );
+    }
+    check_outputs(&[
+        (
+            "output",
+            Some(&args.output),
+            Output::Groom {
+                holds_preload: true,
+            },
+        ),
+        ("report", args.sim.report.as_deref(), Output::Report),
+    ])?;
+    if args.frames == 0 {
+        bail!("--frames must be at least 1");
+    }
+    if !(args.basin_tolerance.is_finite() && args.basin_tolerance > 0.0) {
+        bail!(
+            "--basin-tolerance must be finite and positive, got {}",
+            args.basin_tolerance
+        );
+    }
+    let config = dynamics_config(&args.sim, args.fps, args.substeps)?;
+    let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
+    let motion = preload_pipeline::load_motion(&args.motion, &groom)?;
+    let ctx = dynamics_context(config, &args.sim, &mut groom, &paths)?;
+    let started = Instant::now();
+    let sim = simulate_with_progress(&ctx, &groom, &motion, args.frames, "simulate", verbosity)?;
+    let wall = started.elapsed().as_secs_f64();
+    let step = ctx.config.dynamics.step();
+    let fps = ctx.config.dynamics.fps;
+    let bytes = if extension.as_deref() == Some("usda") {
+        preload_groom::usda::write_string_animated(
+            &groom,
+            &preload_groom::usda::Animation {
+                frames: &sim.frames,
+                fps,
+                start: 1.0,
+            },
+        )?
+    } else {
+        preload_groom::json::write_string_with_frames(&groom, &sim.frames)?
+    };
+    write_bytes_atomic(bytes.as_bytes(), &args.output)?;
+    let substeps = ctx.config.dynamics.substeps;
+    let totals = totals(
+        &sim,
+        &groom,
+        &motion,
+        step,
+        substeps,
+        wall,
+        args.basin_tolerance,
+    );
+    let off = sim.off_groom(args.basin_tolerance);
+    if verbosity.normal() {
+        outln!(
+            "simulate  {}  ->  {}",
+            args.input.display(),
+            args.output.display()
+        );
+        outln!("  backend            {}", ctx.dynamics.name());
+        outln!(
+            "  frames             {} at {} fps, {} step(s) per frame ({} s)",
+            totals.frames,
+            fmt_num(fps),
+            ctx.config.dynamics.substeps,
+            fmt_num(step)
+        );
+        outln!(
+            "  strands            {} ({} vertices)",
+            totals.strands,
+            totals.vertices
+        );
+        outln!(
+            "  solver iterations  {} ({} steps did not converge)",
+            totals.solver_iterations,
+            totals.failed_steps
+        );
+        outln!(
+            "  max sag            {} L (median over strands {} L)",
+            fmt_num(totals.max_sag),
+            fmt_num(totals.median_max_sag)
+        );
+        outln!(
+            "  kinetic energy     {} J at the end ({} J at most after the motion stopped at {} s)",
+            fmt_num(totals.final_kinetic_energy),
+            fmt_num(totals.max_kinetic_energy_after_motion),
+            fmt_num(totals.motion_end)
+        );
+        outln!(
+            "  off the groom      {} strand(s) more than {} L away at the end",
+            off.len(),
+            fmt_num(args.basin_tolerance)
+        );
+        outln!(
+            "  wall time          {} s ({} ms per frame per 1,000 vertices)",
+            fmt_num(wall),
+            fmt_num(totals.ms_per_frame_per_1000_vertices)
+        );
+    }
+    if verbosity.verbose() {
+        for (s, v) in &off {
+            outln!("  strand {s}: {} L from the groom at the end", fmt_num(*v));
+        }
+    }
+    if let Some(path) = &args.sim.report {
+        let report = SimulateReport {
+            command: "simulate",
+            input: args.input.display().to_string(),
+            output: args.output.display().to_string(),
+            backend: ctx.dynamics.name(),
+            motion: &motion,
+            config: &ctx.config,
+            totals,
+            frames: &sim.reports,
+            off_groom: off,
+            strands: &sim.strands,
+        };
+        write_json_atomic(&report, path)?;
+    }
+    let failed = sim.failed_steps();
+    if failed > 0 {
+        for s in sim.strands.iter().filter(|s| s.failed_steps > 0).take(10) {
+            errln!(
+                "strand {}: {} step(s) did not converge (first: {})",
+                s.strand,
+                s.failed_steps,
+                s.first_failure.map_or("?", |f| f.label())
+            );
+        }
+    }
+    Ok(Outcome::from_ok(failed == 0))
+}
