@@ -125,8 +125,10 @@ pub(crate) struct SimulationTotals {
     pub step_seconds: f64,
     /// Newton (or SQP) iterations, summed over strands and steps.
     pub solver_iterations: u64,
-    /// Strand steps whose solve did not converge.
+    /// Strand steps whose solve did not converge (after splitting).
     pub failed_steps: usize,
+    /// Step splits (a step whose solve did not converge retried as two half steps).
+    pub splits: usize,
     /// Wall time of the stepping, s.
     pub wall_seconds: f64,
     /// Wall time per frame per 1,000 vertices, ms.
@@ -176,6 +178,7 @@ pub(crate) fn totals(
         step_seconds,
         solver_iterations: sim.solver_iterations(),
         failed_steps: sim.failed_steps(),
+        splits: sim.splits(),
         wall_seconds,
         ms_per_frame_per_1000_vertices: 1e3 * wall_seconds / stepped / (vertices as f64 / 1e3),
         max_sag: max_sag.last().copied().unwrap_or(0.0),
@@ -303,8 +306,9 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
             totals.vertices
         );
         outln!(
-            "  solver iterations  {} ({} steps did not converge)",
+            "  solver iterations  {} ({} step splits, {} steps did not converge)",
             totals.solver_iterations,
+            totals.splits,
             totals.failed_steps
         );
         outln!(

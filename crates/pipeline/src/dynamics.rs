@@ -214,8 +214,11 @@ pub struct FrameReport {
     pub wall_seconds: f64,
     /// Newton (or SQP) iterations of the frame's steps, summed over strands.
     pub solver_iterations: u64,
-    /// Strand steps of the frame whose solve did not converge.
+    /// Strand steps of the frame whose solve did not converge (after splitting).
     pub failed_steps: usize,
+    /// Strand steps of the frame split in two because a solve did not converge (see
+    /// `dynamics.max_splits`), counted once per split.
+    pub splits: usize,
     /// Largest vertex displacement from the groom (on the moving scalp) over strand length,
     /// over every strand.
     pub max_sag: f64,
@@ -234,8 +237,10 @@ pub struct StrandSummary {
     pub max_sag: f64,
     /// Its displacement over its length at the last frame.
     pub final_sag: f64,
-    /// Steps whose solve did not converge.
+    /// Steps whose solve did not converge (after splitting).
     pub failed_steps: usize,
+    /// Step splits (see [`FrameReport::splits`]).
+    pub splits: usize,
     /// The status of its first failed step, if any.
     pub first_failure: Option<SettleStatus>,
 }
@@ -257,6 +262,11 @@ impl Simulation {
     /// Total Newton (or SQP) iterations.
     pub fn solver_iterations(&self) -> u64 {
         self.reports.iter().map(|r| r.solver_iterations).sum()
+    }
+
+    /// Total step splits.
+    pub fn splits(&self) -> usize {
+        self.reports.iter().map(|r| r.splits).sum()
     }
 
     /// Total failed strand steps.
@@ -304,7 +314,8 @@ fn sag_of(a: &[[f64; 3]], b: &[[f64; 3]], length: f64) -> f64 {
 impl DynamicsContext {
     /// The context for `groom`: applies `scene.units_per_meter`, checks the physical quantities
     /// ([`Config::check_physical`]), reads the collider scene (`qp` only: `newton` with
-    /// colliders is an error) and builds the time-stepping backend.
+    /// colliders is an error) and builds the time-stepping backend (`settle.tolerance`, and
+    /// `dynamics.max_iterations` as the iteration cap of each step).
     pub fn new(
         config: Config,
         colliders: Option<&Path>,
@@ -331,7 +342,7 @@ impl DynamicsContext {
             BackendKind::Newton => {
                 let settings = preload_sim::NewtonSettings {
                     tolerance: settle.tolerance,
-                    max_iterations: settle.max_iterations,
+                    max_iterations: config.dynamics.max_iterations,
                     ..Default::default()
                 };
                 settings.validate().map_err(|e| invalid(&e))?;
@@ -340,7 +351,7 @@ impl DynamicsContext {
             BackendKind::Qp => {
                 let settings = preload_qp::QpSettings {
                     residual_tolerance: settle.tolerance,
-                    max_iterations: settle.max_iterations,
+                    max_iterations: config.dynamics.max_iterations,
                     ..Default::default()
                 };
                 settings.validate().map_err(|e| invalid(&e))?;
@@ -423,6 +434,7 @@ impl DynamicsContext {
                     max_sag: 0.0,
                     final_sag: 0.0,
                     failed_steps: 0,
+                    splits: 0,
                     first_failure: None,
                 })
                 .collect(),
@@ -432,14 +444,19 @@ impl DynamicsContext {
             let started = Instant::now();
             let mut iterations = 0u64;
             let mut failed = 0usize;
+            let mut splits = 0usize;
             if frame > 1 {
                 for _ in 0..settings.substeps {
+                    let t0 = step as f64 * h;
                     step += 1;
-                    let pose = motion.at(step as f64 * h);
-                    let reports: Vec<_> =
-                        strands.par_iter_mut().map(|s| s.step(&pose, h)).collect();
+                    let reports: Vec<_> = strands
+                        .par_iter_mut()
+                        .map(|s| s.advance(motion, t0, h))
+                        .collect();
                     for (s, r) in reports.iter().enumerate() {
-                        iterations += u64::from(r.solver_iterations);
+                        iterations += r.solver_iterations;
+                        splits += r.splits as usize;
+                        out.strands[s].splits += r.splits as usize;
                         if !r.status.is_converged() {
                             failed += 1;
                             let summary = &mut out.strands[s];
@@ -469,6 +486,7 @@ impl DynamicsContext {
                 wall_seconds,
                 solver_iterations: iterations,
                 failed_steps: failed,
+                splits,
                 max_sag: sag.iter().copied().fold(0.0, f64::max),
                 median_sag: median(&sag),
                 kinetic_energy: kinetic,

@@ -15,9 +15,7 @@ pub mod motion;
 pub mod stepper;
 
 pub use motion::{Keyframe, Motion, MotionError, PRESETS, RigidTransform};
-pub use stepper::{
-    Energies, NewtonStep, StepReport, StepSettings, StepSolver, StrandStepper, step_converged,
-};
+pub use stepper::{Energies, NewtonStep, StepReport, StepSettings, StepSolver, StrandStepper};
 
 use preload_settle::{SettleError, StrandProblem, StrandState};
 
@@ -29,8 +27,8 @@ use crate::newton::{NewtonSettings, NewtonSettle};
 
 /// One strand in time, behind a pointer (see [`StrandStepper`]).
 pub trait StrandDynamics: Send {
-    /// One backward-Euler step of `h` seconds to the scalp pose `pose`.
-    fn step(&mut self, pose: &RigidTransform, h: f64) -> StepReport;
+    /// One step of `h` seconds from `t0` under `motion` (see [`StrandStepper::advance`]).
+    fn advance(&mut self, motion: &Motion, t0: f64, h: f64) -> StepReport;
     /// World positions, groom units.
     fn positions(&self) -> &[[f64; 3]];
     /// Positions in the scalp's frame, groom units.
@@ -42,8 +40,8 @@ pub trait StrandDynamics: Send {
 }
 
 impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandDynamics for StrandStepper<'a, M, S> {
-    fn step(&mut self, pose: &RigidTransform, h: f64) -> StepReport {
-        StrandStepper::step(self, pose, h)
+    fn advance(&mut self, motion: &Motion, t0: f64, h: f64) -> StepReport {
+        StrandStepper::advance(self, motion, t0, h)
     }
     fn positions(&self) -> &[[f64; 3]] {
         StrandStepper::positions(self)

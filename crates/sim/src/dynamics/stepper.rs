@@ -27,7 +27,7 @@
 use preload_settle::{SettleError, SettleStatus, StrandProblem, StrandReport, StrandState};
 use std::sync::Arc;
 
-use super::motion::RigidTransform;
+use super::motion::{Motion, RigidTransform};
 use crate::band::Band;
 use crate::linsolve::ReducedPattern;
 use crate::model::RodModel;
@@ -50,6 +50,15 @@ pub struct StepSettings {
     /// (per-element projected) stiffness at the start of each step; a mode of frequency `ω`
     /// gets the damping ratio `β ω / 2`. Default 0.
     pub stiffness_damping: f64,
+    /// A step whose solve does not converge is retried as two half steps, and so on, at most
+    /// this many halvings deep (up to `2^max_splits` steps in its place; 0: never). Default 3.
+    pub max_splits: u32,
+    /// Newton (or SQP) iteration cap of one step's solve (`preload simulate` uses it in place
+    /// of `settle.max_iterations`). Default 500: a step from the groom whose rest shape does
+    /// not hold it (an artist map, no preload) moves far in its first steps (measured on
+    /// Sintel with a map 1 → 0.5: 11 first steps needed more than 100 iterations, none more
+    /// than 500).
+    pub max_iterations: u32,
 }
 
 impl Default for StepSettings {
@@ -59,6 +68,8 @@ impl Default for StepSettings {
             substeps: 1,
             mass_damping: 0.0,
             stiffness_damping: 0.0,
+            max_splits: 3,
+            max_iterations: 500,
         }
     }
 }
@@ -68,8 +79,19 @@ impl StepSettings {
     pub fn validate(&self) -> Result<(), SettingsError> {
         SettingsError::check_positive("dynamics.fps", self.fps)?;
         SettingsError::check_count("dynamics.substeps", self.substeps)?;
+        SettingsError::check_count("dynamics.max_iterations", self.max_iterations)?;
         SettingsError::check_non_negative("dynamics.mass_damping", self.mass_damping)?;
         SettingsError::check_non_negative("dynamics.stiffness_damping", self.stiffness_damping)?;
+        if self.max_splits > 16 {
+            return Err(SettingsError::new(
+                "dynamics.max_splits",
+                self.max_splits,
+                crate::settings_error::Requirement::Below {
+                    setting: "17 (2^16 steps in place of one)",
+                    value: "17".into(),
+                },
+            ));
+        }
         Ok(())
     }
 
@@ -148,8 +170,26 @@ impl Energies {
     }
 }
 
-/// One step of one strand: the solver's report.
-pub type StepReport = StrandReport;
+/// One step of one strand, possibly split into shorter ones (see [`StepSettings::max_splits`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepReport {
+    /// The status of the solve that decided it: converged, or the first failed solve of the
+    /// shortest steps tried.
+    pub status: SettleStatus,
+    /// Solver iterations of every solve, the failed ones before a split included.
+    pub solver_iterations: u64,
+    /// How many times a step was split in two.
+    pub splits: u32,
+    /// The largest force residual of the solves that made the step (relative to the weight).
+    pub residual: f64,
+}
+
+impl StepReport {
+    /// Whether every solve that made the step converged.
+    pub fn is_converged(&self) -> bool {
+        self.status.is_converged()
+    }
+}
 
 /// One strand stepped in time by backward Euler (see the module documentation).
 pub struct StrandStepper<'a, M: RodModel, S: StepSolver<'a, M>> {
@@ -211,10 +251,45 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandStepper<'a, M, S> {
         self.solver.system()
     }
 
+    /// One step of `h` seconds from `t0` under `motion`: a backward-Euler step
+    /// ([`StrandStepper::step`]), or where its solve does not converge two half steps, and so
+    /// on ([`StepSettings::max_splits`]). A step whose shortest parts still fail advances with
+    /// the solver's last iterate (reported in the status).
+    pub fn advance(&mut self, motion: &Motion, t0: f64, h: f64) -> StepReport {
+        self.advance_within(motion, t0, h, self.settings.max_splits)
+    }
+
+    fn advance_within(&mut self, motion: &Motion, t0: f64, h: f64, splits: u32) -> StepReport {
+        let saved =
+            (splits > 0).then(|| (self.it.clone(), self.world.clone(), self.velocity.clone()));
+        let r = self.step(&motion.at(t0 + h), h);
+        let first = StepReport {
+            status: r.status,
+            solver_iterations: u64::from(r.solver_iterations),
+            splits: 0,
+            residual: r.residual,
+        };
+        let Some((it, world, velocity)) = saved.filter(|_| !r.status.is_converged()) else {
+            return first;
+        };
+        self.it = it;
+        self.world = world;
+        self.velocity = velocity;
+        let a = self.advance_within(motion, t0, 0.5 * h, splits - 1);
+        let b = self.advance_within(motion, t0 + 0.5 * h, 0.5 * h, splits - 1);
+        StepReport {
+            status: if a.is_converged() { b.status } else { a.status },
+            solver_iterations: first.solver_iterations + a.solver_iterations + b.solver_iterations,
+            splits: 1 + a.splits + b.splits,
+            residual: a.residual.max(b.residual),
+        }
+    }
+
     /// One backward-Euler step of `h` seconds to the scalp pose `pose` (at the step's end).
     /// The state advances whatever the solver's status (a step that did not converge is
-    /// reported, the caller decides).
-    pub fn step(&mut self, pose: &RigidTransform, h: f64) -> StepReport {
+    /// reported, the caller decides), except to a non-finite iterate: then it stays where it
+    /// was (carried by the scalp).
+    pub fn step(&mut self, pose: &RigidTransform, h: f64) -> StrandReport {
         let alpha = self.settings.mass_damping;
         let beta = self.settings.stiffness_damping;
         let damp = 1.0 + alpha * h;
@@ -257,7 +332,12 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandStepper<'a, M, S> {
             grad: std::mem::take(&mut self.it.grad),
         };
         it.energy = sys.gradient(&it.frames, &it.q, &mut it.grad);
-        let (it, report) = self.solver.solve(it);
+        let backup = (it.q.clone(), it.frames.clone());
+        let (mut it, report) = self.solver.solve(it);
+        if !it.q.iter().all(|v| v.is_finite()) {
+            it.q = backup.0;
+            it.frames = backup.1;
+        }
         self.it = it;
         let sys = self.solver.system();
         for i in 0..sys.n_vertices {
@@ -303,9 +383,4 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandStepper<'a, M, S> {
             gravity: potential,
         }
     }
-}
-
-/// Whether a step's status is a converged solve.
-pub fn step_converged(report: &StepReport) -> bool {
-    report.status == SettleStatus::Converged
 }
