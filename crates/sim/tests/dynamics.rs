@@ -2,7 +2,7 @@
 //! a preloaded cantilever held still.
 
 use preload_settle::{Clamp, Load, Settle, StrandProblem, StrandState};
-use preload_sim::dynamics::{Dynamics, RigidTransform, StepSettings};
+use preload_sim::dynamics::{Dynamics, Motion, RigidTransform, StepSettings};
 use preload_sim::{Der, MassSpring, Material, NewtonSettings, NewtonSettle, RodModel};
 
 const LENGTH: f64 = 0.1;
@@ -27,6 +27,11 @@ fn problem<'a>(rest: &'a [[f64; 3]], clamp_on: &[[f64; 3]], gravity: f64) -> Str
         clamp: Clamp::of_polyline(clamp_on).unwrap(),
         pins: &[],
     }
+}
+
+/// The scalp held still.
+fn still() -> Motion {
+    Motion::preset("still", [0.0; 3], [0.0, 1.0, 0.0]).unwrap()
 }
 
 /// The state at `positions` with the internal DOFs at rest.
@@ -78,9 +83,10 @@ fn measured_frequency(dynamics: &dyn Dynamics, n: usize, steps_per_period: f64) 
         .unwrap();
     let steps = (4.5 * steps_per_period) as usize;
     let mut tip = Vec::with_capacity(steps);
-    for _ in 0..steps {
-        let report = strand.step(&pose, h);
-        assert!(report.status.is_converged(), "{:?}", report.status);
+    let still = still();
+    for step in 0..steps {
+        let report = strand.advance(&still, step as f64 * h, h);
+        assert!(report.is_converged() && report.splits == 0, "{report:?}");
         tip.push(strand.positions()[n - 1][1]);
     }
     let peaks = maxima(&tip, h);
@@ -126,12 +132,12 @@ fn energy_never_grows<M: RodModel>(model: M) {
     let start = strand.energies().total();
     let mut previous = start;
     let mut scale: f64 = 0.0;
+    let still = still();
     for step in 0..96 {
-        let report = strand.step(&pose, h);
+        let report = strand.advance(&still, step as f64 * h, h);
         assert!(
-            report.status.is_converged(),
-            "step {step}: {:?}",
-            report.status
+            report.is_converged() && report.splits == 0,
+            "step {step}: {report:?}"
         );
         let e = strand.energies();
         scale = scale.max(e.kinetic.abs() + e.elastic.abs() + e.gravity.abs());
@@ -201,9 +207,11 @@ fn preloaded_cantilever_held_still<M: RodModel>(model: M) {
         .strand(&naive, &at_rest(&groom), &pose, settings)
         .unwrap();
     let (mut held_max, mut own_max) = (0.0f64, 0.0f64);
-    for _ in 0..48 {
-        assert!(held.step(&pose, h).status.is_converged());
-        assert!(own_rest.step(&pose, h).status.is_converged());
+    let still = still();
+    for step in 0..48 {
+        let t0 = step as f64 * h;
+        assert!(held.advance(&still, t0, h).is_converged());
+        assert!(own_rest.advance(&still, t0, h).is_converged());
         held_max = held_max.max(max_distance(&held.local_positions(), &groom));
         own_max = own_max.max(max_distance(&own_rest.local_positions(), &groom));
     }
@@ -231,7 +239,6 @@ fn mass_spring_preloaded_cantilever_held_still_does_not_move() {
 /// A turning scalp carries the clamp: the root follows the pose exactly.
 #[test]
 fn clamp_moves_with_the_scalp() {
-    use preload_sim::dynamics::Motion;
     let newton = NewtonSettle::new(Der::new(Material::default()), NewtonSettings::default());
     let g = Material::default().gravity_for_load_parameter(LENGTH, 1.0);
     let rest = cantilever(11);
@@ -244,7 +251,11 @@ fn clamp_moves_with_the_scalp() {
         .unwrap();
     for frame in 1..=24 {
         let pose = motion.at(frame as f64 * h);
-        assert!(strand.step(&pose, h).status.is_converged());
+        assert!(
+            strand
+                .advance(&motion, (frame - 1) as f64 * h, h)
+                .is_converged()
+        );
         let root = pose.apply(&rest[0]);
         let second_expected = pose.rotate(&[1.0, 0.0, 0.0]);
         let p = strand.positions();
