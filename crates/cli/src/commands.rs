@@ -564,7 +564,7 @@ pub(crate) struct RunReport<'a> {
 }
 
 /// Run `preload` with a progress display of a preload of `strands` strands with `settings`.
-fn with_progress<T>(
+pub(crate) fn with_progress<T>(
     settings: &preload_optimizer::PreloadSettings,
     strands: usize,
     verbosity: Verbosity,
@@ -589,7 +589,7 @@ fn with_progress<T>(
 
 /// The preload settings: config, then `--method` and (for `run`) `--steps`, `--step-size`,
 /// `--tolerance`.
-fn preload_settings(
+pub(crate) fn preload_settings(
     config: &Config,
     method: Option<&str>,
     args: Option<&RunArgs>,
@@ -976,12 +976,28 @@ pub struct FigureArgs {
     /// Extra caption line under every panel (e.g. a model credit).
     #[arg(long)]
     pub credit: Option<String>,
+    /// Figure 2 instead: simulate under this motion (a preset or a TOML motion file) and draw
+    /// `--frames` without preload (top row) above the same frames with preload.
+    #[arg(long)]
+    pub motion: Option<String>,
+    /// The frames `--motion` draws (1 is the start, 24 fps by default), e.g. `1,24,48,96`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        requires = "motion",
+        default_value = "1,24,48,96"
+    )]
+    pub frames: Vec<usize>,
     #[command(flatten)]
     pub sim: SimArgs,
 }
 
-/// `preload figure`: groom, settled with preload, settled without, with residuals.
+/// `preload figure`: groom, settled with preload, settled without, with residuals (or with
+/// `--motion` the frames of two simulations, see `simulate::figure_motion`).
 pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
+    if let Some(motion) = &args.motion {
+        return crate::simulate::figure_motion(args, motion, verbosity);
+    }
     let paths: [(&str, Option<&Path>); 3] = [
         ("input", Some(&args.input)),
         ("figure", Some(&args.image.output)),

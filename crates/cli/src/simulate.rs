@@ -366,3 +366,176 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
     }
     Ok(Outcome::from_ok(failed == 0))
 }
+
+/// `preload figure IN --motion M --frames 1,24,48,96`: the talk's Figure 2. The groom is
+/// simulated twice under `motion`: with the groom as its own rest shape (no pins; top row) and
+/// with its preload (bottom row): IN's `rest_points` and `pinned` when it has rest points, else
+/// the preload `preload run` would compute (with `--method`, `--map`). Each panel shows one
+/// selected frame, all with one camera, captioned with the frame and the largest displacement
+/// from the groom on the moving scalp over strand length.
+pub fn figure_motion(
+    args: &crate::commands::FigureArgs,
+    motion_spec: &str,
+    verbosity: Verbosity,
+) -> Result<Outcome> {
+    let paths: [(&str, Option<&Path>); 3] = [
+        ("input", Some(&args.input)),
+        ("figure", Some(&args.image.output)),
+        ("report", args.sim.report.as_deref()),
+    ];
+    let mut with_sim = paths.to_vec();
+    with_sim.push(("configuration", args.sim.config.as_deref()));
+    with_sim.push(("collider scene", args.sim.colliders.as_deref()));
+    refuse_same_files(&with_sim)?;
+    check_outputs(&[
+        ("figure", Some(&args.image.output), Output::Image),
+        ("report", args.sim.report.as_deref(), Output::Report),
+    ])?;
+    let selected = &args.frames;
+    if selected.is_empty() || selected.contains(&0) {
+        bail!("--frames lists frames from 1 (the start), e.g. 1,24,48,96");
+    }
+    let last = selected.iter().copied().max().unwrap_or(1);
+    let config = dynamics_config(&args.sim, None, None)?;
+    let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
+    let motion = preload_pipeline::load_motion(motion_spec, &groom)?;
+    let ctx = dynamics_context(config, &args.sim, &mut groom, &paths)?;
+    // The preloaded groom: IN as it is when it has a rest shape, else its preload.
+    let preloaded = if groom.rest_points.is_some() {
+        groom.clone()
+    } else {
+        let settle = crate::commands::sim_context(&args.sim, &mut groom.clone(), &paths)?;
+        let settings = crate::commands::preload_settings(
+            &settle.config,
+            args.preload.method.as_deref(),
+            None,
+        )?;
+        let result = crate::commands::with_progress(
+            &settings,
+            groom.strand_count(),
+            verbosity,
+            |progress| settle.preload(&groom, &settings, args.preload.map.as_deref(), progress),
+        )?;
+        if result.any_failed() {
+            errln!("warning: the preload of some strands failed; they are drawn as preloaded");
+        }
+        result.to_groom(&groom)
+    };
+    let mut plain = groom.clone();
+    plain.rest_points = None;
+    plain.pinned = None;
+    let without =
+        simulate_with_progress(&ctx, &plain, &motion, last, "without preload", verbosity)?;
+    let with = simulate_with_progress(&ctx, &preloaded, &motion, last, "with preload", verbosity)?;
+    let fps = ctx.config.dynamics.fps;
+    let frame_groom = |sim: &Simulation, base: &Groom, k: usize| {
+        let mut g = base.clone();
+        g.points = sim.frames[k - 1].clone();
+        g
+    };
+    let rows: Vec<(&str, &Simulation, Vec<Groom>)> = vec![
+        (
+            "groom as rest",
+            &without,
+            selected
+                .iter()
+                .map(|&k| frame_groom(&without, &plain, k))
+                .collect(),
+        ),
+        (
+            "preloaded",
+            &with,
+            selected
+                .iter()
+                .map(|&k| frame_groom(&with, &preloaded, k))
+                .collect(),
+        ),
+    ];
+    let name = args
+        .input
+        .file_name()
+        .map(|n| n.to_string_lossy().to_string())
+        .unwrap_or_default();
+    let mut panels = Vec::new();
+    for (label, sim, grooms) in &rows {
+        for (g, &k) in grooms.iter().zip(selected) {
+            let r = &sim.reports[k - 1];
+            let mut panel = preload_render::Panel::new(
+                format!("{name}, {label}: frame {k} ({} s)", fmt_num(r.time)),
+                g,
+            )
+            .with_caption(format!(
+                "max sag {} L, median {} L",
+                fmt_num(r.max_sag),
+                fmt_num(r.median_sag)
+            ));
+            if let Some(credit) = &args.credit {
+                panel = panel.with_caption(credit.clone());
+            }
+            panels.push(panel);
+        }
+    }
+    let columns = selected.len() as u32;
+    let (w, h) = match args.image.size.as_deref() {
+        Some(s) => preload_render::parse_size(s)?,
+        None => (450 * columns, 2 * 560),
+    };
+    let mut figure = preload_render::Figure::new(panels, w * 2, h / 2);
+    figure.view = args.image.view;
+    if let Some(path) = &args.sim.colliders {
+        figure.colliders = preload_pipeline::collider_shapes(&preload_qp::Scene::load(path)?);
+    }
+    preload_render::render_rows_to_file(&figure, 2, &args.image.output)?;
+    if let Some(path) = &args.sim.report {
+        #[derive(serde::Serialize)]
+        struct FigureReport<'a> {
+            command: &'static str,
+            input: String,
+            output: String,
+            motion: &'a Motion,
+            frames: &'a [usize],
+            without_preload: Vec<&'a FrameReport>,
+            with_preload: Vec<&'a FrameReport>,
+        }
+        let pick = |sim: &'_ Simulation| -> Vec<FrameReport> {
+            selected
+                .iter()
+                .map(|&k| sim.reports[k - 1].clone())
+                .collect()
+        };
+        let (a, b) = (pick(&without), pick(&with));
+        write_json_atomic(
+            &FigureReport {
+                command: "figure",
+                input: args.input.display().to_string(),
+                output: args.image.output.display().to_string(),
+                motion: &motion,
+                frames: selected,
+                without_preload: a.iter().collect(),
+                with_preload: b.iter().collect(),
+            },
+            path,
+        )?;
+    }
+    if verbosity.normal() {
+        outln!(
+            "figure  {}  ->  {} ({} frames at {} fps, motion {motion_spec})",
+            args.input.display(),
+            args.image.output.display(),
+            selected.len(),
+            fmt_num(fps)
+        );
+        for (label, sim, _) in &rows {
+            let sags: Vec<String> = selected
+                .iter()
+                .map(|&k| fmt_num(sim.reports[k - 1].max_sag))
+                .collect();
+            outln!("  {label:<14} max sag by frame {} L", sags.join(", "));
+        }
+    }
+    let failed = without.failed_steps() + with.failed_steps();
+    if failed > 0 {
+        errln!("{failed} strand steps did not converge");
+    }
+    Ok(Outcome::from_ok(failed == 0))
+}

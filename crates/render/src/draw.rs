@@ -43,6 +43,72 @@ pub fn render(figure: &Figure<'_>) -> Result<Pixmap> {
     Ok(image)
 }
 
+/// Renders `figure` ([`render`]) with its panels wrapped into `rows` rows of equal length
+/// (panel `i` in row `i / (panels / rows)`), left to right, top to bottom: every panel keeps
+/// the one camera the whole figure frames, so the rows compare directly. The image is
+/// `figure.width / rows` (rounded down to whole panels, the same margins) by
+/// `rows · figure.height`. `rows` must divide the panel count.
+pub fn render_rows(figure: &Figure<'_>, rows: usize) -> Result<Pixmap> {
+    let wide = render(figure)?;
+    let layout = figure.layout()?;
+    let panels = layout.panel_count();
+    let size_error = |message: String| RenderError::Size {
+        width: u64::from(figure.width),
+        height: u64::from(figure.height),
+        message,
+    };
+    if rows == 0 || panels % rows != 0 {
+        return Err(size_error(format!(
+            "{panels} panels cannot be wrapped into {rows} equal rows"
+        )));
+    }
+    let columns = panels / rows;
+    let (Some(first), Some(last)) = (layout.panel_rect(0), layout.panel_rect(columns - 1)) else {
+        return Err(size_error("no panel geometry".into()));
+    };
+    let row_width = last.x + last.width - first.x;
+    let height = u32::try_from(rows)
+        .ok()
+        .and_then(|r| r.checked_mul(layout.height()))
+        .ok_or_else(|| size_error(format!("{rows} rows are too tall")))?;
+    let mut image = new_pixmap(row_width + 2 * first.x, height)?;
+    fill_rgb(&mut image, BACKGROUND_RGB);
+    for row in 0..rows {
+        let Some(start) = layout.panel_rect(row * columns) else {
+            continue;
+        };
+        let rect = tiny_skia::IntRect::from_xywh(start.x as i32, 0, row_width, layout.height())
+            .ok_or_else(|| size_error("bad row rectangle".into()))?;
+        let part = wide
+            .clone_rect(rect)
+            .ok_or_else(|| size_error("row outside the image".into()))?;
+        blit(&mut image, &part, first.x, row as u32 * layout.height());
+    }
+    // A line between the rows, as between the panels.
+    let full_width = image.width();
+    for row in 1..rows {
+        fill_rect_rgb(
+            &mut image,
+            PixelRect {
+                x: 0,
+                y: row as u32 * layout.height(),
+                width: full_width,
+                height: 1,
+            },
+            SEPARATOR_RGB,
+        );
+    }
+    Ok(image)
+}
+
+/// [`render_rows`] written as a PNG to `path` atomically (see [`render_to_file`]).
+pub fn render_rows_to_file(figure: &Figure<'_>, rows: usize, path: &Path) -> Result<()> {
+    let bytes = render_rows(figure, rows)?
+        .encode_png()
+        .map_err(|e| RenderError::Png(e.to_string()))?;
+    write_atomically(path, &bytes)
+}
+
 /// Renders `figure` ([`render`]) and encodes it as PNG bytes (deterministic).
 pub fn render_png(figure: &Figure<'_>) -> Result<Vec<u8>> {
     render(figure)?

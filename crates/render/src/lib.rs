@@ -36,7 +36,10 @@ pub use colormap::{
     BACKGROUND_RGB, COLLIDER_OPACITY, COLLIDER_RGB, COLOUR_MAP_LEVELS, COLOUR_MAP_TOP, NEUTRAL_RGB,
     PINNED_RGB, SEPARATOR_RGB, STRAND_RGB, TEXT_RGB, residual_colour, viridis,
 };
-pub use draw::{format_scale_value, render, render_png, render_to_file, write_atomically};
+pub use draw::{
+    format_scale_value, render, render_png, render_rows, render_rows_to_file, render_to_file,
+    write_atomically,
+};
 pub use error::{RenderError, Result};
 pub use figure::{
     ColliderShape, Colouring, DEFAULT_HEIGHT, DEFAULT_PANEL_WIDTH, Figure, MAX_CAPTION_LINES,
