@@ -369,11 +369,8 @@ impl DynamicsContext {
     }
 
     /// Simulate `groom` for `frames` frames (frame 1 the start, at t = 0) under `motion` with
-    /// the `[dynamics]` settings: the rest shape is the groom's rest points (else its points),
-    /// the pins its `pinned` flags, the start its points at rest. `progress(frame, frames)` is
-    /// called after every frame. Bad input is an error; steps that do not converge are counted
-    /// in the reports (the state goes on from the solver's last iterate, or stays where it
-    /// was when that is not finite).
+    /// the `[dynamics]` settings (see [`DynamicsContext::start`]). `progress(frame, frames)` is
+    /// called after every frame.
     pub fn simulate(
         &self,
         groom: &Groom,
@@ -381,6 +378,29 @@ impl DynamicsContext {
         frames: usize,
         progress: &(dyn Fn(usize, usize) + Sync),
     ) -> Result<Simulation, PipelineError> {
+        let mut run = self.start(groom, motion)?;
+        let mut out = Simulation {
+            frames: Vec::with_capacity(frames),
+            reports: Vec::with_capacity(frames),
+            sag: Vec::with_capacity(frames),
+            strands: Vec::new(),
+        };
+        for frame in 1..=frames {
+            let (report, positions, sag) = run.frame();
+            out.frames.push(positions);
+            out.reports.push(report);
+            out.sag.push(sag);
+            progress(frame, frames);
+        }
+        out.strands = run.strands;
+        Ok(out)
+    }
+
+    /// The simulation of `groom` under `motion` at its start: the rest shape is the groom's rest
+    /// points (else its points), the pins its `pinned` flags, the start its points at rest.
+    /// Bad input is an error; steps that do not converge are counted in the reports (the state
+    /// goes on from the solver's last iterate, or stays where it was when that is not finite).
+    pub fn start<'c>(&'c self, groom: &Groom, motion: &Motion) -> Result<Run<'c>, PipelineError> {
         let settings = self.config.dynamics;
         let physical = self.config.physical_view(groom);
         let ranges = physical.strand_ranges();
@@ -392,7 +412,7 @@ impl DynamicsContext {
         let pins = Pins::from_groom_flags(&physical);
         let start_pose = motion.at(0.0);
         let dynamics = self.dynamics.as_ref();
-        let mut strands: Vec<Box<dyn StrandDynamics + '_>> = ranges
+        let steppers: Vec<Box<dyn StrandDynamics + 'c>> = ranges
             .par_iter()
             .enumerate()
             .map(|(s, range)| {
@@ -423,11 +443,7 @@ impl DynamicsContext {
             .iter()
             .map(|r| preload_groom::polyline_length(&physical.points[r.clone()]))
             .collect();
-        let h = settings.step();
-        let mut out = Simulation {
-            frames: Vec::with_capacity(frames),
-            reports: Vec::with_capacity(frames),
-            sag: Vec::with_capacity(frames),
+        Ok(Run {
             strands: (0..ranges.len())
                 .map(|strand| StrandSummary {
                     strand,
@@ -438,63 +454,90 @@ impl DynamicsContext {
                     first_failure: None,
                 })
                 .collect(),
-        };
-        let mut step = 0u64;
-        for frame in 1..=frames {
-            let started = Instant::now();
-            let mut iterations = 0u64;
-            let mut failed = 0usize;
-            let mut splits = 0usize;
-            if frame > 1 {
-                for _ in 0..settings.substeps {
-                    let t0 = step as f64 * h;
-                    step += 1;
-                    let reports: Vec<_> = strands
-                        .par_iter_mut()
-                        .map(|s| s.advance(motion, t0, h))
-                        .collect();
-                    for (s, r) in reports.iter().enumerate() {
-                        iterations += r.solver_iterations;
-                        splits += r.splits as usize;
-                        out.strands[s].splits += r.splits as usize;
-                        if !r.status.is_converged() {
-                            failed += 1;
-                            let summary = &mut out.strands[s];
-                            summary.failed_steps += 1;
-                            summary.first_failure.get_or_insert(r.status);
-                        }
+            steppers,
+            motion: motion.clone(),
+            settings,
+            step: 0,
+            frame: 0,
+            goal: physical.points,
+            ranges,
+            lengths,
+        })
+    }
+}
+
+/// A simulation under way (see [`DynamicsContext::start`]): [`Run::frame`] advances it.
+pub struct Run<'c> {
+    /// Per strand: the summary so far.
+    pub strands: Vec<StrandSummary>,
+    steppers: Vec<Box<dyn StrandDynamics + 'c>>,
+    motion: Motion,
+    settings: preload_sim::dynamics::StepSettings,
+    step: u64,
+    frame: usize,
+    goal: Vec<[f64; 3]>,
+    ranges: Vec<std::ops::Range<usize>>,
+    lengths: Vec<f64>,
+}
+
+impl Run<'_> {
+    /// The next frame (the first call: frame 1, the start; every later one steps
+    /// `dynamics.substeps` steps, strands in parallel): its measurements, the world positions
+    /// of every vertex (groom units), and each strand's displacement over length.
+    pub fn frame(&mut self) -> (FrameReport, Vec<[f64; 3]>, Vec<f64>) {
+        self.frame += 1;
+        let h = self.settings.step();
+        let started = Instant::now();
+        let mut iterations = 0u64;
+        let mut failed = 0usize;
+        let mut splits = 0usize;
+        if self.frame > 1 {
+            for _ in 0..self.settings.substeps {
+                let t0 = self.step as f64 * h;
+                self.step += 1;
+                let motion = &self.motion;
+                let reports: Vec<_> = self
+                    .steppers
+                    .par_iter_mut()
+                    .map(|s| s.advance(motion, t0, h))
+                    .collect();
+                for (summary, r) in self.strands.iter_mut().zip(&reports) {
+                    iterations += r.solver_iterations;
+                    splits += r.splits as usize;
+                    summary.splits += r.splits as usize;
+                    if !r.status.is_converged() {
+                        failed += 1;
+                        summary.failed_steps += 1;
+                        summary.first_failure.get_or_insert(r.status);
                     }
                 }
             }
-            let wall_seconds = started.elapsed().as_secs_f64();
-            let mut positions = Vec::with_capacity(physical.points.len());
-            let mut sag = Vec::with_capacity(strands.len());
-            let mut kinetic = 0.0;
-            for ((s, range), length) in strands.iter().zip(&ranges).zip(&lengths) {
-                positions.extend_from_slice(s.positions());
-                let local = s.local_positions();
-                sag.push(sag_of(&local, &physical.points[range.clone()], *length));
-                kinetic += s.energies().kinetic;
-            }
-            for (summary, v) in out.strands.iter_mut().zip(&sag) {
-                summary.max_sag = summary.max_sag.max(*v);
-                summary.final_sag = *v;
-            }
-            out.reports.push(FrameReport {
-                frame,
-                time: (frame - 1) as f64 / settings.fps,
-                wall_seconds,
-                solver_iterations: iterations,
-                failed_steps: failed,
-                splits,
-                max_sag: sag.iter().copied().fold(0.0, f64::max),
-                median_sag: median(&sag),
-                kinetic_energy: kinetic,
-            });
-            out.frames.push(positions);
-            out.sag.push(sag);
-            progress(frame, frames);
         }
-        Ok(out)
+        let wall_seconds = started.elapsed().as_secs_f64();
+        let mut positions = Vec::with_capacity(self.goal.len());
+        let mut sag = Vec::with_capacity(self.steppers.len());
+        let mut kinetic = 0.0;
+        for ((s, range), length) in self.steppers.iter().zip(&self.ranges).zip(&self.lengths) {
+            positions.extend_from_slice(s.positions());
+            let local = s.local_positions();
+            sag.push(sag_of(&local, &self.goal[range.clone()], *length));
+            kinetic += s.energies().kinetic;
+        }
+        for (summary, v) in self.strands.iter_mut().zip(&sag) {
+            summary.max_sag = summary.max_sag.max(*v);
+            summary.final_sag = *v;
+        }
+        let report = FrameReport {
+            frame: self.frame,
+            time: (self.frame - 1) as f64 / self.settings.fps,
+            wall_seconds,
+            solver_iterations: iterations,
+            failed_steps: failed,
+            splits,
+            max_sag: sag.iter().copied().fold(0.0, f64::max),
+            median_sag: median(&sag),
+            kinetic_energy: kinetic,
+        };
+        (report, positions, sag)
     }
 }

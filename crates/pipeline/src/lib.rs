@@ -24,7 +24,7 @@ pub use backend::{
 };
 pub use config::{BackendKind, Config, MaterialConfig, PHYSICAL_RANGE, SceneConfig, SettleConfig};
 pub use dynamics::{
-    DynamicsContext, FrameReport, Simulation, StrandSummary, load_motion, parse_motion,
+    DynamicsContext, FrameReport, Run, Simulation, StrandSummary, load_motion, parse_motion,
 };
 pub use error::{ConfigError, PipelineError};
 pub use figure::{SettledView, Triptych, collider_shapes, fmt_num, max_residual, residuals};
