@@ -279,7 +279,7 @@ impl Simulation {
     pub fn off_groom(&self, tolerance: f64) -> Vec<(usize, f64)> {
         self.strands
             .iter()
-            .filter(|s| !(s.final_sag <= tolerance))
+            .filter(|s| s.final_sag > tolerance || s.final_sag.is_nan())
             .map(|s| (s.strand, s.final_sag))
             .collect()
     }
