@@ -259,3 +259,51 @@ fn with_colliders_the_qp_backend_keeps_a_draped_groom_outside_the_moving_head() 
     assert!(without > 1e-3, "newton: {without}");
     assert!(with_head < 1e-6 * 0.3 + 1e-9, "qp: {with_head}");
 }
+
+#[test]
+fn figure_with_motion_draws_two_rows_of_the_selected_frames() {
+    let dir = tempfile::tempdir().unwrap();
+    let png = dir.path().join("f.png");
+    let report = dir.path().join("r.json");
+    let o = run(&[
+        "figure",
+        &example(),
+        "--motion",
+        "nod",
+        "--frames",
+        "1,3",
+        "--size",
+        "400x500",
+        "-o",
+        png.to_str().unwrap(),
+        "--report",
+        report.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let bytes = std::fs::read(&png).unwrap();
+    // PNG header: width and height (big endian) at bytes 16..24.
+    let width = u32::from_be_bytes(bytes[16..20].try_into().unwrap());
+    let height = u32::from_be_bytes(bytes[20..24].try_into().unwrap());
+    assert_eq!((width, height), (400, 500));
+    let r: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&report).unwrap()).unwrap();
+    let without = r["without_preload"].as_array().unwrap();
+    let with = r["with_preload"].as_array().unwrap();
+    assert_eq!((without.len(), with.len()), (2, 2));
+    // Frame 1 is the groom in both rows; by frame 3 the groom as rest has sagged more than
+    // the preloaded groom has moved.
+    assert!(without[0]["max_sag"].as_f64().unwrap() < 1e-12);
+    assert!(without[1]["max_sag"].as_f64().unwrap() > with[1]["max_sag"].as_f64().unwrap());
+    // Frame 0 does not exist.
+    let o = run(&[
+        "figure",
+        &example(),
+        "--motion",
+        "still",
+        "--frames",
+        "0,2",
+        "-o",
+        dir.path().join("g.png").to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+}

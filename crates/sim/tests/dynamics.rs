@@ -272,3 +272,101 @@ fn clamp_moves_with_the_scalp() {
     let e = strand.energies();
     assert!(tip[2] < -0.05, "{tip:?} {e:?}");
 }
+
+/// The tip's vertical position of the linear cantilever of [`measured_frequency`] at every
+/// step over `periods` first-mode periods with `settings` (its `fps` replaced by 400 steps a
+/// period), the step and the Euler–Bernoulli ω.
+fn tip_series(settings: StepSettings, periods: f64) -> (Vec<f64>, f64, f64) {
+    let newton = NewtonSettle::new(Der::new(Material::default()), NewtonSettings::default());
+    let material = Material::default();
+    let section = material.section(material.radius);
+    let omega =
+        1.875f64.powi(2) * (section.bend / (section.mass_per_length * LENGTH.powi(4))).sqrt();
+    let h = 2.0 * std::f64::consts::PI / omega / 400.0;
+    let g = material.gravity_for_load_parameter(LENGTH, 0.01);
+    let rest = cantilever(41);
+    let p = problem(&rest, &rest, g);
+    let settings = StepSettings {
+        fps: 1.0 / h,
+        ..settings
+    };
+    let pose = RigidTransform::identity();
+    let mut strand = newton.strand(&p, &at_rest(&rest), &pose, settings).unwrap();
+    let still = still();
+    let steps = (periods * 400.0) as usize;
+    let tip = (0..steps)
+        .map(|step| {
+            assert!(strand.advance(&still, step as f64 * h, h).is_converged());
+            strand.positions()[40][1]
+        })
+        .collect();
+    (tip, h, omega)
+}
+
+/// The mean logarithmic decrement per period of the tip's oscillation (from the second cycle
+/// on: the amplitude of each cycle is half its peak-to-trough height).
+fn decrement(tip: &[f64]) -> f64 {
+    let cycles: Vec<f64> = tip
+        .chunks(400)
+        .skip(1)
+        .map(|c| {
+            let (lo, hi) = c
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+                    (a.min(v), b.max(v))
+                });
+            0.5 * (hi - lo)
+        })
+        .collect();
+    (cycles[0] / cycles[cycles.len() - 1]).ln() / (cycles.len() - 1) as f64
+}
+
+/// Rayleigh damping has the documented units: mass damping `α` (1/s) adds `α T / 2` to the
+/// logarithmic decrement of a mode of period `T`, stiffness damping `β` (s) adds `β ω π`
+/// (damping ratio `β ω / 2`); both measured on the first cantilever mode against the undamped
+/// run (whose decrement is backward Euler's own), within 10 %.
+#[test]
+fn rayleigh_damping_has_the_documented_units() {
+    let (plain, _, omega) = tip_series(StepSettings::default(), 5.0);
+    let period = 2.0 * std::f64::consts::PI / omega;
+    let base = decrement(&plain);
+    let (mass, _, _) = tip_series(
+        StepSettings {
+            mass_damping: 1.0,
+            ..Default::default()
+        },
+        5.0,
+    );
+    let (stiff, _, _) = tip_series(
+        StepSettings {
+            stiffness_damping: 1e-3,
+            ..Default::default()
+        },
+        5.0,
+    );
+    let mass_extra = decrement(&mass) - base;
+    let stiff_extra = decrement(&stiff) - base;
+    let (mass_expected, stiff_expected) = (0.5 * period, 1e-3 * omega * std::f64::consts::PI);
+    println!(
+        "decrement: backward Euler {base:.4}, +mass {mass_extra:.4} (expected {mass_expected:.4}), \
+         +stiffness {stiff_extra:.4} (expected {stiff_expected:.4})"
+    );
+    assert!(
+        (mass_extra / mass_expected - 1.0).abs() < 0.1,
+        "{mass_extra} vs {mass_expected}"
+    );
+    assert!(
+        (stiff_extra / stiff_expected - 1.0).abs() < 0.1,
+        "{stiff_extra} vs {stiff_expected}"
+    );
+    let bad = StepSettings {
+        mass_damping: -1.0,
+        ..Default::default()
+    };
+    assert!(
+        bad.validate()
+            .unwrap_err()
+            .to_string()
+            .contains("dynamics.mass_damping")
+    );
+}
