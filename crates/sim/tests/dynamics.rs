@@ -370,3 +370,38 @@ fn rayleigh_damping_has_the_documented_units() {
             .contains("dynamics.mass_damping")
     );
 }
+
+/// A step whose solve fails (here: an iteration cap of 3 against a strand released straight
+/// under a large load) is retried as half steps, which converge; without splits the failure
+/// is reported.
+#[test]
+fn a_failed_step_is_split_into_half_steps() {
+    let newton = NewtonSettle::new(
+        Der::new(Material::default()),
+        NewtonSettings {
+            max_iterations: 3,
+            ..Default::default()
+        },
+    );
+    let g = Material::default().gravity_for_load_parameter(LENGTH, 20.0);
+    let rest = cantilever(21);
+    let p = problem(&rest, &rest, g);
+    let pose = RigidTransform::identity();
+    let still = still();
+    let first = |max_splits: u32| {
+        let settings = StepSettings {
+            max_splits,
+            ..Default::default()
+        };
+        let mut strand = newton.strand(&p, &at_rest(&rest), &pose, settings).unwrap();
+        strand.advance(&still, 0.0, settings.step())
+    };
+    let unsplit = first(0);
+    assert!(
+        !unsplit.is_converged() && unsplit.splits == 0,
+        "{unsplit:?}"
+    );
+    let split = first(6);
+    println!("split: {split:?}");
+    assert!(split.is_converged() && split.splits > 0, "{split:?}");
+}
