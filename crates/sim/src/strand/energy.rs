@@ -1,7 +1,7 @@
 //! The total energy `E_int(q) − f·q`, its gradient, and the force residual measured on it.
 //!
-//! A time stepper adds its inertia term `½ (q − q̂)ᵀ M (q − q̂) / h²` (with
-//! [`StrandSystem::masses`]) on top of these, it does not copy them.
+//! A time step's inertia term `½ (q − q̂)ᵀ M (q − q̂) / h²` ([`super::Inertia`], set in
+//! [`StrandSystem::inertia`]) is added by these functions; a time stepper does not copy them.
 
 use super::StrandSystem;
 use crate::band::Band;

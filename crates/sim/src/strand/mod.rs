@@ -10,10 +10,12 @@
 //!
 //! The Newton backend (`crate::newton`) and the constrained backend (`preload-qp`) both use it;
 //! what is specific to a backend (a factorisation pattern, colliders) sits beside it in that
-//! backend. A time stepper adds its inertia term on top of [`StrandSystem::energy`] and
-//! [`StrandSystem::gradient`] with [`StrandSystem::masses`]; it does not copy them.
+//! backend. A time stepper (`crate::dynamics`) sets its inertia term ([`Inertia`], from
+//! [`StrandSystem::masses`]) in [`StrandSystem::inertia`], which [`StrandSystem::energy`],
+//! [`StrandSystem::gradient`] and [`StrandSystem::hessian`] add; it does not copy them.
 //!
-//! Files: `frame` (units), `rest` (validation of the rest data), `pins` (pin
+//! Files: `frame` (units), `inertia` (a time step's inertia term), `rest` (validation of the
+//! rest data), `pins` (pin
 //! validation and the start that meets them), `warm` (warm starts), `energy` (energy and
 //! residual), `trial` (iterates and the arc-length trial curve).
 
