@@ -18,7 +18,7 @@ pub struct ReadArgs {
 }
 
 /// Read a groom, applying the degenerate-strand policy (and saying what it dropped).
-fn load_groom(path: &Path, read: ReadArgs, verbosity: Verbosity) -> Result<Groom> {
+pub(crate) fn load_groom(path: &Path, read: ReadArgs, verbosity: Verbosity) -> Result<Groom> {
     let options = preload_groom::ReadOptions {
         drop_degenerate: read.drop_degenerate,
         ..Default::default()
@@ -129,7 +129,7 @@ fn refuse_same_files_sim(paths: &[(&str, Option<&Path>)], sim: &SimArgs) -> Resu
 
 /// What a command writes at an output path, so that the path is checked before any work.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-enum Output {
+pub(crate) enum Output {
     /// A groom; `holds_preload`: the result has rest points, pins or compensation, so the
     /// format must hold them.
     Groom { holds_preload: bool },
@@ -144,7 +144,7 @@ enum Output {
 /// Check every output of a command before it computes anything: the extension names a format
 /// that can hold what will be written, and the folder exists and takes new files. A long run
 /// must not end in "cannot write" (or write one output and then fail on the next).
-fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
+pub(crate) fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
     for &(role, path, kind) in outputs {
         let Some(path) = path else { continue };
         match kind {
@@ -575,7 +575,7 @@ pub(crate) struct RunReport<'a> {
 }
 
 /// Run `preload` with a progress display of a preload of `strands` strands with `settings`.
-fn with_progress<T>(
+pub(crate) fn with_progress<T>(
     settings: &preload_optimizer::PreloadSettings,
     strands: usize,
     verbosity: Verbosity,
@@ -600,7 +600,7 @@ fn with_progress<T>(
 
 /// The preload settings: config, then `--method` and (for `run`) `--steps`, `--step-size`,
 /// `--tolerance`.
-fn preload_settings(
+pub(crate) fn preload_settings(
     config: &Config,
     method: Option<&str>,
     args: Option<&RunArgs>,
@@ -987,12 +987,28 @@ pub struct FigureArgs {
     /// Extra caption line under every panel (e.g. a model credit).
     #[arg(long)]
     pub credit: Option<String>,
+    /// Figure 2 instead: simulate under this motion (a preset or a TOML motion file) and draw
+    /// `--frames` without preload (top row) above the same frames with preload.
+    #[arg(long)]
+    pub motion: Option<String>,
+    /// The frames `--motion` draws (1 is the start, 24 fps by default), e.g. `1,24,48,96`.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        requires = "motion",
+        default_value = "1,24,48,96"
+    )]
+    pub frames: Vec<usize>,
     #[command(flatten)]
     pub sim: SimArgs,
 }
 
-/// `preload figure`: groom, settled with preload, settled without, with residuals.
+/// `preload figure`: groom, settled with preload, settled without, with residuals (or with
+/// `--motion` the frames of two simulations, see `simulate::figure_motion`).
 pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
+    if let Some(motion) = &args.motion {
+        return crate::simulate::figure_motion(args, motion, verbosity);
+    }
     let paths: [(&str, Option<&Path>); 3] = [
         ("input", Some(&args.input)),
         ("figure", Some(&args.image.output)),

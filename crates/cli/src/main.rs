@@ -11,6 +11,7 @@ mod commands;
 mod output;
 mod serve;
 mod shard;
+mod simulate;
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -112,6 +113,8 @@ enum Command {
     /// Serve this project's settle backends over the settle protocol on stdin/stdout (what
     /// `--backend external --settle-cmd "preload serve"` starts; see docs/settle-protocol.md).
     Serve(serve::ServeArgs),
+    /// Step the groom in time (backward Euler) under a rigid scalp motion; write an animation.
+    Simulate(simulate::SimulateArgs),
 }
 
 impl Command {
@@ -129,6 +132,7 @@ impl Command {
             Command::Figure(args) => ("figure", Some(&args.input)),
             Command::Merge(args) => ("merge", Some(&args.output)),
             Command::Serve(_) => ("serve", None),
+            Command::Simulate(args) => ("simulate", Some(&args.input)),
         };
         match file {
             Some(f) => format!("{name} {}", f.display()),
@@ -203,6 +207,7 @@ fn main() -> ExitCode {
         Command::Figure(args) => commands::figure(&args, verbosity),
         Command::Merge(args) => shard::merge(&args, verbosity),
         Command::Serve(args) => serve::serve(&args, verbosity),
+        Command::Simulate(args) => simulate::simulate(&args, verbosity),
     };
     match result {
         // What the command printed is lost (a full disk under `> file`): not a success.

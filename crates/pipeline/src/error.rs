@@ -80,6 +80,9 @@ pub enum ConfigError {
     /// A `preload.*` setting is out of range (the message names the field).
     #[error(transparent)]
     Preload(#[from] preload_optimizer::PreloadError),
+    /// A `dynamics.*` setting is out of range (the message names the key).
+    #[error("{0}")]
+    Dynamics(String),
 }
 
 impl ConfigError {
@@ -151,6 +154,15 @@ pub enum PipelineError {
     /// The external settle server could not be started or refused the handshake.
     #[error("{0}")]
     ServerStart(String),
+    /// A motion (`--motion`) that is no preset and cannot be read, or is not valid; the message
+    /// names the file and the key.
+    #[error("{origin}: {message}")]
+    Motion {
+        /// The motion file, or the `--motion` value.
+        origin: String,
+        /// What is wrong, naming the key (`key[1].time: ...`).
+        message: String,
+    },
 }
 
 impl PipelineError {

@@ -11,6 +11,8 @@
 //!   equalities, solved by clarabel and polished by an exact active-set solve, with a line
 //!   search on an exact-penalty merit; [`qp_backend`] builds one for a model kind.
 //! - [`settings`]: [`QpSettings`], every field documented with its default.
+//! - [`dynamics`]: backward-Euler time stepping with the colliders acting in every step
+//!   ([`qp_dynamics`]); each step is the SQP loop on the strand problem with its inertia term.
 //!
 //! Contact forces are reported per strand in [`preload_settle::StrandReport`] (`contacts`,
 //! `max_contact_force`, `min_contact_force`, newtons).
@@ -20,6 +22,7 @@
 
 mod band_cholesky;
 pub mod collider;
+pub mod dynamics;
 pub mod obj;
 pub mod scene;
 pub mod settings;
@@ -32,6 +35,7 @@ pub use collider::{
     Collider, ColliderError, ColliderShapeData, MeshInfo, MeshOrientation, SignedDistance,
     SupportingPlane,
 };
+pub use dynamics::qp_dynamics;
 pub use obj::{ObjError, TriangleMesh, parse_obj_triangles, read_obj_triangles};
 pub use scene::{Scene, SceneError};
 pub use settings::QpSettings;

@@ -10,15 +10,18 @@
 //!
 //! The Newton backend (`crate::newton`) and the constrained backend (`preload-qp`) both use it;
 //! what is specific to a backend (a factorisation pattern, colliders) sits beside it in that
-//! backend. A time stepper adds its inertia term on top of [`StrandSystem::energy`] and
-//! [`StrandSystem::gradient`] with [`StrandSystem::masses`]; it does not copy them.
+//! backend. A time stepper (`crate::dynamics`) sets its inertia term ([`Inertia`], from
+//! [`StrandSystem::masses`]) in [`StrandSystem::inertia`], which [`StrandSystem::energy`],
+//! [`StrandSystem::gradient`] and [`StrandSystem::hessian`] add; it does not copy them.
 //!
-//! Files: `frame` (units), `rest` (validation of the rest data), `pins` (pin
+//! Files: `frame` (units), `inertia` (a time step's inertia term), `rest` (validation of the
+//! rest data), `pins` (pin
 //! validation and the start that meets them), `warm` (warm starts), `energy` (energy and
 //! residual), `trial` (iterates and the arc-length trial curve).
 
 mod energy;
 mod frame;
+mod inertia;
 mod pins;
 mod rest;
 mod trial;
@@ -26,6 +29,7 @@ mod warm;
 
 pub use energy::ResidualCheck;
 pub use frame::SiFrame;
+pub use inertia::Inertia;
 pub use rest::{invalid, prepare_strand_rest, vertex_masses};
 pub use trial::Iterate;
 pub use warm::{held_prefix, load_warm_start, rebuild_with_rest_lengths};
@@ -78,6 +82,9 @@ pub struct StrandSystem<'a, M: RodModel> {
     /// Whether trial points follow the arc-length preserving curve (only with a held prefix,
     /// see [`StrandSystem::trial_point`]).
     pub arc_length: bool,
+    /// The inertia term of an implicit time step ([`Inertia`]), added to the energy, gradient
+    /// and Hessian when set; `None` (a static settle) from [`StrandSystem::new`].
+    pub inertia: Option<Inertia>,
 }
 
 impl<'a, M: RodModel> StrandSystem<'a, M> {
@@ -177,7 +184,21 @@ impl<'a, M: RodModel> StrandSystem<'a, M> {
             n_vertices,
             held_prefix,
             arc_length: arc_length && held_prefix.is_some(),
+            inertia: None,
         })
+    }
+
+    /// Set the body acceleration to `a` (m/s², e.g. gravity turned into a moving frame): the
+    /// external force follows. The weight and the residual scales stay those of
+    /// [`StrandSystem::new`] (a rotated gravity has the same magnitude).
+    pub fn set_acceleration(&mut self, a: [f64; 3]) {
+        self.acceleration = a;
+        for (i, m) in self.masses.iter().enumerate() {
+            let k = self.model.vertex_dof(i);
+            for (f, ac) in self.force[k..k + 3].iter_mut().zip(a) {
+                *f = m * ac;
+            }
+        }
     }
 
     /// The starting DOF vector: the rest configuration, or `warm` (positions in groom units,
