@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use crate::error::{GroomError, Result};
 use crate::model::{Groom, UpAxis};
 use crate::validate::{Degeneracy, DegenerateStrand};
-use crate::{hair, json, obj, tfx, usda};
+use crate::{alembic, hair, json, obj, tfx, usda, usdc, usdz};
 
 /// A groom file format, chosen from the file extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
@@ -22,12 +22,27 @@ pub enum Format {
     Obj,
     /// The `preload-groom` JSON schema (`.json`, see [`crate::json`]). Read and write.
     Json,
+    /// Binary USD crate file (`.usdc`, see [`crate::usdc`]): the same data as `.usda`. Read
+    /// and write.
+    Usdc,
+    /// USD (`.usd`): a crate file or text, told apart by the header when read; written as a
+    /// crate file (USD's own default for `.usd`). Read and write.
+    Usd,
+    /// USDZ package (`.usdz`, see [`crate::usdz`]): its root layer, crate or text. Read and
+    /// write (one crate layer).
+    Usdz,
+    /// Alembic (`.abc`, Ogawa; see [`crate::alembic`]): linear `ICurves` objects. Read only.
+    Abc,
 }
 
 impl Format {
     /// Every format, in the order of the crate documentation.
-    pub const ALL: [Format; 5] = [
+    pub const ALL: [Format; 9] = [
         Format::Usda,
+        Format::Usdc,
+        Format::Usd,
+        Format::Usdz,
+        Format::Abc,
         Format::Hair,
         Format::Tfx,
         Format::Obj,
@@ -35,9 +50,12 @@ impl Format {
     ];
 
     /// Whether a written file of this format keeps a preload result: rest points at full
-    /// precision, per-vertex pinned flags and primvars (`.usda`, `.json`).
+    /// precision, per-vertex pinned flags and primvars (the USD formats and `.json`).
     pub fn holds_preload(self) -> bool {
-        matches!(self, Format::Usda | Format::Json)
+        matches!(
+            self,
+            Format::Usda | Format::Usdc | Format::Usd | Format::Usdz | Format::Json
+        )
     }
 
     /// The format of a file extension without the dot, case-insensitive (`"USDA"` is `Usda`).
@@ -77,6 +95,10 @@ impl Format {
             Format::Tfx => "tfx",
             Format::Obj => "obj",
             Format::Json => "json",
+            Format::Usdc => "usdc",
+            Format::Usd => "usd",
+            Format::Usdz => "usdz",
+            Format::Abc => "abc",
         }
     }
 
@@ -85,9 +107,9 @@ impl Format {
         true
     }
 
-    /// Whether this crate writes the format (all but TressFX).
+    /// Whether this crate writes the format (all but TressFX and Alembic).
     pub fn can_write(self) -> bool {
-        !matches!(self, Format::Tfx)
+        !matches!(self, Format::Tfx | Format::Abc)
     }
 }
 
@@ -99,6 +121,10 @@ impl std::fmt::Display for Format {
             Format::Tfx => "TressFX .tfx",
             Format::Obj => "OBJ polylines (.obj)",
             Format::Json => "preload-groom JSON (.json)",
+            Format::Usdc => "binary USD (.usdc)",
+            Format::Usd => "USD (.usd)",
+            Format::Usdz => "USDZ package (.usdz)",
+            Format::Abc => "Alembic (.abc)",
         })
     }
 }
@@ -220,6 +246,11 @@ pub fn read_bytes(
         Format::Tfx => tfx::decode(bytes)?,
         Format::Obj => obj::decode(utf8(bytes)?)?,
         Format::Json => json::decode(utf8(bytes)?)?,
+        Format::Usdc => usdc::decode(bytes)?,
+        Format::Usd if usdc::is_crate(bytes) => usdc::decode(bytes)?,
+        Format::Usd => usda::decode(utf8(bytes)?)?,
+        Format::Usdz => usdz::decode(bytes)?,
+        Format::Abc => alembic::decode(bytes)?,
     };
     finish_read(groom, format, options)
 }
@@ -313,9 +344,13 @@ pub fn write_bytes(format: Format, groom: &Groom) -> Result<Vec<u8>> {
         Format::Hair => hair::encode(groom),
         Format::Obj => Ok(obj::encode(groom).into_bytes()),
         Format::Json => Ok(json::encode(groom).into_bytes()),
-        Format::Tfx => Err(GroomError::UnsupportedFormat {
+        Format::Usdc | Format::Usd => usdc::encode(groom),
+        Format::Usdz => usdz::encode(groom),
+        Format::Tfx | Format::Abc => Err(GroomError::UnsupportedFormat {
             path: PathBuf::new(),
-            message: "TressFX (.tfx) is read-only; write .usda, .hair, .obj or .json".into(),
+            message: format!(
+                "{format} is read-only; write .usdc, .usda, .usd, .usdz, .hair, .obj or .json"
+            ),
         }),
     }
 }
@@ -630,11 +665,15 @@ pub fn unstorable_data(format: Format, groom: &Groom) -> Vec<String> {
     };
     match format {
         Format::Json => {}
-        Format::Usda => {
+        Format::Usda | Format::Usdc | Format::Usd | Format::Usdz => {
             if not_f32(&groom.points) {
                 lost.push("point precision beyond f32 (USD points are point3f)".into());
             }
             lose_scalar_precision(&mut lost, &|_| true);
+        }
+        Format::Abc => {
+            lost.push("everything: Alembic is read-only".into());
+            return lost;
         }
         Format::Obj => {
             if groom.widths.is_some() {

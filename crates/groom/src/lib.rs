@@ -11,12 +11,16 @@
 //! ([`Groom::validate`]); every error names the file. [`write()`] validates, encodes in memory and
 //! writes atomically (a temporary file in the target directory, renamed over the target), so a
 //! failure never leaves a partial or a new file behind. The per-format modules ([`usda`],
-//! [`hair`], [`tfx`], [`obj`], [`json`]) read and write from memory; [`read_bytes`] and
+//! [`usdc`], [`usdz`], [`alembic`], [`hair`], [`tfx`], [`obj`], [`json`]) read and write from memory; [`read_bytes`] and
 //! [`write_bytes`] do the same for a [`Format`] value.
 //!
 //! | format | read | write | stores |
 //! |---|---|---|---|
 //! | `.usda` | yes | yes | everything (points and widths as f32, rest points as f64); [`usda::update_file`] keeps the rest of a file |
+//! | `.usdc` | yes | yes | as `.usda` (binary crate file, [`usdc`]: guarded reader) |
+//! | `.usd`  | yes | yes | as `.usda`; read as crate or text by its header, written as crate |
+//! | `.usdz` | yes | yes | as `.usda` (the package's root layer, [`usdz`]) |
+//! | `.abc`  | yes | no  | Alembic `ICurves` ([`alembic`]): points (f32), widths, `.arbGeomParams` float primvars |
 //! | `.hair` | yes | yes | points (f32), widths (thickness), primvars `transparency`, `color_r/g/b` |
 //! | `.tfx`  | yes | no  | points (f32), pinned (w = 0) |
 //! | `.obj`  | yes | yes | points (shortest round-trip decimal f64) |
@@ -28,6 +32,7 @@ mod model;
 mod summary;
 mod validate;
 
+pub mod alembic;
 mod binary;
 pub mod generate;
 pub mod hair;
@@ -35,6 +40,8 @@ pub mod json;
 pub mod obj;
 pub mod tfx;
 pub mod usda;
+pub mod usdc;
+pub mod usdz;
 
 pub use error::{GroomError, Result};
 pub use generate::{GenerateParams, Style, generate};

@@ -164,10 +164,15 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
         Ok(Err(message)) => return Err(malformed(format!("USD text parse error at {message}"))),
         Err(_) => return Err(malformed("the USD text parser failed (openusd panicked)")),
     };
-    let data = sdf::Data::from_specs(specs);
+    decode_data(&sdf::Data::from_specs(specs))
+}
+
+/// Read the groom of one USD layer, whatever its encoding (text or crate), without validation
+/// of values. The `.usdc` and `.usdz` readers call it after their own guards.
+pub(crate) fn decode_data(data: &dyn AbstractData) -> Result<Groom> {
     let root = Path::abs_root();
 
-    if let Some(Value::StringVec(layers)) = field(&data, &root, "subLayers")
+    if let Some(Value::StringVec(layers)) = field(data, &root, "subLayers")
         && !layers.is_empty()
     {
         return Err(malformed(format!(
@@ -175,7 +180,7 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
              the stage first (usdcat --flatten)"
         )));
     }
-    let up_axis = match field(&data, &root, "upAxis") {
+    let up_axis = match field(data, &root, "upAxis") {
         None => UpAxis::Y,
         Some(v) => match text_of(&v).as_deref() {
             Some("Y") => UpAxis::Y,
@@ -185,7 +190,7 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
             }
         },
     };
-    let meters_per_unit = match field(&data, &root, "metersPerUnit") {
+    let meters_per_unit = match field(data, &root, "metersPerUnit") {
         None => FALLBACK_METERS_PER_UNIT,
         Some(v) => {
             let m = scalar(&v)
@@ -204,7 +209,7 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
 
     let mut prims = Vec::new();
     let mut arcs = Vec::new();
-    collect_curves(&data, &root, &mut prims, &mut arcs)?;
+    collect_curves(data, &root, &mut prims, &mut arcs)?;
     if prims.is_empty() {
         return Err(malformed(format!(
             "no linear BasisCurves prims{}",
@@ -221,7 +226,7 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
 
     let mut parts = Vec::with_capacity(prims.len());
     for prim in &prims {
-        parts.push(read_prim(&data, prim)?);
+        parts.push(read_prim(data, prim)?);
     }
     let mut groom = merge(&prims, parts)?;
     groom.up_axis = up_axis;
@@ -328,14 +333,14 @@ fn check_nesting(text: &str) -> Result<()> {
     Ok(())
 }
 
-fn field(data: &sdf::Data, path: &Path, name: &str) -> Option<Value> {
+fn field(data: &dyn AbstractData, path: &Path, name: &str) -> Option<Value> {
     match data.try_field(path, name) {
         Ok(Some(v)) => Some(v.into_owned()),
         _ => None,
     }
 }
 
-fn tokens(data: &sdf::Data, path: &Path, name: &str) -> Vec<String> {
+fn tokens(data: &dyn AbstractData, path: &Path, name: &str) -> Vec<String> {
     match field(data, path, name) {
         Some(Value::TokenVec(v)) => v.iter().map(|t| t.as_str().to_string()).collect(),
         _ => Vec::new(),
@@ -363,7 +368,7 @@ fn scalar(v: &Value) -> Option<f64> {
 
 /// Depth-first, file order: active `def BasisCurves` prims; composition arcs found on the way.
 fn collect_curves(
-    data: &sdf::Data,
+    data: &dyn AbstractData,
     parent: &Path,
     out: &mut Vec<Path>,
     arcs: &mut Vec<String>,
@@ -414,7 +419,7 @@ fn collect_curves(
 }
 
 /// The value of an attribute: its default, else its earliest time sample.
-fn attribute_value(data: &sdf::Data, attr: &Path) -> Option<Value> {
+fn attribute_value(data: &dyn AbstractData, attr: &Path) -> Option<Value> {
     match field(data, attr, "default") {
         Some(Value::ValueBlock) => None,
         Some(v) => Some(v),
@@ -531,7 +536,7 @@ fn per_vertex<T: Clone>(
     })
 }
 
-fn read_prim(data: &sdf::Data, prim: &Path) -> Result<PrimData> {
+fn read_prim(data: &dyn AbstractData, prim: &Path) -> Result<PrimData> {
     let name = prim.as_str();
     let attr = |property: &str| {
         prim.append_property(property)
@@ -835,6 +840,14 @@ fn floats_f32(values: &[f64]) -> Value {
 
 /// Encode an already validated groom.
 pub(crate) fn encode(groom: &Groom) -> Result<String> {
+    let data = encode_data(groom)?;
+    openusd::usda::TextWriter::write_to_string(&data)
+        .map_err(|e| GroomError::invalid(None, None, format!("USD text writer failed: {e:#}")))
+}
+
+/// The USD layer of an already validated groom, as `.usda` and `.usdc` write it (see the
+/// module documentation for what it holds).
+pub(crate) fn encode_data(groom: &Groom) -> Result<sdf::Data> {
     check_f32_range(groom, false)?;
     let default_group = [CurveGroup {
         name: DEFAULT_PRIM_PATH.to_string(),
@@ -1030,8 +1043,7 @@ pub(crate) fn encode(groom: &Groom) -> Result<String> {
         }
         w.finish()?;
     }
-    openusd::usda::TextWriter::write_to_string(&data)
-        .map_err(|e| GroomError::invalid(None, None, format!("USD text writer failed: {e:#}")))
+    Ok(data)
 }
 
 /// Bounding box of the points grown by half the largest width (USD `extent`).

@@ -136,20 +136,70 @@ fn real_grooms_round_trip_through_every_writable_format() {
             // USD and .hair store f32 points: exact for the TressFX and .hair grooms (f32
             // data), f32 rounding of the Curly-Cue OBJ decimals. JSON and OBJ keep f64.
             let expected = match format {
-                Format::Usda | Format::Hair => common::rounded_to_f32(&g),
+                Format::Usda | Format::Usdc | Format::Usd | Format::Usdz | Format::Hair => {
+                    common::rounded_to_f32(&g)
+                }
                 _ => g.clone(),
             };
             common::assert_same_geometry(&expected, &back);
             match format {
                 // USD and JSON keep everything.
-                Format::Usda | Format::Json => assert_eq!(back, expected, "{name} via {format}"),
+                Format::Usda | Format::Usdc | Format::Usd | Format::Usdz | Format::Json => {
+                    assert_eq!(back, expected, "{name} via {format}")
+                }
                 // .hair keeps widths and its primvars; OBJ only points.
                 Format::Hair => {
                     assert_eq!(back.widths, expected.widths, "{name}");
                     assert_eq!(back.primvars, expected.primvars, "{name}");
                 }
-                Format::Obj | Format::Tfx => {}
+                Format::Obj | Format::Tfx | Format::Abc => {}
             }
+        }
+    }
+}
+
+/// A preload result on a real groom: rest points off the f32 grid (every coordinate moved by
+/// a third of its f32 spacing and a strand-dependent amount, so no f32 format could hold it),
+/// pins at the root and the tip, and a float primvar.
+fn with_preload_result(g: &Groom) -> Groom {
+    let mut g = common::rounded_to_f32(g);
+    let rest: Vec<[f64; 3]> = g
+        .points
+        .iter()
+        .enumerate()
+        .map(|(i, p)| p.map(|x| x + (x.abs() + 1.0) * 1e-9 * (1.0 + (i % 7) as f64 / 3.0)))
+        .collect();
+    assert!(
+        rest.iter().any(|p| p.iter().any(|&x| f64::from(x as f32) != x)),
+        "the rest points must need f64"
+    );
+    g.rest_points = Some(rest);
+    let mut pinned = vec![false; g.vertex_count()];
+    for r in g.strand_ranges() {
+        pinned[r.start] = true;
+        pinned[r.end - 1] = true;
+    }
+    g.pinned = Some(pinned);
+    let map: Vec<f64> = (0..g.vertex_count())
+        .map(|i| f64::from((i % 11) as f32 / 10.0))
+        .collect();
+    g.primvars.insert("compensation".into(), map);
+    g
+}
+
+#[test]
+fn real_grooms_with_a_preload_result_round_trip_exactly_through_binary_usd_and_usdz() {
+    for (name, g) in real_grooms() {
+        let g = with_preload_result(&g);
+        for format in [Format::Usdc, Format::Usd, Format::Usdz] {
+            let bytes = write_bytes(format, &g).unwrap();
+            if format != Format::Usdz {
+                assert!(bytes.starts_with(b"PXR-USDC"), "{name} via {format}");
+            }
+            let (back, _) = read_bytes(format, &bytes, &ReadOptions::default())
+                .unwrap_or_else(|e| panic!("{name} via {format}: {e}"));
+            // f64 rest points bit for bit, pins, primvars, f32 points: all of it.
+            assert_eq!(back, g, "{name} via {format}");
         }
     }
 }
