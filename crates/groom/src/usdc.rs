@@ -92,7 +92,118 @@ pub(crate) fn encode(groom: &Groom) -> Result<Vec<u8>> {
     let mut out = Cursor::new(Vec::new());
     openusd::usdc::CrateWriter::write(&data, &mut out)
         .map_err(|e| GroomError::invalid(None, None, format!("USD crate writer failed: {e:#}")))?;
-    Ok(out.into_inner())
+    retype_children(&out.into_inner())
+}
+
+/// The fields that hold a spec's children: USD requires them to be `TfTokenVector` values.
+const CHILDREN_FIELDS: [&str; 4] = [
+    "primChildren",
+    "properties",
+    "variantChildren",
+    "variantSetChildren",
+];
+
+/// `openusd` 0.6.0's writer stores `primChildren` and `properties` (property children) as
+/// token arrays (`token[]`, crate type Token with the array bit), and Pixar's USD refuses such a
+/// file ("Invalid children found in primChildren field"): it requires a token vector (crate
+/// type TokenVector). Both are stored alike (a u64 count, then u32 token indices), so only the
+/// fields' value reps change: this rewrites the FIELDS section with the corrected reps,
+/// shifts the sections after it and rewrites the table of contents. Value data (written before
+/// every section) does not move.
+fn retype_children(bytes: &[u8]) -> Result<Vec<u8>> {
+    let internal = |m: &str| GroomError::invalid(None, None, format!("USD crate writer: {m}"));
+    let wrong = |e: GroomError| internal(&e.to_string());
+    let mut h = Bytes::at(bytes, 16, "header").map_err(wrong)?;
+    let toc = h.u64("toc").map_err(wrong)?;
+    let mut tb = Bytes::at(bytes, toc, "toc").map_err(wrong)?;
+    let count = tb.count(32, "sections").map_err(wrong)?;
+    let mut sections = Vec::new();
+    for _ in 0..count {
+        let name = tb.take(16, "section").map_err(wrong)?.to_vec();
+        let start = tb.u64("start").map_err(wrong)?;
+        let size = tb.u64("size").map_err(wrong)?;
+        sections.push((name, start, size));
+    }
+    let named = |name: &str| {
+        sections
+            .iter()
+            .find(|(n, _, _)| n.split(|&c| c == 0).next() == Some(name.as_bytes()))
+            .map(|&(_, start, size)| (start, size))
+    };
+    let (fields_start, fields_size) = named("FIELDS").ok_or_else(|| internal("no FIELDS"))?;
+    let names = token_names(bytes, &sections_of(&sections)).map_err(wrong)?;
+    let mut b = Bytes::at(bytes, fields_start, "FIELDS").map_err(wrong)?;
+    let field_count = b.u64("count").map_err(wrong)? as usize;
+    let names_from = b.pos;
+    let tokens = b
+        .encoded_ints(field_count, false, "field names")
+        .map_err(wrong)?;
+    let names_block = bytes[names_from..b.pos].to_vec();
+    let mut reps = b
+        .lz4_block(field_count * 8, "field values")
+        .map_err(wrong)?;
+    let fields_end = fields_start + fields_size;
+    if b.pos as u64 != fields_end {
+        return Err(internal("unexpected FIELDS layout"));
+    }
+    let token_array = (u64::from(ty::TOKEN) << 48) | ARRAY_BIT;
+    let type_bits = ARRAY_BIT | INLINED_BIT | COMPRESSED_BIT | (0xFF << 48);
+    for (i, rep) in reps.chunks_exact_mut(8).enumerate() {
+        let mut v = u64::from_le_bytes(rep.try_into().expect("8 bytes"));
+        if v & !PAYLOAD_MASK & !INLINED_BIT & !COMPRESSED_BIT == 0 {
+            continue;
+        }
+        let name = names.get(tokens[i] as usize).map(String::as_str);
+        if name.is_some_and(|n| CHILDREN_FIELDS.contains(&n)) && v & type_bits == token_array {
+            if v & PAYLOAD_MASK >= fields_start {
+                return Err(internal("value data after the FIELDS section"));
+            }
+            v = (v & PAYLOAD_MASK) | (u64::from(ty::TOKEN_VECTOR) << 48);
+            rep.copy_from_slice(&v.to_le_bytes());
+        }
+    }
+    let mut block = vec![0u8];
+    block.extend(lz4_flex::block::compress(&reps));
+    let mut section = (field_count as u64).to_le_bytes().to_vec();
+    section.extend_from_slice(&names_block);
+    section.extend_from_slice(&(block.len() as u64).to_le_bytes());
+    section.extend_from_slice(&block);
+    let delta = section.len() as i64 - fields_size as i64;
+    let shift = |at: u64| {
+        if at >= fields_end {
+            (at as i64 + delta) as u64
+        } else {
+            at
+        }
+    };
+    let mut out = bytes[..fields_start as usize].to_vec();
+    out.extend_from_slice(&section);
+    out.extend_from_slice(&bytes[fields_end as usize..toc as usize]);
+    let new_toc = out.len() as u64;
+    out.extend_from_slice(&(count as u64).to_le_bytes());
+    for (name, start, size) in &sections {
+        out.extend_from_slice(name);
+        out.extend_from_slice(&shift(*start).to_le_bytes());
+        let size = if *start == fields_start {
+            section.len() as u64
+        } else {
+            *size
+        };
+        out.extend_from_slice(&size.to_le_bytes());
+    }
+    out.extend_from_slice(&bytes[tb.pos..]);
+    out[16..24].copy_from_slice(&new_toc.to_le_bytes());
+    Ok(out)
+}
+
+fn sections_of(sections: &[(Vec<u8>, u64, u64)]) -> Vec<(String, u64)> {
+    sections
+        .iter()
+        .map(|(n, start, _)| {
+            let end = n.iter().position(|&c| c == 0).unwrap_or(n.len());
+            (String::from_utf8_lossy(&n[..end]).into_owned(), *start)
+        })
+        .collect()
 }
 
 /// Forwards to the crate data, refusing the fields whose values the guard did not check and
