@@ -374,6 +374,18 @@ fn collect_curves(
     arcs: &mut Vec<String>,
 ) -> Result<()> {
     for name in tokens(data, parent, "primChildren") {
+        // A crate file's children are tokens of any text: `..` or a path would walk back up
+        // (and recurse forever). Only plain names are children.
+        if !Path::is_valid_identifier(&name) {
+            return Err(malformed(format!(
+                "prim {parent} lists a child '{name}' that is not a valid prim name"
+            )));
+        }
+        if parent.as_str().matches('/').count() > MAX_NESTING {
+            return Err(malformed(format!(
+                "prims nest deeper than {MAX_NESTING} levels"
+            )));
+        }
         let path = parent
             .append_path(name.as_str())
             .map_err(|e| malformed(format!("bad prim name '{name}' under {parent}: {e}")))?;

@@ -298,7 +298,11 @@ impl<'a> Bytes<'a> {
         let pos = usize::try_from(pos)
             .ok()
             .filter(|&p| p <= data.len())
-            .ok_or_else(|| bad(format!("{what} at offset {pos} is past the end of the file")))?;
+            .ok_or_else(|| {
+                bad(format!(
+                    "{what} at offset {pos} is past the end of the file"
+                ))
+            })?;
         Ok(Bytes { data, pos })
     }
 
@@ -389,7 +393,8 @@ impl<'a> Bytes<'a> {
         Ok(out)
     }
 
-    /// `read_encoded_ints(count)`: an LZ4 block of USD's integer coding.
+    /// `read_encoded_ints(count)`: an LZ4 block of USD's integer coding. The values are the
+    /// running sums; the caller truncates them to the integer type `openusd` decodes into.
     fn encoded_ints(&mut self, count: usize, wide: bool, what: &str) -> Result<Vec<i64>> {
         let estimate = encoded_buffer_size(count);
         let buffer = self.lz4_block(estimate, what)?;
@@ -500,6 +505,7 @@ mod ty {
     pub const VALUE_BLOCK: u8 = 51;
     pub const VALUE: u8 = 52;
     pub const TIME_CODE: u8 = 56;
+    pub const PATH_EXPRESSION: u8 = 57;
     pub const LAST: u8 = 58;
 }
 
@@ -607,11 +613,33 @@ fn check_value(data: &[u8], t: &Tables, rep: u64, depth: usize, what: &str) -> R
     if kind == 0 || kind > ty::LAST {
         return Err(bad(format!("{what}: invalid value type {kind}")));
     }
+    if inlined && array {
+        return Err(bad(format!("{what}: an array marked as inlined")));
+    }
+    if compressed && !(array && matches!(kind, ty::INT..=ty::DOUBLE | ty::TIME_CODE)) {
+        return Err(bad(format!(
+            "{what}: a value of type {kind} marked as compressed (only int and float arrays \
+             can be)"
+        )));
+    }
     if inlined {
         return match kind {
-            ty::TOKEN | ty::ASSET_PATH => t.token(payload & 0xFFFF_FFFF, what).map(|_| true),
+            ty::TOKEN | ty::ASSET_PATH | ty::PATH_EXPRESSION => {
+                t.token(payload & 0xFFFF_FFFF, what).map(|_| true)
+            }
             ty::STRING => t.string(payload & 0xFFFF_FFFF, what).map(|_| true),
-            _ => Ok(true),
+            // Scalars held in the rep itself, and an empty dictionary.
+            ty::BOOL..=ty::DOUBLE
+            | 13..=30
+            | ty::DICTIONARY
+            | ty::SPECIFIER
+            | ty::PERMISSION
+            | ty::VARIABILITY
+            | ty::VALUE_BLOCK
+            | ty::VALUE
+            | ty::TIME_CODE => Ok(true),
+            // Anything else `openusd` would read from the payload as an offset.
+            _ => Ok(false),
         };
     }
     let mut b = Bytes::at(data, payload, what)?;
@@ -647,9 +675,8 @@ fn check_value(data: &[u8], t: &Tables, rep: u64, depth: usize, what: &str) -> R
         let ints = matches!(kind, ty::INT | ty::UINT | ty::INT64 | ty::UINT64);
         let floats = matches!(kind, ty::HALF | ty::FLOAT | ty::DOUBLE | ty::TIME_CODE);
         let wide = matches!(kind, ty::INT64 | ty::UINT64);
-        let packed = compressed
-            && count >= 4
-            && ((ints && t.at_least(5)) || (floats && t.at_least(6)));
+        let packed =
+            compressed && count >= 4 && ((ints && t.at_least(5)) || (floats && t.at_least(6)));
         let limit = (b.remaining() as u64).saturating_mul(4 * LZ4_MAX_RATIO as u64) + 64;
         if packed {
             if count > limit {
@@ -665,12 +692,14 @@ fn check_value(data: &[u8], t: &Tables, rep: u64, depth: usize, what: &str) -> R
                     let lut = b.u32(what)? as usize;
                     b.take(lut.saturating_mul(size), what)?;
                     let indices = b.encoded_ints(count, false, what)?;
-                    if indices.iter().any(|&i| i < 0 || i as u64 >= lut as u64) {
+                    if indices.iter().any(|&i| i as u32 as usize >= lut) {
                         return Err(bad(format!("{what}: lookup index out of range")));
                     }
                 }
                 other => {
-                    return Err(bad(format!("{what}: invalid compressed array code {other}")));
+                    return Err(bad(format!(
+                        "{what}: invalid compressed array code {other}"
+                    )));
                 }
             }
         } else {
@@ -804,11 +833,7 @@ fn jump(b: &mut Bytes<'_>, what: &str) -> Result<usize> {
 }
 
 /// A u64 count then that many u32 indices, each checked.
-fn index_vector(
-    b: &mut Bytes<'_>,
-    what: &str,
-    check: impl Fn(u64) -> Result<()>,
-) -> Result<bool> {
+fn index_vector(b: &mut Bytes<'_>, what: &str, check: impl Fn(u64) -> Result<()>) -> Result<bool> {
     let n = b.count(4, what)?;
     for _ in 0..n {
         check(u64::from(b.u32(what)?))?;
@@ -854,7 +879,10 @@ pub fn check(data: &[u8]) -> Result<CrateCheck> {
         let name = String::from_utf8_lossy(&name[..end]).into_owned();
         let start = tb.u64("a section start")?;
         let size = tb.u64("a section size")?;
-        if start.checked_add(size).is_none_or(|e| e > data.len() as u64) {
+        if start
+            .checked_add(size)
+            .is_none_or(|e| e > data.len() as u64)
+        {
             return Err(bad(format!(
                 "section {name} ({size} bytes at {start}) reaches past the end of the file"
             )));
@@ -914,11 +942,10 @@ pub fn check(data: &[u8]) -> Result<CrateCheck> {
         let names = b.encoded_ints(count, false, "the field names")?;
         let reps = b.lz4_block(count.saturating_mul(8), "the field values")?;
         for (&name, rep) in names.iter().zip(reps.chunks_exact(8)) {
-            let name = u32::try_from(name)
-                .ok()
-                .map(|n| n as usize)
-                .filter(|&n| n < tokens)
-                .ok_or_else(|| bad(format!("field token index {name} out of range")))?;
+            let name = name as u32 as usize;
+            if name >= tokens {
+                return Err(bad(format!("field token index {name} out of range")));
+            }
             let mut a = [0u8; 8];
             a.copy_from_slice(rep);
             fields.push((name, u64::from_le_bytes(a)));
@@ -949,9 +976,19 @@ pub fn check(data: &[u8]) -> Result<CrateCheck> {
                 "{encoded} encoded paths for a table of {count} paths"
             )));
         }
-        let indices = b.encoded_ints(encoded, false, "the path indices")?;
-        let elements = b.encoded_ints(encoded, false, "the path elements")?;
-        let jumps = b.encoded_ints(encoded, false, "the path jumps")?;
+        let u32s = |v: Vec<i64>| {
+            v.into_iter()
+                .map(|x| i64::from(x as u32))
+                .collect::<Vec<_>>()
+        };
+        let i32s = |v: Vec<i64>| {
+            v.into_iter()
+                .map(|x| i64::from(x as i32))
+                .collect::<Vec<_>>()
+        };
+        let indices = u32s(b.encoded_ints(encoded, false, "the path indices")?);
+        let elements = i32s(b.encoded_ints(encoded, false, "the path elements")?);
+        let jumps = i32s(b.encoded_ints(encoded, false, "the path jumps")?);
         check_path_tree(&indices, &elements, &jumps, count, tokens)?;
         paths = count;
     }
@@ -963,7 +1000,8 @@ pub fn check(data: &[u8]) -> Result<CrateCheck> {
         let spec_sets = b.encoded_ints(count, false, "the spec fieldsets")?;
         b.encoded_ints(count, false, "the spec types")?;
         for (&p, &s) in spec_paths.iter().zip(&spec_sets) {
-            if p < 0 || p as usize >= paths || s < 0 || s as usize >= fieldsets.max(1) {
+            let (p, s) = (p as u32 as usize, s as u32 as usize);
+            if p >= paths || s >= fieldsets.max(1) {
                 return Err(bad(format!(
                     "a spec's path ({p}) or fieldset ({s}) index is out of range"
                 )));
@@ -983,6 +1021,10 @@ pub fn check(data: &[u8]) -> Result<CrateCheck> {
     for &(name, rep) in &fields {
         let field = names.get(name).cloned().unwrap_or_default();
         if !check_value(data, &tables, rep, 0, &format!("field '{field}'"))? {
+            // The crate stores `propertyChildren` under the token `properties`.
+            if field == "properties" {
+                unchecked_fields.insert("propertyChildren".to_string());
+            }
             unchecked_fields.insert(field);
         }
     }

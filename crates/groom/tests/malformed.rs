@@ -90,8 +90,70 @@ const VALID_JSON: &str = r#"{"format": "preload-groom", "version": 1,
 const VALID_OBJ: &str =
     "v 0 0 0\nv 0 1 0\nv 0 2 0.5\nv 1 0 0\nv 1 1 0\nv 1 2 0.5\nl 1 2 3\nl 4 5 6\n";
 
+/// A valid crate file (`.usdc`): [`VALID_USDA`] as our writer writes it.
+fn valid_usdc() -> Vec<u8> {
+    let groom = read_bytes(Format::Usda, VALID_USDA.as_bytes(), &ReadOptions::default())
+        .unwrap()
+        .0;
+    preload_groom::write_bytes(Format::Usdc, &groom).unwrap()
+}
+
+/// The start of the section `name` of a crate file.
+fn usdc_section(bytes: &[u8], name: &str) -> usize {
+    let u64_at = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize;
+    let toc = u64_at(16);
+    (0..u64_at(toc))
+        .map(|i| toc + 8 + 32 * i)
+        .find(|&at| bytes[at..at + 16].split(|&c| c == 0).next() == Some(name.as_bytes()))
+        .map(|at| u64_at(at + 16))
+        .unwrap()
+}
+
+/// The `.usdc` part of the corpus.
+fn usdc_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
+    use Expect::*;
+    let usdc = valid_usdc();
+    let tokens = usdc_section(&usdc, "TOKENS");
+    let mut old = usdc.clone();
+    old[8..11].copy_from_slice(&[0, 3, 0]);
+    let mut chunked = usdc.clone();
+    // TOKENS: count, uncompressed size, compressed size, then the block's chunk count.
+    chunked[tokens + 24] = 2;
+    let mut absurd = usdc.clone();
+    absurd[tokens..tokens + 8].copy_from_slice(&(1_u64 << 60).to_le_bytes());
+    let mut toc_past_end = usdc.clone();
+    toc_past_end[16..24].copy_from_slice(&(1_u64 << 40).to_le_bytes());
+    vec![
+        (
+            "old_version.usdc",
+            old,
+            Malformed("crate version 0.3.0 is older than 0.4.0"),
+        ),
+        ("chunked_lz4.usdc", chunked, Malformed("chunked LZ4")),
+        ("absurd_token_count.usdc", absurd, Malformed("absurd")),
+        ("toc_past_end.usdc", toc_past_end, Malformed("past the end")),
+        (
+            "truncated.usdc",
+            usdc[..usdc.len() / 2].to_vec(),
+            Malformed("past the end"),
+        ),
+        (
+            "text.usdc",
+            VALID_USDA.as_bytes().to_vec(),
+            Malformed("not a crate file"),
+        ),
+        ("empty.usdc", vec![], Malformed("needs 8 bytes")),
+    ]
+}
+
 /// Every corpus file: name, bytes, expected error.
 fn corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
+    let mut all = corpus_of_text_and_legacy_formats();
+    all.extend(usdc_corpus());
+    all
+}
+
+fn corpus_of_text_and_legacy_formats() -> Vec<(&'static str, Vec<u8>, Expect)> {
     use Expect::*;
     let hair = valid_hair();
     let tfx = valid_tfx();
@@ -267,6 +329,60 @@ fn corpus_sources_are_valid_before_breaking() {
     read_bytes(Format::Usda, VALID_USDA.as_bytes(), &options).unwrap();
     read_bytes(Format::Json, VALID_JSON.as_bytes(), &options).unwrap();
     read_bytes(Format::Obj, VALID_OBJ.as_bytes(), &options).unwrap();
+    read_bytes(Format::Usdc, &valid_usdc(), &options).unwrap();
+}
+
+#[test]
+fn every_damaged_byte_of_a_crate_file_is_caught_before_openusd_reads_it() {
+    // Each byte of a valid .usdc set to a few values: the read succeeds or fails cleanly, and
+    // never by a panic inside openusd (which the reader would report as "openusd panicked"):
+    // the guard refuses every such file first.
+    let pxr = std::fs::read(common::fixtures().join("usd_core/pxr_curves.usdc")).unwrap();
+    for usdc in [valid_usdc(), pxr] {
+        damage_every_byte(&usdc);
+    }
+}
+
+fn damage_every_byte(usdc: &[u8]) {
+    let options = ReadOptions::default();
+    read_bytes(Format::Usdc, usdc, &options).unwrap();
+    let (mut failed, mut read) = (0, 0);
+    for i in 0..usdc.len() {
+        // Every 17th value, all bits, and the neighbours of the byte's own value (every value
+        // of every byte was run once by hand: 26 s).
+        let own = usdc[i];
+        let values =
+            (0..=255u8)
+                .step_by(17)
+                .chain([0xff, own ^ 1, own.wrapping_add(1), own ^ 0x80]);
+        for value in values {
+            if value == usdc[i] {
+                continue;
+            }
+            let mut b = usdc.to_vec();
+            b[i] = value;
+            match read_bytes(Format::Usdc, &b, &options) {
+                Ok(_) => read += 1,
+                Err(e) => {
+                    let text = e.to_string();
+                    assert!(
+                        !text.contains("panicked"),
+                        "byte {i} set to {value:#04x}: {text}"
+                    );
+                    assert!(
+                        matches!(e, GroomError::Malformed { .. } | GroomError::Invalid { .. }),
+                        "byte {i} set to {value:#04x}: {text}"
+                    );
+                    failed += 1;
+                }
+            }
+        }
+    }
+    assert!(failed > 100 && read > 0, "{failed} failed, {read} read");
+    for len in 0..usdc.len() {
+        let e = read_bytes(Format::Usdc, &usdc[..len], &options).unwrap_err();
+        assert!(!e.to_string().contains("panicked"), "cut at {len}: {e}");
+    }
 }
 
 #[test]
@@ -428,6 +544,9 @@ fn every_reader_survives_every_corpus_file() {
             match (name, format) {
                 ("hair_renamed.tfx", Format::Hair) => assert_eq!(result.unwrap(), valid_hair),
                 ("binary.obj", Format::Tfx) => assert_eq!(result.unwrap(), valid_tfx),
+                ("text.usdc", Format::Usda | Format::Usd) => {
+                    result.unwrap();
+                }
                 _ => {
                     assert_clean_error(&path, result, &case);
                 }

@@ -170,7 +170,8 @@ fn with_preload_result(g: &Groom) -> Groom {
         .map(|(i, p)| p.map(|x| x + (x.abs() + 1.0) * 1e-9 * (1.0 + (i % 7) as f64 / 3.0)))
         .collect();
     assert!(
-        rest.iter().any(|p| p.iter().any(|&x| f64::from(x as f32) != x)),
+        rest.iter()
+            .any(|p| p.iter().any(|&x| f64::from(x as f32) != x)),
         "the rest points must need f64"
     );
     g.rest_points = Some(rest);

@@ -21,7 +21,10 @@ fn workspace() -> PathBuf {
 }
 
 fn script() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/tests/usd_core/check.py"))
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/tests/usd_core/check.py"
+    ))
 }
 
 /// The venv's python with usd-core, or `None` (printed) when there is no python3.
@@ -166,7 +169,9 @@ fn preload_result(mut g: Groom) -> Groom {
     g.pinned = Some(pinned);
     g.primvars.insert(
         "preload_compensation".into(),
-        (0..g.vertex_count()).map(|i| (i % 9) as f64 / 8.0).collect(),
+        (0..g.vertex_count())
+            .map(|i| (i % 9) as f64 / 8.0)
+            .collect(),
     );
     g
 }
@@ -199,7 +204,10 @@ fn usd_core_reads_every_usd_file_we_write_with_the_same_data() {
     .0;
     let grooms = [
         ("small", small),
-        ("sintel", preload_result(read(&common::sintel_tfx()).unwrap())),
+        (
+            "sintel",
+            preload_result(read(&common::sintel_tfx()).unwrap()),
+        ),
         ("ratboy", preload_result(ratboy)),
         (
             "curlycue",
