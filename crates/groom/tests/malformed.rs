@@ -146,10 +146,63 @@ fn usdc_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
     ]
 }
 
+/// The `.abc` part of the corpus: the PyAlembic fixture, damaged where the Ogawa container
+/// points.
+fn abc_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
+    use Expect::*;
+    let abc = std::fs::read(common::fixtures().join("alembic/two_objects.abc")).unwrap();
+    let u64_at = |b: &[u8], at: usize| u64::from_le_bytes(b[at..at + 8].try_into().unwrap());
+    let root = u64_at(&abc, 8) as usize;
+    // Root group children: 2 is the top object's group, 5 the indexed metadata's data.
+    let top = u64_at(&abc, root + 8 + 8 * 2) as usize;
+    let metadata = (u64_at(&abc, root + 8 + 8 * 5) & !(1 << 63)) as usize;
+    let mut looping = abc.clone();
+    // The top object's first child object is the top object itself.
+    looping[top + 8 + 8..top + 16 + 8].copy_from_slice(&(top as u64).to_le_bytes());
+    let mut past_end = abc.clone();
+    past_end[metadata..metadata + 8].copy_from_slice(&(1_u64 << 62).to_le_bytes());
+    let mut absurd = abc.clone();
+    absurd[root..root + 8].copy_from_slice(&(1_u64 << 60).to_le_bytes());
+    let mut not_frozen = abc.clone();
+    not_frozen[5] = 0;
+    let mut hdf5 = b"\x89HDF\r\n\x1a\n".to_vec();
+    hdf5.resize(64, 0);
+    vec![
+        (
+            "empty.abc",
+            vec![],
+            Malformed("shorter than the 16-byte header"),
+        ),
+        ("hdf5.abc", hdf5, Malformed("no Ogawa header")),
+        ("not_frozen.abc", not_frozen, Malformed("not frozen")),
+        (
+            "truncated.abc",
+            abc[..abc.len() / 2].to_vec(),
+            Malformed("past the end of the file"),
+        ),
+        (
+            "looping_groups.abc",
+            looping,
+            Malformed("group offsets loop"),
+        ),
+        (
+            "size_past_end.abc",
+            past_end,
+            Malformed("claims 4611686018427387904 bytes"),
+        ),
+        (
+            "absurd_count.abc",
+            absurd,
+            Malformed("claims 1152921504606846976 children"),
+        ),
+    ]
+}
+
 /// Every corpus file: name, bytes, expected error.
 fn corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
     let mut all = corpus_of_text_and_legacy_formats();
     all.extend(usdc_corpus());
+    all.extend(abc_corpus());
     all
 }
 
@@ -349,7 +402,7 @@ fn damage_every_byte(usdc: &[u8]) {
     let (mut failed, mut read) = (0, 0);
     for i in 0..usdc.len() {
         // Every 17th value, all bits, and the neighbours of the byte's own value (every value
-        // of every byte was run once by hand: 26 s).
+        // of every byte of both files was run once by hand: 17 s, all clean).
         let own = usdc[i];
         let values =
             (0..=255u8)

@@ -865,7 +865,9 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Groom> {
     let mut stack = vec![(top_object, "/".to_string(), String::new(), IDENTITY, 0usize)];
     while let Some((offset, path, meta, parent, depth)) = stack.pop() {
         if depth > MAX_DEPTH {
-            return Err(bad(format!("objects nest deeper than {MAX_DEPTH} levels")));
+            return Err(bad(format!(
+                "objects nest deeper than {MAX_DEPTH} levels (or their group offsets loop)"
+            )));
         }
         let object = reader.object(offset, path, meta)?;
         let schema = meta_value(&object.metadata, "schema").unwrap_or("");
