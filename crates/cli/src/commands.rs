@@ -155,16 +155,17 @@ fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
                         "{}: the {role} cannot be written as {format}; write {}",
                         path.display(),
                         if holds_preload {
-                            ".usda or .json"
+                            ".usdc, .usda, .usd, .usdz or .json"
                         } else {
-                            ".usda, .json, .hair or .obj"
+                            ".usdc, .usda, .usd, .usdz, .json, .hair or .obj"
                         }
                     );
                 }
                 if holds_preload && !format.holds_preload() {
                     bail!(
                         "{}: .{} cannot hold the {role}'s rest points, fail-safe pins and \
-                         compensation; write .usda or .json (and `preload convert` it later)",
+                         compensation; write .usdc, .usda, .usd, .usdz or .json (and `preload convert` it \
+                         later)",
                         path.display(),
                         format.extension()
                     );

@@ -55,7 +55,7 @@ pub struct SimArgs {
 enum Command {
     /// Summarise a groom: strands, vertices, points per strand, lengths, bounding box, units.
     Info {
-        /// Groom file (.usda, .hair, .tfx, .obj, .json).
+        /// Groom file (.usdc, .usda, .usd, .usdz, .abc, .hair, .tfx, .obj, .json).
         file: PathBuf,
         /// Print one JSON object instead of a table.
         #[arg(long)]
@@ -67,7 +67,7 @@ enum Command {
     Convert {
         /// Input groom.
         input: PathBuf,
-        /// Output groom (.usda, .hair, .obj, .json).
+        /// Output groom (.usdc, .usda, .usd, .usdz, .hair, .obj, .json).
         output: PathBuf,
         #[command(flatten)]
         read: commands::ReadArgs,

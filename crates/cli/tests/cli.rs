@@ -1340,3 +1340,73 @@ fn inputs_that_are_not_regular_files_are_refused_not_read() {
         assert!(stderr(&o).contains("not a regular file"), "{}", stderr(&o));
     }
 }
+
+#[test]
+fn binary_usd_usdz_and_alembic_go_through_info_convert_run_verify_and_render() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).display().to_string();
+    let example = example().display().to_string();
+    for ext in ["usdc", "usd", "usdz"] {
+        let o = run(&["convert", &example, &p(&format!("wavy.{ext}"))]);
+        assert_eq!(o.status.code(), Some(0), "{ext}: {}", stderr(&o));
+        let o = run(&["info", &p(&format!("wavy.{ext}")), "--json"]);
+        assert_eq!(o.status.code(), Some(0), "{ext}: {}", stderr(&o));
+        let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+        assert_eq!(v["strands"], 24, "{ext}");
+    }
+    assert!(
+        std::fs::read(p("wavy.usd"))
+            .unwrap()
+            .starts_with(b"PXR-USDC")
+    );
+    // `run` writes a crate file directly; verify reads it, and its .usdz conversion.
+    let o = run(&[
+        "run",
+        &p("wavy.usdc"),
+        "-o",
+        &p("pre.usdc"),
+        "--method",
+        "fast",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    let pre = preload_groom::read(std::path::Path::new(&p("pre.usdc"))).unwrap();
+    assert!(pre.rest_points.is_some() && pre.pinned.is_some());
+    let o = run(&["convert", &p("pre.usdc"), &p("pre.usdz")]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    for file in ["pre.usdc", "pre.usdz"] {
+        let o = run(&["verify", &p(file)]);
+        assert_eq!(
+            o.status.code(),
+            Some(0),
+            "{file}: {}{}",
+            stdout(&o),
+            stderr(&o)
+        );
+        assert!(stdout(&o).contains("PASS"), "{}", stdout(&o));
+    }
+    // Alembic: read everywhere, written nowhere.
+    let abc = workspace()
+        .join("fixtures/groom/alembic/two_objects.abc")
+        .display()
+        .to_string();
+    let o = run(&["info", &abc, "--json"]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let v: serde_json::Value = serde_json::from_str(&stdout(&o)).unwrap();
+    assert_eq!(v["strands"], 5);
+    let o = run(&["convert", &abc, &p("abc.usdc")]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let o = run(&["convert", &p("abc.usdc"), &p("back.abc")]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(stderr(&o).contains("cannot be written"), "{}", stderr(&o));
+    let o = run(&[
+        "render",
+        &p("pre.usdz"),
+        &abc,
+        "-o",
+        &p("r.png"),
+        "--size",
+        "400x200",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    assert!(!std::path::Path::new(&p("back.abc")).exists());
+}
