@@ -88,12 +88,14 @@ fn vec3s(v: &Value) -> Vec<[f64; 3]> {
 
 /// The groom usd-core reports for one file: its prims concatenated, one group per prim.
 fn groom_of(file: &Value) -> Groom {
-    let mut g = Groom::default();
-    g.up_axis = match file["up_axis"].as_str().unwrap() {
-        "Z" => UpAxis::Z,
-        _ => UpAxis::Y,
+    let mut g = Groom {
+        up_axis: match file["up_axis"].as_str().unwrap() {
+            "Z" => UpAxis::Z,
+            _ => UpAxis::Y,
+        },
+        units_per_meter: 1.0 / file["meters_per_unit"].as_f64().unwrap(),
+        ..Groom::default()
     };
-    g.units_per_meter = 1.0 / file["meters_per_unit"].as_f64().unwrap();
     for prim in file["prims"].as_array().unwrap() {
         assert_eq!(prim["type"], "linear");
         assert_eq!(prim["point_type"], "point3f[]");

@@ -912,8 +912,10 @@ fn merge(parts: Vec<Part>) -> Result<Groom> {
             ));
         }
     }
-    let mut groom = Groom::default();
-    groom.units_per_meter = 1.0;
+    let mut groom = Groom {
+        units_per_meter: 1.0,
+        ..Groom::default()
+    };
     for part in parts {
         if groom.groups.iter().any(|g| g.name == part.name) {
             return Err(GroomError::invalid(
