@@ -6,6 +6,7 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{GroomError, Result};
 use crate::model::{Groom, UpAxis};
+use crate::usda::UsdNames;
 use crate::validate::{Degeneracy, DegenerateStrand};
 use crate::{alembic, hair, json, obj, tfx, usda, usdc, usdz};
 
@@ -338,14 +339,21 @@ pub(crate) fn finish_read(
 /// Encode a groom in the given format, in memory. Validates first (an invalid or empty groom is
 /// never encoded).
 pub fn write_bytes(format: Format, groom: &Groom) -> Result<Vec<u8>> {
+    write_bytes_with_names(format, groom, &UsdNames::default())
+}
+
+/// [`write_bytes`], with the USD property names of the rest points and pinned flags
+/// ([`UsdNames`]; the other formats have fixed names).
+pub fn write_bytes_with_names(format: Format, groom: &Groom, names: &UsdNames) -> Result<Vec<u8>> {
     check_writable(groom)?;
+    names.validate()?;
     match format {
-        Format::Usda => usda::encode(groom).map(String::into_bytes),
+        Format::Usda => usda::encode(groom, names).map(String::into_bytes),
         Format::Hair => hair::encode(groom),
         Format::Obj => Ok(obj::encode(groom).into_bytes()),
         Format::Json => Ok(json::encode(groom).into_bytes()),
-        Format::Usdc | Format::Usd => usdc::encode(groom),
-        Format::Usdz => usdz::encode(groom),
+        Format::Usdc | Format::Usd => usdc::encode(groom, names),
+        Format::Usdz => usdz::encode(groom, names),
         Format::Tfx | Format::Abc => Err(GroomError::UnsupportedFormat {
             path: PathBuf::new(),
             message: format!(
@@ -373,6 +381,11 @@ pub(crate) fn check_writable(groom: &Groom) -> Result<()> {
 /// renamed over the target: a failure at any point leaves no partial file and no new file (an
 /// existing target is untouched). Every error names the file.
 pub fn write(groom: &Groom, path: &Path) -> Result<()> {
+    write_with_names(groom, path, &UsdNames::default())
+}
+
+/// [`write`], with the USD property names of the rest points and pinned flags ([`UsdNames`]).
+pub fn write_with_names(groom: &Groom, path: &Path, names: &UsdNames) -> Result<()> {
     let format = Format::from_path(path)?;
     if !format.can_write() {
         return Err(GroomError::UnsupportedFormat {
@@ -388,7 +401,7 @@ pub fn write(groom: &Groom, path: &Path) -> Result<()> {
             ),
         });
     }
-    let bytes = write_bytes(format, groom).map_err(|e| e.in_file(path))?;
+    let bytes = write_bytes_with_names(format, groom, names).map_err(|e| e.in_file(path))?;
     write_atomically(path, &bytes)
 }
 

@@ -49,7 +49,9 @@ pub use io::{
     Format, ReadOptions, ReadReport, check_output_path, read, read_bytes, read_regular_file,
     read_regular_text, read_with, remove_stale_temporary_files, remove_temporary_files,
     temporary_file_prefix, unstorable_data, write, write_atomically, write_bytes,
+    write_bytes_with_names, write_with_names,
 };
 pub use model::{CurveGroup, Groom, UpAxis, polyline_length};
 pub use summary::{GroomSummary, Stats};
+pub use usda::UsdNames;
 pub use validate::{Degeneracy, DegenerateStrand};

@@ -103,7 +103,7 @@ pub fn read_str(text: &str) -> Result<Groom> {
 /// Encode a groom as `.usda` text (validates first).
 pub fn write_string(groom: &Groom) -> Result<String> {
     check_writable(groom)?;
-    encode(groom)
+    encode(groom, &UsdNames::default())
 }
 
 fn invalid_at(prim: &str, message: impl std::fmt::Display) -> GroomError {
@@ -112,9 +112,15 @@ fn invalid_at(prim: &str, message: impl std::fmt::Display) -> GroomError {
 
 /// Check that every primvar of `groom` can be written under its own name: a valid USD
 /// property name, and none this writer uses itself.
-fn check_primvar_names(groom: &Groom) -> Result<()> {
+fn check_primvar_names(groom: &Groom, names: &UsdNames) -> Result<()> {
+    names.validate()?;
+    let taken = names.primvars();
     for name in groom.primvars.keys() {
-        if name == REST_POINTS_PRIMVAR || name == PINNED_PRIMVAR || name == "widths" {
+        if name == REST_POINTS_PRIMVAR
+            || name == PINNED_PRIMVAR
+            || name == "widths"
+            || taken.contains(&name.as_str())
+        {
             return Err(GroomError::invalid(
                 None,
                 None,
@@ -548,6 +554,120 @@ fn per_vertex<T: Clone>(
     })
 }
 
+/// What a property holds for preload.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Role {
+    RestPoints,
+    Pinned,
+}
+
+/// The `customData` key that marks a rest-points or pinned property written under another
+/// name ([`UsdNames`]), and its two values.
+pub const ROLE_KEY: &str = "preload";
+
+/// A property's preload role: by its default name, or by the [`ROLE_KEY`] marker.
+fn role_of(data: &dyn AbstractData, attr: &Path, property: &str) -> Option<Role> {
+    if property == format!("primvars:{REST_POINTS_PRIMVAR}") {
+        return Some(Role::RestPoints);
+    }
+    if property == format!("primvars:{PINNED_PRIMVAR}") {
+        return Some(Role::Pinned);
+    }
+    match field(data, attr, "customData") {
+        Some(Value::Dictionary(d)) => match d.get(ROLE_KEY).and_then(text_of).as_deref() {
+            Some("restPoints") => Some(Role::RestPoints),
+            Some("pinned") => Some(Role::Pinned),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+/// The USD property names the writers give the preload result, so that other tools pick it
+/// up: Houdini reads `primvars:rest` as its `rest` point attribute, RenderMan's reference
+/// position is `__Pref`, the OmniPhysics deformable-curves proposal names `restShapePoints`
+/// (see the README's "Rest-shape names" section). A property written under another name than
+/// the default carries `customData = { string preload = "restPoints" }` (or `"pinned"`), by
+/// which every reader here finds it again whatever the name; the default names are always
+/// recognised. Names apply to the USD formats (`.usda`, `.usdc`, `.usd`, `.usdz`); `.json` has
+/// its own fixed keys.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UsdNames {
+    /// The full property name of the rest points (point3d[], vertex interpolation when it is a
+    /// primvar). Default `primvars:preload:restPoints`.
+    pub rest_points: String,
+    /// The full property name of the per-vertex pinned flags (bool[]). Default
+    /// `primvars:preload:pinned`.
+    pub pinned: String,
+}
+
+impl Default for UsdNames {
+    fn default() -> Self {
+        UsdNames {
+            rest_points: format!("primvars:{REST_POINTS_PRIMVAR}"),
+            pinned: format!("primvars:{PINNED_PRIMVAR}"),
+        }
+    }
+}
+
+/// Properties of a `BasisCurves` prim the writer authors itself or USD defines for curves.
+const RESERVED_PROPERTIES: [&str; 12] = [
+    "points",
+    "widths",
+    "primvars:widths",
+    "curveVertexCounts",
+    "type",
+    "basis",
+    "wrap",
+    "extent",
+    "normals",
+    "velocities",
+    "accelerations",
+    "primvars:normals",
+];
+
+impl UsdNames {
+    /// Check the names: valid USD property names (identifiers joined by `:`), different from
+    /// each other, from the properties a curves prim already has (`points`, `widths`, ...)
+    /// and not ending in `:indices`.
+    pub fn validate(&self) -> Result<()> {
+        for (what, name) in [
+            ("rest_name", &self.rest_points),
+            ("pinned_name", &self.pinned),
+        ] {
+            if !Path::is_valid_namespace_identifier(name)
+                || name.ends_with(":indices")
+                || RESERVED_PROPERTIES.contains(&name.as_str())
+            {
+                return Err(GroomError::invalid(
+                    None,
+                    None,
+                    format!(
+                        "{what} '{name}' is not a usable USD property name (identifiers joined by                          ':', e.g. primvars:rest; not one of {})",
+                        RESERVED_PROPERTIES.join(", ")
+                    ),
+                ));
+            }
+        }
+        if self.rest_points == self.pinned {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!("rest_name and pinned_name are both '{}'", self.rest_points),
+            ));
+        }
+        Ok(())
+    }
+
+    /// The primvar names (without `primvars:`) these names take.
+    fn primvars(&self) -> Vec<&str> {
+        [&self.rest_points, &self.pinned]
+            .into_iter()
+            .filter_map(|n| n.strip_prefix("primvars:"))
+            .collect()
+    }
+}
+
 fn read_prim(data: &dyn AbstractData, prim: &Path) -> Result<PrimData> {
     let name = prim.as_str();
     let attr = |property: &str| {
@@ -680,22 +800,25 @@ fn read_prim(data: &dyn AbstractData, prim: &Path) -> Result<PrimData> {
     let mut rest_points = None;
     let mut pinned = None;
     for property in &properties {
-        let Some(primvar) = property.strip_prefix("primvars:") else {
-            continue;
+        let role = role_of(data, &attr(property)?, property);
+        let primvar = match property.strip_prefix("primvars:") {
+            Some(p) => p,
+            None if role.is_some() => property.as_str(),
+            None => continue,
         };
-        if primvar == "widths" || primvar.ends_with(":indices") {
+        if role.is_none() && (primvar == "widths" || primvar.ends_with(":indices")) {
             continue;
         }
         let Some(v) = value(property)? else {
             continue;
         };
-        if primvar == REST_POINTS_PRIMVAR {
+        if role == Some(Role::RestPoints) {
             let r = vectors(&v).ok_or_else(|| {
                 invalid_at(name, format!("{property} is not an array of 3-vectors"))
             })?;
             one_per_point(name, property, r.len(), vertices)?;
             rest_points = Some(r);
-        } else if primvar == PINNED_PRIMVAR {
+        } else if role == Some(Role::Pinned) {
             let flags: Vec<bool> = match &v {
                 Value::BoolVec(b) => b.clone(),
                 Value::IntVec(i) => i.iter().map(|&x| x != 0).collect(),
@@ -827,6 +950,21 @@ impl PrimWriter<'_> {
         Ok(())
     }
 
+    /// Mark the property `name` with its preload role (`customData`, see [`UsdNames`]).
+    fn mark(&mut self, name: &str, role: &str) -> Result<()> {
+        let path = self.prim.append_property(name).map_err(|e| {
+            GroomError::invalid(None, None, format!("bad property name '{name}': {e}"))
+        })?;
+        let spec = self
+            .data
+            .spec_mut(&path)
+            .ok_or_else(|| GroomError::invalid(None, None, "internal: missing property spec"))?;
+        let mut data = std::collections::HashMap::new();
+        data.insert(ROLE_KEY.to_string(), Value::String(role.to_string()));
+        spec.add("customData", Value::Dictionary(data));
+        Ok(())
+    }
+
     fn finish(self) -> Result<()> {
         let spec = self
             .data
@@ -851,15 +989,15 @@ fn floats_f32(values: &[f64]) -> Value {
 }
 
 /// Encode an already validated groom.
-pub(crate) fn encode(groom: &Groom) -> Result<String> {
-    let data = encode_data(groom)?;
+pub(crate) fn encode(groom: &Groom, names: &UsdNames) -> Result<String> {
+    let data = encode_data(groom, names)?;
     openusd::usda::TextWriter::write_to_string(&data)
         .map_err(|e| GroomError::invalid(None, None, format!("USD text writer failed: {e:#}")))
 }
 
 /// The USD layer of an already validated groom, as `.usda` and `.usdc` write it (see the
 /// module documentation for what it holds).
-pub(crate) fn encode_data(groom: &Groom) -> Result<sdf::Data> {
+pub(crate) fn encode_data(groom: &Groom, names: &UsdNames) -> Result<sdf::Data> {
     check_f32_range(groom, false)?;
     let default_group = [CurveGroup {
         name: DEFAULT_PRIM_PATH.to_string(),
@@ -870,7 +1008,7 @@ pub(crate) fn encode_data(groom: &Groom) -> Result<sdf::Data> {
     } else {
         &groom.groups
     };
-    check_primvar_names(groom)?;
+    check_primvar_names(groom, names)?;
 
     // The prim tree: children of every prim in first-use order.
     let mut children: BTreeMap<String, Vec<String>> = BTreeMap::new();
@@ -1040,15 +1178,24 @@ pub(crate) fn encode_data(groom: &Groom) -> Result<sdf::Data> {
                 Some("vertex"),
             )?;
         }
+        let defaults = UsdNames::default();
         if let Some(r) = &groom.rest_points {
             let value = Value::Vec3dVec(r[v.clone()].iter().map(|p| gf::Vec3d::from(*p)).collect());
-            let property = format!("primvars:{REST_POINTS_PRIMVAR}");
-            w.add(&property, "point3d[]", value, Some("vertex"))?;
+            let property = &names.rest_points;
+            let primvar = property.starts_with("primvars:").then_some("vertex");
+            w.add(property, "point3d[]", value, primvar)?;
+            if *property != defaults.rest_points {
+                w.mark(property, "restPoints")?;
+            }
         }
         if let Some(p) = &groom.pinned {
             let value = Value::BoolVec(p[v.clone()].to_vec());
-            let property = format!("primvars:{PINNED_PRIMVAR}");
-            w.add(&property, "bool[]", value, Some("vertex"))?;
+            let property = &names.pinned;
+            let primvar = property.starts_with("primvars:").then_some("vertex");
+            w.add(property, "bool[]", value, primvar)?;
+            if *property != defaults.pinned {
+                w.mark(property, "pinned")?;
+            }
         }
         if !points.is_empty() {
             w.add("extent", "float3[]", vec3f(&extent(points, widths)), None)?;
@@ -1107,7 +1254,7 @@ pub fn update_string(original: &str, groom: &Groom) -> Result<String> {
             ),
         ));
     }
-    check_primvar_names(groom)?;
+    check_primvar_names(groom, &UsdNames::default())?;
     // `decode` above has checked the nesting of `original`.
     let mut data = sdf::Data::from_specs(
         openusd::usda::parser::Parser::new(original)

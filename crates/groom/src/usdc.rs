@@ -87,8 +87,8 @@ pub(crate) fn decode(bytes: &[u8]) -> Result<Groom> {
 }
 
 /// Encode an already validated groom as a crate file.
-pub(crate) fn encode(groom: &Groom) -> Result<Vec<u8>> {
-    let data = usda::encode_data(groom)?;
+pub(crate) fn encode(groom: &Groom, names: &usda::UsdNames) -> Result<Vec<u8>> {
+    let data = usda::encode_data(groom, names)?;
     let mut out = Cursor::new(Vec::new());
     openusd::usdc::CrateWriter::write(&data, &mut out)
         .map_err(|e| GroomError::invalid(None, None, format!("USD crate writer failed: {e:#}")))?;

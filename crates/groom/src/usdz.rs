@@ -107,8 +107,8 @@ fn root_layer(bytes: &[u8]) -> Result<(String, Vec<u8>)> {
 }
 
 /// Encode an already validated groom as a package holding one crate layer.
-pub(crate) fn encode(groom: &Groom) -> Result<Vec<u8>> {
-    let layer = usdc::encode(groom)?;
+pub(crate) fn encode(groom: &Groom, names: &usda::UsdNames) -> Result<Vec<u8>> {
+    let layer = usdc::encode(groom, names)?;
     let fail = |e: String| GroomError::invalid(None, None, format!("USDZ writer: {e}"));
     let mut writer = openusd::usdz::ArchiveWriter::new(Cursor::new(Vec::new()));
     writer

@@ -271,3 +271,37 @@ fn we_read_the_basis_curves_files_usd_core_writes() {
         }
     }
 }
+
+#[test]
+fn usd_core_finds_rest_points_written_under_other_names() {
+    let Some(python) = usd_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let g = common::small_full_groom();
+    let mut files = Vec::new();
+    for (i, rest) in ["primvars:rest", "restShapePoints"].into_iter().enumerate() {
+        let names = preload_groom::UsdNames {
+            rest_points: rest.into(),
+            pinned: "primvars:preload:pinned".into(),
+        };
+        let path = dir.path().join(format!("named{i}.usdc"));
+        preload_groom::write_with_names(&g, &path, &names).unwrap();
+        files.push((path, rest));
+    }
+    let args: Vec<&std::ffi::OsStr> = std::iter::once("read".as_ref())
+        .chain(files.iter().map(|(p, _)| p.as_os_str()))
+        .collect();
+    let report = run_script(&python, &args);
+    for ((path, rest), seen) in files.iter().zip(report.as_array().unwrap()) {
+        let prim = &seen["prims"][0];
+        let attr = &prim["point3d"][*rest];
+        assert_eq!(
+            vec3s(&attr["values"]),
+            g.rest_points.clone().unwrap(),
+            "{}",
+            path.display()
+        );
+        assert_eq!(attr["custom_data"]["preload"], "restPoints");
+        assert!(prim.get("rest_points").is_none());
+        assert_eq!(read(path).unwrap(), common::rounded_to_f32(&g));
+    }
+}

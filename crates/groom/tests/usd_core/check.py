@@ -45,6 +45,16 @@ def prim_data(prim):
         elif str(pv.GetTypeName()) in ("float[]", "double[]"):
             primvars[name] = [float(x) for x in value]
     out["primvars"] = primvars
+    # Every point3d[] primvar and attribute by full name (rest points written under other
+    # names), with its customData.
+    others = {}
+    for attr in prim.GetAttributes():
+        if str(attr.GetTypeName()) == "point3d[]":
+            others[attr.GetName()] = {
+                "values": [[float(c) for c in p] for p in attr.Get()],
+                "custom_data": dict(attr.GetCustomData()),
+            }
+    out["point3d"] = others
     return out
 
 
