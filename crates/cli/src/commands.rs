@@ -444,7 +444,7 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
     let mut out = groom.clone();
     out.rest_points = Some(groom.rest_or_points().to_vec());
     out.points = settled.positions();
-    preload_groom::write(&out, output)?;
+    preload_groom::write_with_names(&out, output, &ctx.config.output.usd_names())?;
     let totals = settled.totals();
     if let Some(path) = &sim.report {
         let report = SettleReport {
@@ -627,6 +627,13 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
     ])?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom, &paths)?;
+    if args.strands.is_none() {
+        ctx.config
+            .output
+            .usd_names()
+            .check_for(&groom)
+            .with_context(|| format!("{}: the result cannot be written", args.output.display()))?;
+    }
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), Some(args))?;
     let goal = crate::shard::select(&groom, args.strands)?;
     let mut result = with_progress(&settings, goal.strand_count(), verbosity, |progress| {
@@ -643,7 +650,8 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         shard.preload = Some(result.clone());
         shard.write(&args.output)?;
     } else {
-        preload_groom::write(&result.to_groom(&groom), &args.output)?;
+        let names = ctx.config.output.usd_names();
+        preload_groom::write_with_names(&result.to_groom(&groom), &args.output, &names)?;
     }
     if let Some(path) = &args.sim.report {
         let report = RunReport {

@@ -359,7 +359,8 @@ fn merge_runs(
             groom.vertex_count()
         );
     }
-    preload_groom::write(&result.to_groom(&groom), &args.output)?;
+    let names = first.config.output.usd_names();
+    preload_groom::write_with_names(&result.to_groom(&groom), &args.output, &names)?;
     if let Some(path) = &args.report {
         let report = crate::commands::RunReport {
             command: "merge",

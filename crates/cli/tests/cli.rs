@@ -1410,3 +1410,38 @@ fn binary_usd_usdz_and_alembic_go_through_info_convert_run_verify_and_render() {
     assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
     assert!(!std::path::Path::new(&p("back.abc")).exists());
 }
+
+#[test]
+fn run_writes_the_rest_shape_under_the_configured_names_and_verify_finds_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("pre.usda");
+    let o = run_on_example(
+        "run",
+        &out,
+        &[
+            "--method",
+            "fast",
+            "--set",
+            "output.rest_name=primvars:rest",
+            "--set",
+            "output.pinned_name=primvars:preload_pinned",
+        ],
+    );
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let text = std::fs::read_to_string(&out).unwrap();
+    assert!(text.contains("point3d[] primvars:rest = ["), "{text}");
+    assert!(
+        text.contains("bool[] primvars:preload_pinned = ["),
+        "{text}"
+    );
+    assert!(!text.contains("primvars:preload:restPoints"));
+    let o = run(&["verify", out.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(0), "{}{}", stdout(&o), stderr(&o));
+    assert!(stdout(&o).contains("PASS"), "{}", stdout(&o));
+    // A name USD cannot take, or one the groom's own primvars hold, is refused before any work.
+    for set in ["output.rest_name=points", "output.pinned_name=primvars:a b"] {
+        let o = run_on_example("run", &out, &["--set", set]);
+        assert_eq!(o.status.code(), Some(2), "{set}: {}", stderr(&o));
+        assert!(stderr(&o).contains("output."), "{set}: {}", stderr(&o));
+    }
+}

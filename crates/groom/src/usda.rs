@@ -659,6 +659,12 @@ impl UsdNames {
         Ok(())
     }
 
+    /// Check, before any work, that a result for `groom` can be written under these names:
+    /// the names are usable and no primvar of the groom takes one of them.
+    pub fn check_for(&self, groom: &Groom) -> Result<()> {
+        check_primvar_names(groom, self)
+    }
+
     /// The primvar names (without `primvars:`) these names take.
     fn primvars(&self) -> Vec<&str> {
         [&self.rest_points, &self.pinned]

@@ -120,6 +120,44 @@ impl Default for SettleConfig {
 /// stiffness 27 N).
 pub const PHYSICAL_RANGE: (f64, f64) = (1e-30, 1e30);
 
+/// `[output]`: the USD property names a result file gives the preload result, so that the
+/// tool reading it picks it up (the README's "Rest-shape names" lists which tool reads which).
+/// Applies to `.usda`, `.usdc`, `.usd` and `.usdz` outputs (`.json` has fixed keys); a file
+/// written under other names than the defaults marks the properties (`customData`), and every
+/// `preload` command finds them again whatever the names.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct OutputConfig {
+    /// Full USD property name of the rest points (point3d[]): default
+    /// `"primvars:preload:restPoints"`; `"primvars:rest"` for Houdini's `rest` point attribute,
+    /// `"primvars:__Pref"` for RenderMan's reference position, `"restShapePoints"` for the
+    /// OmniPhysics deformable-curves proposal.
+    pub rest_name: String,
+    /// Full USD property name of the per-vertex pinned flags (bool[]): default
+    /// `"primvars:preload:pinned"`.
+    pub pinned_name: String,
+}
+
+impl Default for OutputConfig {
+    fn default() -> Self {
+        let names = preload_groom::UsdNames::default();
+        OutputConfig {
+            rest_name: names.rest_points,
+            pinned_name: names.pinned,
+        }
+    }
+}
+
+impl OutputConfig {
+    /// The names as the groom writers take them.
+    pub fn usd_names(&self) -> preload_groom::UsdNames {
+        preload_groom::UsdNames {
+            rest_points: self.rest_name.clone(),
+            pinned: self.pinned_name.clone(),
+        }
+    }
+}
+
 /// The whole configuration file.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -133,6 +171,8 @@ pub struct Config {
     /// Preload optimizer (`preload.method`, `preload.steps`, `preload.step_size`,
     /// `preload.tolerance`, `preload.fast.*`; see `preload_optimizer::PreloadSettings`).
     pub preload: PreloadSettings,
+    /// Result file names (`output.rest_name`, `output.pinned_name`).
+    pub output: OutputConfig,
 }
 
 impl Config {
@@ -216,6 +256,18 @@ impl Config {
             ));
         }
         self.preload.validate()?;
+        if let Err(e) = self.output.usd_names().validate() {
+            let key = if e.to_string().contains("pinned_name '") {
+                "output.pinned_name"
+            } else {
+                "output.rest_name"
+            };
+            let message = match &e {
+                preload_groom::GroomError::Invalid { message, .. } => message.clone(),
+                other => other.to_string(),
+            };
+            return Err(ConfigError::value(key, message));
+        }
         Ok(())
     }
 
