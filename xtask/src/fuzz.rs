@@ -12,12 +12,15 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 /// Every fuzz target of `fuzz/Cargo.toml`, with its default `-max_len` (bytes).
-pub const TARGETS: [(&str, usize); 8] = [
+pub const TARGETS: [(&str, usize); 11] = [
     ("groom_json", 16_384),
     ("groom_obj", 16_384),
     ("groom_hair", 16_384),
     ("groom_tfx", 16_384),
     ("groom_usda", 65_536),
+    ("groom_usdc", 65_536),
+    ("groom_usdz", 65_536),
+    ("groom_abc", 65_536),
     ("config", 4_096),
     ("scene", 4_096),
     ("obj_triangles", 8_192),
