@@ -380,13 +380,6 @@ fn collect_curves(
     arcs: &mut Vec<String>,
 ) -> Result<()> {
     for name in tokens(data, parent, "primChildren") {
-        // A crate file's children are tokens of any text: `..` or a path would walk back up
-        // (and recurse forever). Only plain names are children.
-        if !Path::is_valid_identifier(&name) {
-            return Err(malformed(format!(
-                "prim {parent} lists a child '{name}' that is not a valid prim name"
-            )));
-        }
         if parent.as_str().matches('/').count() > MAX_NESTING {
             return Err(malformed(format!(
                 "prims nest deeper than {MAX_NESTING} levels"
@@ -395,6 +388,18 @@ fn collect_curves(
         let path = parent
             .append_path(name.as_str())
             .map_err(|e| malformed(format!("bad prim name '{name}' under {parent}: {e}")))?;
+        // A crate file's children are tokens of any text: `..` or a path would walk back up
+        // (and recurse forever). A child must be one element below its parent.
+        let expected = if parent.as_str() == "/" {
+            format!("/{name}")
+        } else {
+            format!("{parent}/{name}")
+        };
+        if name.is_empty() || name.contains('/') || path.as_str() != expected {
+            return Err(malformed(format!(
+                "prim {parent} lists a child '{name}' that is not a prim name"
+            )));
+        }
         if matches!(field(data, &path, "active"), Some(Value::Bool(false))) {
             continue;
         }

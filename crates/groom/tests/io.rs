@@ -15,6 +15,10 @@ fn format_from_the_extension_case_insensitive() {
         ("a.TFX", Format::Tfx),
         ("a.obj", Format::Obj),
         ("a.Json", Format::Json),
+        ("a.usdc", Format::Usdc),
+        ("A.USD", Format::Usd),
+        ("a.usdz", Format::Usdz),
+        ("a.ABC", Format::Abc),
     ];
     for (path, format) in cases {
         assert_eq!(
@@ -24,12 +28,13 @@ fn format_from_the_extension_case_insensitive() {
         );
         assert_eq!(Format::from_extension(format.extension()), Some(format));
     }
-    for path in ["a.abc", "noextension", "a.usd"] {
+    for path in ["a.fbx", "noextension", "a.usdx"] {
         let e = Format::from_path(Path::new(path)).unwrap_err();
         assert!(matches!(e, GroomError::UnsupportedFormat { .. }));
         let text = e.to_string();
         assert!(
-            text.starts_with(path) && text.contains(".usda, .hair, .tfx, .obj, .json"),
+            text.starts_with(path)
+                && text.contains(".usda, .usdc, .usd, .usdz, .abc, .hair, .tfx, .obj, .json"),
             "{text}"
         );
     }
@@ -37,7 +42,15 @@ fn format_from_the_extension_case_insensitive() {
     let writable: Vec<Format> = Format::ALL.into_iter().filter(|f| f.can_write()).collect();
     assert_eq!(
         writable,
-        [Format::Usda, Format::Hair, Format::Obj, Format::Json]
+        [
+            Format::Usda,
+            Format::Usdc,
+            Format::Usd,
+            Format::Usdz,
+            Format::Hair,
+            Format::Obj,
+            Format::Json
+        ]
     );
 }
 
@@ -53,8 +66,8 @@ fn every_writable_format_round_trips_through_a_file() {
         let back = read(&path).unwrap();
         common::assert_same_geometry(&g, &back);
     }
-    // Nothing but the four outputs: no temporary files left behind.
-    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 4);
+    // Nothing but the seven outputs: no temporary files left behind.
+    assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 7);
 }
 
 #[test]
