@@ -150,10 +150,10 @@ fn retype_children(bytes: &[u8]) -> Result<Vec<u8>> {
     let type_bits = ARRAY_BIT | INLINED_BIT | COMPRESSED_BIT | (0xFF << 48);
     for (i, rep) in reps.chunks_exact_mut(8).enumerate() {
         let mut v = u64::from_le_bytes(rep.try_into().expect("8 bytes"));
-        if v & !PAYLOAD_MASK & !INLINED_BIT & !COMPRESSED_BIT == 0 {
-            continue;
-        }
-        let name = names.get(tokens[i] as usize).map(String::as_str);
+        let name = tokens
+            .get(i)
+            .and_then(|&t| names.get(t as u32 as usize))
+            .map(String::as_str);
         if name.is_some_and(|n| CHILDREN_FIELDS.contains(&n)) && v & type_bits == token_array {
             if v & PAYLOAD_MASK >= fields_start {
                 return Err(internal("value data after the FIELDS section"));
