@@ -230,6 +230,27 @@ fn usd_core_reads_every_usd_file_we_write_with_the_same_data() {
     let report = run_script(&python, &args);
     let report = report.as_array().unwrap();
     assert_eq!(report.len(), files.len());
+    // usd-core re-saves each crate file in its own crate version (compressed int and float
+    // arrays, its own layout): we read back exactly the same groom.
+    for (path, g) in files
+        .iter()
+        .filter(|(p, _)| p.extension().unwrap() == "usdc")
+    {
+        let resaved = path.with_extension("pxr.usdc");
+        run_script(
+            &python,
+            &["resave".as_ref(), path.as_os_str(), resaved.as_os_str()],
+        );
+        let bytes = std::fs::read(&resaved).unwrap();
+        let version = preload_groom::usdc::check(&bytes).unwrap().version;
+        assert!(version < (0, 12, 0), "usd-core wrote crate {version:?}");
+        assert_eq!(
+            read(&resaved).unwrap(),
+            common::rounded_to_f32(g),
+            "{}",
+            resaved.display()
+        );
+    }
     for ((path, g), seen) in files.iter().zip(report) {
         let theirs = groom_of(seen);
         assert_eq!(

@@ -4,6 +4,8 @@
                                  BasisCurves prims (depth-first, as preload reads them)
   python check.py write DIR      write BasisCurves files with usd-core (DIR/pxr.usdc,
                                  DIR/pxr.usda, DIR/pxr.usdz) and print, as JSON, what they hold
+  python check.py resave IN OUT  open the layer IN with usd-core and export it as OUT (a crate
+                                 file of usd-core's own crate version, compressed arrays)
 
 JSON numbers are Python floats (exact f64, shortest repr); f32 values are widened exactly.
 """
@@ -133,5 +135,10 @@ if __name__ == "__main__":
         read(sys.argv[2:])
     elif len(sys.argv) == 3 and sys.argv[1] == "write":
         write(sys.argv[2])
+    elif len(sys.argv) == 4 and sys.argv[1] == "resave":
+        layer = Sdf.Layer.FindOrOpen(sys.argv[2])
+        if layer is None or not layer.Export(sys.argv[3]):
+            raise SystemExit(f"usd-core cannot resave {sys.argv[2]}")
+        json.dump({"resaved": sys.argv[3]}, sys.stdout)
     else:
         raise SystemExit(__doc__)
