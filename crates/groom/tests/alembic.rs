@@ -30,8 +30,58 @@ fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-13 * a.abs().max(b.abs()).max(1.0)
 }
 
+/// The file `name` reads as `expected.json` says: counts, world points, widths, primvars.
+fn assert_as_printed(name: &str) -> preload_groom::Groom {
+    let e = expected(name);
+    let g = read(&dir().join(name)).unwrap();
+    let counts: Vec<usize> = e["counts"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|n| n.as_u64().unwrap() as usize)
+        .collect();
+    assert_eq!(g.curve_vertex_counts, counts, "{name}");
+    let points: Vec<Vec<f64>> = e["points"].as_array().unwrap().iter().map(f64s).collect();
+    assert_eq!(points.len(), g.vertex_count(), "{name}");
+    for (i, (p, q)) in g.points.iter().zip(&points).enumerate() {
+        for k in 0..3 {
+            assert!(
+                close(p[k], q[k]),
+                "{name} point {i}: {p:?} vs the writer's {q:?}"
+            );
+        }
+    }
+    assert_eq!(g.widths.as_ref().unwrap(), &f64s(&e["widths"]), "{name}");
+    let primvars = e["primvars"].as_object().unwrap();
+    assert_eq!(g.primvars.len(), primvars.len(), "{name}");
+    for (p, values) in primvars {
+        assert_eq!(&g.primvars[p], &f64s(values), "{name}: {p}");
+    }
+    g
+}
+
+#[test]
+fn a_matrix_a_slanted_rotation_and_a_non_inheriting_xform_apply_as_alembic_composes_them() {
+    let g = assert_as_printed("xforms.abc");
+    let groups: Vec<(&str, usize)> = g
+        .groups
+        .iter()
+        .map(|c| (c.name.as_str(), c.curves))
+        .collect();
+    assert_eq!(groups, [("/Rig/Tilt/hair", 2), ("/Rig/Free/hair2", 1)]);
+    // The non-inheriting Xform: only its own translation, the rig's matrix ignored.
+    assert!(
+        close(g.points[8][0], 6.0) && close(g.points[8][1], 1.0),
+        "{:?}",
+        g.points[8]
+    );
+    // Constant scope: one value for every vertex.
+    assert_eq!(g.primvars["groom_roughness"][..8], [f64::from(0.3f32); 8]);
+}
+
 #[test]
 fn two_curve_objects_under_transforms_load_as_the_writer_printed() {
+    assert_as_printed("two_objects.abc");
     let e = expected("two_objects.abc");
     let g = read(&dir().join("two_objects.abc")).unwrap();
     let counts: Vec<usize> = e["counts"]
