@@ -146,6 +146,58 @@ fn usdc_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
     ]
 }
 
+/// A zip archive of `(name, bytes)` entries, deflated or stored.
+fn zip_of(entries: &[(&str, &[u8])], deflate: bool) -> Vec<u8> {
+    use std::io::Write as _;
+    let mut w = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+    let method = if deflate {
+        zip::CompressionMethod::Deflated
+    } else {
+        zip::CompressionMethod::Stored
+    };
+    let options = zip::write::SimpleFileOptions::default()
+        .compression_method(method)
+        .last_modified_time(zip::DateTime::default());
+    for (name, bytes) in entries {
+        w.start_file(*name, options).unwrap();
+        w.write_all(bytes).unwrap();
+    }
+    w.finish().unwrap().into_inner()
+}
+
+/// The `.usdz` part of the corpus.
+fn usdz_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
+    use Expect::*;
+    let usdc = valid_usdc();
+    let old = usdc_corpus().remove(0).1;
+    vec![
+        (
+            "deflated_layer.usdz",
+            zip_of(&[("groom.usdc", &usdc)], true),
+            Malformed("USDZ requires stored (uncompressed) entries"),
+        ),
+        (
+            "no_layer.usdz",
+            zip_of(&[("texture.png", b"not a layer")], false),
+            Malformed("holds no USD layer"),
+        ),
+        (
+            "nested.usdz",
+            zip_of(
+                &[("inner.usdz", &zip_of(&[("groom.usdc", &usdc)], false))],
+                false,
+            ),
+            Malformed("nested package"),
+        ),
+        (
+            "old_crate_layer.usdz",
+            zip_of(&[("groom.usdc", &old)], false),
+            Malformed("layer groom.usdc of the package: USD crate file: crate version 0.3.0"),
+        ),
+        ("not_zip.usdz", usdc, Malformed("not a USDZ package")),
+    ]
+}
+
 /// The `.abc` part of the corpus: the PyAlembic fixture, damaged where the Ogawa container
 /// points.
 fn abc_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
@@ -202,6 +254,7 @@ fn abc_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
 fn corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
     let mut all = corpus_of_text_and_legacy_formats();
     all.extend(usdc_corpus());
+    all.extend(usdz_corpus());
     all.extend(abc_corpus());
     all
 }
@@ -597,7 +650,8 @@ fn every_reader_survives_every_corpus_file() {
             match (name, format) {
                 ("hair_renamed.tfx", Format::Hair) => assert_eq!(result.unwrap(), valid_hair),
                 ("binary.obj", Format::Tfx) => assert_eq!(result.unwrap(), valid_tfx),
-                ("text.usdc", Format::Usda | Format::Usd) => {
+                ("text.usdc", Format::Usda | Format::Usd)
+                | ("not_zip.usdz", Format::Usdc | Format::Usd) => {
                     result.unwrap();
                 }
                 _ => {
