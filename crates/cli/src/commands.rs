@@ -155,16 +155,17 @@ pub(crate) fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result
                         "{}: the {role} cannot be written as {format}; write {}",
                         path.display(),
                         if holds_preload {
-                            ".usda or .json"
+                            ".usdc, .usda, .usd, .usdz or .json"
                         } else {
-                            ".usda, .json, .hair or .obj"
+                            ".usdc, .usda, .usd, .usdz, .json, .hair or .obj"
                         }
                     );
                 }
                 if holds_preload && !format.holds_preload() {
                     bail!(
                         "{}: .{} cannot hold the {role}'s rest points, fail-safe pins and \
-                         compensation; write .usda or .json (and `preload convert` it later)",
+                         compensation; write .usdc, .usda, .usd, .usdz or .json (and `preload convert` it \
+                         later)",
                         path.display(),
                         format.extension()
                     );
@@ -454,7 +455,7 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
     let mut out = groom.clone();
     out.rest_points = Some(groom.rest_or_points().to_vec());
     out.points = settled.positions();
-    preload_groom::write(&out, output)?;
+    preload_groom::write_with_names(&out, output, &ctx.config.output.usd_names())?;
     let totals = settled.totals();
     if let Some(path) = &sim.report {
         let report = SettleReport {
@@ -637,6 +638,13 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
     ])?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom, &paths)?;
+    if args.strands.is_none() {
+        ctx.config
+            .output
+            .usd_names()
+            .check_for(&groom)
+            .with_context(|| format!("{}: the result cannot be written", args.output.display()))?;
+    }
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), Some(args))?;
     let goal = crate::shard::select(&groom, args.strands)?;
     let mut result = with_progress(&settings, goal.strand_count(), verbosity, |progress| {
@@ -653,7 +661,8 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         shard.preload = Some(result.clone());
         shard.write(&args.output)?;
     } else {
-        preload_groom::write(&result.to_groom(&groom), &args.output)?;
+        let names = ctx.config.output.usd_names();
+        preload_groom::write_with_names(&result.to_groom(&groom), &args.output, &names)?;
     }
     if let Some(path) = &args.sim.report {
         let report = RunReport {

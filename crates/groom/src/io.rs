@@ -6,8 +6,9 @@ use std::path::{Path, PathBuf};
 
 use crate::error::{GroomError, Result};
 use crate::model::{Groom, UpAxis};
+use crate::usda::UsdNames;
 use crate::validate::{Degeneracy, DegenerateStrand};
-use crate::{hair, json, obj, tfx, usda};
+use crate::{alembic, hair, json, obj, tfx, usda, usdc, usdz};
 
 /// A groom file format, chosen from the file extension.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, serde::Serialize)]
@@ -22,12 +23,27 @@ pub enum Format {
     Obj,
     /// The `preload-groom` JSON schema (`.json`, see [`crate::json`]). Read and write.
     Json,
+    /// Binary USD crate file (`.usdc`, see [`crate::usdc`]): the same data as `.usda`. Read
+    /// and write.
+    Usdc,
+    /// USD (`.usd`): a crate file or text, told apart by the header when read; written as a
+    /// crate file (USD's own default for `.usd`). Read and write.
+    Usd,
+    /// USDZ package (`.usdz`, see [`crate::usdz`]): its root layer, crate or text. Read and
+    /// write (one crate layer).
+    Usdz,
+    /// Alembic (`.abc`, Ogawa; see [`crate::alembic`]): linear `ICurves` objects. Read only.
+    Abc,
 }
 
 impl Format {
     /// Every format, in the order of the crate documentation.
-    pub const ALL: [Format; 5] = [
+    pub const ALL: [Format; 9] = [
         Format::Usda,
+        Format::Usdc,
+        Format::Usd,
+        Format::Usdz,
+        Format::Abc,
         Format::Hair,
         Format::Tfx,
         Format::Obj,
@@ -35,9 +51,12 @@ impl Format {
     ];
 
     /// Whether a written file of this format keeps a preload result: rest points at full
-    /// precision, per-vertex pinned flags and primvars (`.usda`, `.json`).
+    /// precision, per-vertex pinned flags and primvars (the USD formats and `.json`).
     pub fn holds_preload(self) -> bool {
-        matches!(self, Format::Usda | Format::Json)
+        matches!(
+            self,
+            Format::Usda | Format::Usdc | Format::Usd | Format::Usdz | Format::Json
+        )
     }
 
     /// The format of a file extension without the dot, case-insensitive (`"USDA"` is `Usda`).
@@ -77,6 +96,10 @@ impl Format {
             Format::Tfx => "tfx",
             Format::Obj => "obj",
             Format::Json => "json",
+            Format::Usdc => "usdc",
+            Format::Usd => "usd",
+            Format::Usdz => "usdz",
+            Format::Abc => "abc",
         }
     }
 
@@ -85,9 +108,9 @@ impl Format {
         true
     }
 
-    /// Whether this crate writes the format (all but TressFX).
+    /// Whether this crate writes the format (all but TressFX and Alembic).
     pub fn can_write(self) -> bool {
-        !matches!(self, Format::Tfx)
+        !matches!(self, Format::Tfx | Format::Abc)
     }
 }
 
@@ -99,6 +122,10 @@ impl std::fmt::Display for Format {
             Format::Tfx => "TressFX .tfx",
             Format::Obj => "OBJ polylines (.obj)",
             Format::Json => "preload-groom JSON (.json)",
+            Format::Usdc => "binary USD (.usdc)",
+            Format::Usd => "USD (.usd)",
+            Format::Usdz => "USDZ package (.usdz)",
+            Format::Abc => "Alembic (.abc)",
         })
     }
 }
@@ -220,6 +247,11 @@ pub fn read_bytes(
         Format::Tfx => tfx::decode(bytes)?,
         Format::Obj => obj::decode(utf8(bytes)?)?,
         Format::Json => json::decode(utf8(bytes)?)?,
+        Format::Usdc => usdc::decode(bytes)?,
+        Format::Usd if usdc::is_crate(bytes) => usdc::decode(bytes)?,
+        Format::Usd => usda::decode(utf8(bytes)?)?,
+        Format::Usdz => usdz::decode(bytes)?,
+        Format::Abc => alembic::decode(bytes)?,
     };
     finish_read(groom, format, options)
 }
@@ -307,15 +339,26 @@ pub(crate) fn finish_read(
 /// Encode a groom in the given format, in memory. Validates first (an invalid or empty groom is
 /// never encoded).
 pub fn write_bytes(format: Format, groom: &Groom) -> Result<Vec<u8>> {
+    write_bytes_with_names(format, groom, &UsdNames::default())
+}
+
+/// [`write_bytes`], with the USD property names of the rest points and pinned flags
+/// ([`UsdNames`]; the other formats have fixed names).
+pub fn write_bytes_with_names(format: Format, groom: &Groom, names: &UsdNames) -> Result<Vec<u8>> {
     check_writable(groom)?;
+    names.validate()?;
     match format {
-        Format::Usda => usda::encode(groom).map(String::into_bytes),
+        Format::Usda => usda::encode(groom, names).map(String::into_bytes),
         Format::Hair => hair::encode(groom),
         Format::Obj => Ok(obj::encode(groom).into_bytes()),
         Format::Json => Ok(json::encode(groom).into_bytes()),
-        Format::Tfx => Err(GroomError::UnsupportedFormat {
+        Format::Usdc | Format::Usd => usdc::encode(groom, names),
+        Format::Usdz => usdz::encode(groom, names),
+        Format::Tfx | Format::Abc => Err(GroomError::UnsupportedFormat {
             path: PathBuf::new(),
-            message: "TressFX (.tfx) is read-only; write .usda, .hair, .obj or .json".into(),
+            message: format!(
+                "{format} is read-only; write .usdc, .usda, .usd, .usdz, .hair, .obj or .json"
+            ),
         }),
     }
 }
@@ -338,6 +381,11 @@ pub(crate) fn check_writable(groom: &Groom) -> Result<()> {
 /// renamed over the target: a failure at any point leaves no partial file and no new file (an
 /// existing target is untouched). Every error names the file.
 pub fn write(groom: &Groom, path: &Path) -> Result<()> {
+    write_with_names(groom, path, &UsdNames::default())
+}
+
+/// [`write`], with the USD property names of the rest points and pinned flags ([`UsdNames`]).
+pub fn write_with_names(groom: &Groom, path: &Path, names: &UsdNames) -> Result<()> {
     let format = Format::from_path(path)?;
     if !format.can_write() {
         return Err(GroomError::UnsupportedFormat {
@@ -353,7 +401,7 @@ pub fn write(groom: &Groom, path: &Path) -> Result<()> {
             ),
         });
     }
-    let bytes = write_bytes(format, groom).map_err(|e| e.in_file(path))?;
+    let bytes = write_bytes_with_names(format, groom, names).map_err(|e| e.in_file(path))?;
     write_atomically(path, &bytes)
 }
 
@@ -630,11 +678,15 @@ pub fn unstorable_data(format: Format, groom: &Groom) -> Vec<String> {
     };
     match format {
         Format::Json => {}
-        Format::Usda => {
+        Format::Usda | Format::Usdc | Format::Usd | Format::Usdz => {
             if not_f32(&groom.points) {
                 lost.push("point precision beyond f32 (USD points are point3f)".into());
             }
             lose_scalar_precision(&mut lost, &|_| true);
+        }
+        Format::Abc => {
+            lost.push("everything: Alembic is read-only".into());
+            return lost;
         }
         Format::Obj => {
             if groom.widths.is_some() {

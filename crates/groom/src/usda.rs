@@ -103,7 +103,7 @@ pub fn read_str(text: &str) -> Result<Groom> {
 /// Encode a groom as `.usda` text (validates first).
 pub fn write_string(groom: &Groom) -> Result<String> {
     check_writable(groom)?;
-    encode(groom)
+    encode(groom, &UsdNames::default())
 }
 
 /// An animation of a groom's points: one position per point per frame, and its timing.
@@ -153,7 +153,7 @@ pub fn write_string_animated(groom: &Groom, animation: &Animation<'_>) -> Result
             ));
         }
     }
-    encode_with(groom, Some(animation))
+    encode_text(groom, &UsdNames::default(), Some(animation))
 }
 
 fn invalid_at(prim: &str, message: impl std::fmt::Display) -> GroomError {
@@ -162,9 +162,15 @@ fn invalid_at(prim: &str, message: impl std::fmt::Display) -> GroomError {
 
 /// Check that every primvar of `groom` can be written under its own name: a valid USD
 /// property name, and none this writer uses itself.
-fn check_primvar_names(groom: &Groom) -> Result<()> {
+fn check_primvar_names(groom: &Groom, names: &UsdNames) -> Result<()> {
+    names.validate()?;
+    let taken = names.primvars();
     for name in groom.primvars.keys() {
-        if name == REST_POINTS_PRIMVAR || name == PINNED_PRIMVAR || name == "widths" {
+        if name == REST_POINTS_PRIMVAR
+            || name == PINNED_PRIMVAR
+            || name == "widths"
+            || taken.contains(&name.as_str())
+        {
             return Err(GroomError::invalid(
                 None,
                 None,
@@ -214,10 +220,15 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
         Ok(Err(message)) => return Err(malformed(format!("USD text parse error at {message}"))),
         Err(_) => return Err(malformed("the USD text parser failed (openusd panicked)")),
     };
-    let data = sdf::Data::from_specs(specs);
+    decode_data(&sdf::Data::from_specs(specs))
+}
+
+/// Read the groom of one USD layer, whatever its encoding (text or crate), without validation
+/// of values. The `.usdc` and `.usdz` readers call it after their own guards.
+pub(crate) fn decode_data(data: &dyn AbstractData) -> Result<Groom> {
     let root = Path::abs_root();
 
-    if let Some(Value::StringVec(layers)) = field(&data, &root, "subLayers")
+    if let Some(Value::StringVec(layers)) = field(data, &root, "subLayers")
         && !layers.is_empty()
     {
         return Err(malformed(format!(
@@ -225,7 +236,7 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
              the stage first (usdcat --flatten)"
         )));
     }
-    let up_axis = match field(&data, &root, "upAxis") {
+    let up_axis = match field(data, &root, "upAxis") {
         None => UpAxis::Y,
         Some(v) => match text_of(&v).as_deref() {
             Some("Y") => UpAxis::Y,
@@ -235,7 +246,7 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
             }
         },
     };
-    let meters_per_unit = match field(&data, &root, "metersPerUnit") {
+    let meters_per_unit = match field(data, &root, "metersPerUnit") {
         None => FALLBACK_METERS_PER_UNIT,
         Some(v) => {
             let m = scalar(&v)
@@ -254,7 +265,7 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
 
     let mut prims = Vec::new();
     let mut arcs = Vec::new();
-    collect_curves(&data, &root, &mut prims, &mut arcs)?;
+    collect_curves(data, &root, &mut prims, &mut arcs)?;
     if prims.is_empty() {
         return Err(malformed(format!(
             "no linear BasisCurves prims{}",
@@ -271,7 +282,7 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
 
     let mut parts = Vec::with_capacity(prims.len());
     for prim in &prims {
-        parts.push(read_prim(&data, prim)?);
+        parts.push(read_prim(data, prim)?);
     }
     let mut groom = merge(&prims, parts)?;
     groom.up_axis = up_axis;
@@ -378,14 +389,14 @@ fn check_nesting(text: &str) -> Result<()> {
     Ok(())
 }
 
-fn field(data: &sdf::Data, path: &Path, name: &str) -> Option<Value> {
+fn field(data: &dyn AbstractData, path: &Path, name: &str) -> Option<Value> {
     match data.try_field(path, name) {
         Ok(Some(v)) => Some(v.into_owned()),
         _ => None,
     }
 }
 
-fn tokens(data: &sdf::Data, path: &Path, name: &str) -> Vec<String> {
+fn tokens(data: &dyn AbstractData, path: &Path, name: &str) -> Vec<String> {
     match field(data, path, name) {
         Some(Value::TokenVec(v)) => v.iter().map(|t| t.as_str().to_string()).collect(),
         _ => Vec::new(),
@@ -413,15 +424,32 @@ fn scalar(v: &Value) -> Option<f64> {
 
 /// Depth-first, file order: active `def BasisCurves` prims; composition arcs found on the way.
 fn collect_curves(
-    data: &sdf::Data,
+    data: &dyn AbstractData,
     parent: &Path,
     out: &mut Vec<Path>,
     arcs: &mut Vec<String>,
 ) -> Result<()> {
     for name in tokens(data, parent, "primChildren") {
+        if parent.as_str().matches('/').count() > MAX_NESTING {
+            return Err(malformed(format!(
+                "prims nest deeper than {MAX_NESTING} levels"
+            )));
+        }
         let path = parent
             .append_path(name.as_str())
             .map_err(|e| malformed(format!("bad prim name '{name}' under {parent}: {e}")))?;
+        // A crate file's children are tokens of any text: `..` or a path would walk back up
+        // (and recurse forever). A child must be one element below its parent.
+        let expected = if parent.as_str() == "/" {
+            format!("/{name}")
+        } else {
+            format!("{parent}/{name}")
+        };
+        if name.is_empty() || name.contains('/') || path.as_str() != expected {
+            return Err(malformed(format!(
+                "prim {parent} lists a child '{name}' that is not a prim name"
+            )));
+        }
         if matches!(field(data, &path, "active"), Some(Value::Bool(false))) {
             continue;
         }
@@ -464,7 +492,7 @@ fn collect_curves(
 }
 
 /// The value of an attribute: its default, else its earliest time sample.
-fn attribute_value(data: &sdf::Data, attr: &Path) -> Option<Value> {
+fn attribute_value(data: &dyn AbstractData, attr: &Path) -> Option<Value> {
     match field(data, attr, "default") {
         Some(Value::ValueBlock) => None,
         Some(v) => Some(v),
@@ -581,7 +609,127 @@ fn per_vertex<T: Clone>(
     })
 }
 
-fn read_prim(data: &sdf::Data, prim: &Path) -> Result<PrimData> {
+/// What a property holds for preload.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Role {
+    RestPoints,
+    Pinned,
+}
+
+/// The `customData` key that marks a rest-points or pinned property written under another
+/// name ([`UsdNames`]), and its two values.
+pub const ROLE_KEY: &str = "preload";
+
+/// A property's preload role: by its default name, or by the [`ROLE_KEY`] marker.
+fn role_of(data: &dyn AbstractData, attr: &Path, property: &str) -> Option<Role> {
+    if property == format!("primvars:{REST_POINTS_PRIMVAR}") {
+        return Some(Role::RestPoints);
+    }
+    if property == format!("primvars:{PINNED_PRIMVAR}") {
+        return Some(Role::Pinned);
+    }
+    match field(data, attr, "customData") {
+        Some(Value::Dictionary(d)) => match d.get(ROLE_KEY).and_then(text_of).as_deref() {
+            Some("restPoints") => Some(Role::RestPoints),
+            Some("pinned") => Some(Role::Pinned),
+            _ => None,
+        },
+        _ => None,
+    }
+}
+
+/// The USD property names the writers give the preload result, so that other tools pick it
+/// up: Houdini reads `primvars:rest` as its `rest` point attribute, RenderMan's reference
+/// position is `__Pref`, the OmniPhysics deformable-curves proposal names `restShapePoints`
+/// (see the README's "Rest-shape names" section). A property written under another name than
+/// the default carries `customData = { string preload = "restPoints" }` (or `"pinned"`), by
+/// which every reader here finds it again whatever the name; the default names are always
+/// recognised. Names apply to the USD formats (`.usda`, `.usdc`, `.usd`, `.usdz`); `.json` has
+/// its own fixed keys.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UsdNames {
+    /// The full property name of the rest points (point3d[], vertex interpolation when it is a
+    /// primvar). Default `primvars:preload:restPoints`.
+    pub rest_points: String,
+    /// The full property name of the per-vertex pinned flags (bool[]). Default
+    /// `primvars:preload:pinned`.
+    pub pinned: String,
+}
+
+impl Default for UsdNames {
+    fn default() -> Self {
+        UsdNames {
+            rest_points: format!("primvars:{REST_POINTS_PRIMVAR}"),
+            pinned: format!("primvars:{PINNED_PRIMVAR}"),
+        }
+    }
+}
+
+/// Properties of a `BasisCurves` prim the writer authors itself or USD defines for curves.
+const RESERVED_PROPERTIES: [&str; 12] = [
+    "points",
+    "widths",
+    "primvars:widths",
+    "curveVertexCounts",
+    "type",
+    "basis",
+    "wrap",
+    "extent",
+    "normals",
+    "velocities",
+    "accelerations",
+    "primvars:normals",
+];
+
+impl UsdNames {
+    /// Check the names: valid USD property names (identifiers joined by `:`), different from
+    /// each other, from the properties a curves prim already has (`points`, `widths`, ...)
+    /// and not ending in `:indices`.
+    pub fn validate(&self) -> Result<()> {
+        for (what, name) in [
+            ("rest_name", &self.rest_points),
+            ("pinned_name", &self.pinned),
+        ] {
+            if !Path::is_valid_namespace_identifier(name)
+                || name.ends_with(":indices")
+                || RESERVED_PROPERTIES.contains(&name.as_str())
+            {
+                return Err(GroomError::invalid(
+                    None,
+                    None,
+                    format!(
+                        "{what} '{name}' is not a usable USD property name (identifiers joined by                          ':', e.g. primvars:rest; not one of {})",
+                        RESERVED_PROPERTIES.join(", ")
+                    ),
+                ));
+            }
+        }
+        if self.rest_points == self.pinned {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!("rest_name and pinned_name are both '{}'", self.rest_points),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Check, before any work, that a result for `groom` can be written under these names:
+    /// the names are usable and no primvar of the groom takes one of them.
+    pub fn check_for(&self, groom: &Groom) -> Result<()> {
+        check_primvar_names(groom, self)
+    }
+
+    /// The primvar names (without `primvars:`) these names take.
+    fn primvars(&self) -> Vec<&str> {
+        [&self.rest_points, &self.pinned]
+            .into_iter()
+            .filter_map(|n| n.strip_prefix("primvars:"))
+            .collect()
+    }
+}
+
+fn read_prim(data: &dyn AbstractData, prim: &Path) -> Result<PrimData> {
     let name = prim.as_str();
     let attr = |property: &str| {
         prim.append_property(property)
@@ -713,22 +861,25 @@ fn read_prim(data: &sdf::Data, prim: &Path) -> Result<PrimData> {
     let mut rest_points = None;
     let mut pinned = None;
     for property in &properties {
-        let Some(primvar) = property.strip_prefix("primvars:") else {
-            continue;
+        let role = role_of(data, &attr(property)?, property);
+        let primvar = match property.strip_prefix("primvars:") {
+            Some(p) => p,
+            None if role.is_some() => property.as_str(),
+            None => continue,
         };
-        if primvar == "widths" || primvar.ends_with(":indices") {
+        if role.is_none() && (primvar == "widths" || primvar.ends_with(":indices")) {
             continue;
         }
         let Some(v) = value(property)? else {
             continue;
         };
-        if primvar == REST_POINTS_PRIMVAR {
+        if role == Some(Role::RestPoints) {
             let r = vectors(&v).ok_or_else(|| {
                 invalid_at(name, format!("{property} is not an array of 3-vectors"))
             })?;
             one_per_point(name, property, r.len(), vertices)?;
             rest_points = Some(r);
-        } else if primvar == PINNED_PRIMVAR {
+        } else if role == Some(Role::Pinned) {
             let flags: Vec<bool> = match &v {
                 Value::BoolVec(b) => b.clone(),
                 Value::IntVec(i) => i.iter().map(|&x| x != 0).collect(),
@@ -860,6 +1011,21 @@ impl PrimWriter<'_> {
         Ok(())
     }
 
+    /// Mark the property `name` with its preload role (`customData`, see [`UsdNames`]).
+    fn mark(&mut self, name: &str, role: &str) -> Result<()> {
+        let path = self.prim.append_property(name).map_err(|e| {
+            GroomError::invalid(None, None, format!("bad property name '{name}': {e}"))
+        })?;
+        let spec = self
+            .data
+            .spec_mut(&path)
+            .ok_or_else(|| GroomError::invalid(None, None, "internal: missing property spec"))?;
+        let mut data = std::collections::HashMap::new();
+        data.insert(ROLE_KEY.to_string(), Value::String(role.to_string()));
+        spec.add("customData", Value::Dictionary(data));
+        Ok(())
+    }
+
     fn finish(self) -> Result<()> {
         let spec = self
             .data
@@ -884,12 +1050,29 @@ fn floats_f32(values: &[f64]) -> Value {
 }
 
 /// Encode an already validated groom.
-pub(crate) fn encode(groom: &Groom) -> Result<String> {
-    encode_with(groom, None)
+pub(crate) fn encode(groom: &Groom, names: &UsdNames) -> Result<String> {
+    encode_text(groom, names, None)
 }
 
 /// [`encode`], with the points time-sampled when `animation` is given.
-fn encode_with(groom: &Groom, animation: Option<&Animation<'_>>) -> Result<String> {
+fn encode_text(
+    groom: &Groom,
+    names: &UsdNames,
+    animation: Option<&Animation<'_>>,
+) -> Result<String> {
+    let data = encode_data(groom, names, animation)?;
+    openusd::usda::TextWriter::write_to_string(&data)
+        .map_err(|e| GroomError::invalid(None, None, format!("USD text writer failed: {e:#}")))
+}
+
+/// The USD layer of an already validated groom, as `.usda` and `.usdc` write it (see the
+/// module documentation for what it holds), with the points time-sampled when `animation` is
+/// given.
+pub(crate) fn encode_data(
+    groom: &Groom,
+    names: &UsdNames,
+    animation: Option<&Animation<'_>>,
+) -> Result<sdf::Data> {
     check_f32_range(groom, false)?;
     let default_group = [CurveGroup {
         name: DEFAULT_PRIM_PATH.to_string(),
@@ -900,7 +1083,7 @@ fn encode_with(groom: &Groom, animation: Option<&Animation<'_>>) -> Result<Strin
     } else {
         &groom.groups
     };
-    check_primvar_names(groom)?;
+    check_primvar_names(groom, names)?;
 
     // The prim tree: children of every prim in first-use order.
     let mut children: BTreeMap<String, Vec<String>> = BTreeMap::new();
@@ -1092,15 +1275,24 @@ fn encode_with(groom: &Groom, animation: Option<&Animation<'_>>) -> Result<Strin
                 Some("vertex"),
             )?;
         }
+        let defaults = UsdNames::default();
         if let Some(r) = &groom.rest_points {
             let value = Value::Vec3dVec(r[v.clone()].iter().map(|p| gf::Vec3d::from(*p)).collect());
-            let property = format!("primvars:{REST_POINTS_PRIMVAR}");
-            w.add(&property, "point3d[]", value, Some("vertex"))?;
+            let property = &names.rest_points;
+            let primvar = property.starts_with("primvars:").then_some("vertex");
+            w.add(property, "point3d[]", value, primvar)?;
+            if *property != defaults.rest_points {
+                w.mark(property, "restPoints")?;
+            }
         }
         if let Some(p) = &groom.pinned {
             let value = Value::BoolVec(p[v.clone()].to_vec());
-            let property = format!("primvars:{PINNED_PRIMVAR}");
-            w.add(&property, "bool[]", value, Some("vertex"))?;
+            let property = &names.pinned;
+            let primvar = property.starts_with("primvars:").then_some("vertex");
+            w.add(property, "bool[]", value, primvar)?;
+            if *property != defaults.pinned {
+                w.mark(property, "pinned")?;
+            }
         }
         if !points.is_empty() {
             // An animation's extent bounds every frame (a renderer culls by it).
@@ -1116,8 +1308,7 @@ fn encode_with(groom: &Groom, animation: Option<&Animation<'_>>) -> Result<Strin
         }
         w.finish()?;
     }
-    openusd::usda::TextWriter::write_to_string(&data)
-        .map_err(|e| GroomError::invalid(None, None, format!("USD text writer failed: {e:#}")))
+    Ok(data)
 }
 
 /// Bounding box of the points grown by half the largest width (USD `extent`).
@@ -1169,7 +1360,7 @@ pub fn update_string(original: &str, groom: &Groom) -> Result<String> {
             ),
         ));
     }
-    check_primvar_names(groom)?;
+    check_primvar_names(groom, &UsdNames::default())?;
     // `decode` above has checked the nesting of `original`.
     let mut data = sdf::Data::from_specs(
         openusd::usda::parser::Parser::new(original)

@@ -90,8 +90,176 @@ const VALID_JSON: &str = r#"{"format": "preload-groom", "version": 1,
 const VALID_OBJ: &str =
     "v 0 0 0\nv 0 1 0\nv 0 2 0.5\nv 1 0 0\nv 1 1 0\nv 1 2 0.5\nl 1 2 3\nl 4 5 6\n";
 
+/// A valid crate file (`.usdc`): [`VALID_USDA`] as our writer writes it.
+fn valid_usdc() -> Vec<u8> {
+    let groom = read_bytes(Format::Usda, VALID_USDA.as_bytes(), &ReadOptions::default())
+        .unwrap()
+        .0;
+    preload_groom::write_bytes(Format::Usdc, &groom).unwrap()
+}
+
+/// The start of the section `name` of a crate file.
+fn usdc_section(bytes: &[u8], name: &str) -> usize {
+    let u64_at = |at: usize| u64::from_le_bytes(bytes[at..at + 8].try_into().unwrap()) as usize;
+    let toc = u64_at(16);
+    (0..u64_at(toc))
+        .map(|i| toc + 8 + 32 * i)
+        .find(|&at| bytes[at..at + 16].split(|&c| c == 0).next() == Some(name.as_bytes()))
+        .map(|at| u64_at(at + 16))
+        .unwrap()
+}
+
+/// The `.usdc` part of the corpus.
+fn usdc_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
+    use Expect::*;
+    let usdc = valid_usdc();
+    let tokens = usdc_section(&usdc, "TOKENS");
+    let mut old = usdc.clone();
+    old[8..11].copy_from_slice(&[0, 3, 0]);
+    let mut chunked = usdc.clone();
+    // TOKENS: count, uncompressed size, compressed size, then the block's chunk count.
+    chunked[tokens + 24] = 2;
+    let mut absurd = usdc.clone();
+    absurd[tokens..tokens + 8].copy_from_slice(&(1_u64 << 60).to_le_bytes());
+    let mut toc_past_end = usdc.clone();
+    toc_past_end[16..24].copy_from_slice(&(1_u64 << 40).to_le_bytes());
+    vec![
+        (
+            "old_version.usdc",
+            old,
+            Malformed("crate version 0.3.0 is older than 0.4.0"),
+        ),
+        ("chunked_lz4.usdc", chunked, Malformed("chunked LZ4")),
+        ("absurd_token_count.usdc", absurd, Malformed("absurd")),
+        ("toc_past_end.usdc", toc_past_end, Malformed("past the end")),
+        (
+            "truncated.usdc",
+            usdc[..usdc.len() / 2].to_vec(),
+            Malformed("past the end"),
+        ),
+        (
+            "text.usdc",
+            VALID_USDA.as_bytes().to_vec(),
+            Malformed("not a crate file"),
+        ),
+        ("empty.usdc", vec![], Malformed("needs 8 bytes")),
+    ]
+}
+
+/// A zip archive of `(name, bytes)` entries, deflated or stored.
+fn zip_of(entries: &[(&str, &[u8])], deflate: bool) -> Vec<u8> {
+    use std::io::Write as _;
+    let mut w = zip::ZipWriter::new(std::io::Cursor::new(Vec::new()));
+    let method = if deflate {
+        zip::CompressionMethod::Deflated
+    } else {
+        zip::CompressionMethod::Stored
+    };
+    let options = zip::write::SimpleFileOptions::default()
+        .compression_method(method)
+        .last_modified_time(zip::DateTime::default());
+    for (name, bytes) in entries {
+        w.start_file(*name, options).unwrap();
+        w.write_all(bytes).unwrap();
+    }
+    w.finish().unwrap().into_inner()
+}
+
+/// The `.usdz` part of the corpus.
+fn usdz_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
+    use Expect::*;
+    let usdc = valid_usdc();
+    let old = usdc_corpus().remove(0).1;
+    vec![
+        (
+            "deflated_layer.usdz",
+            zip_of(&[("groom.usdc", &usdc)], true),
+            Malformed("USDZ requires stored (uncompressed) entries"),
+        ),
+        (
+            "no_layer.usdz",
+            zip_of(&[("texture.png", b"not a layer")], false),
+            Malformed("holds no USD layer"),
+        ),
+        (
+            "nested.usdz",
+            zip_of(
+                &[("inner.usdz", &zip_of(&[("groom.usdc", &usdc)], false))],
+                false,
+            ),
+            Malformed("nested package"),
+        ),
+        (
+            "old_crate_layer.usdz",
+            zip_of(&[("groom.usdc", &old)], false),
+            Malformed("layer groom.usdc of the package: USD crate file: crate version 0.3.0"),
+        ),
+        ("not_zip.usdz", usdc, Malformed("not a USDZ package")),
+    ]
+}
+
+/// The `.abc` part of the corpus: the PyAlembic fixture, damaged where the Ogawa container
+/// points.
+fn abc_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
+    use Expect::*;
+    let abc = std::fs::read(common::fixtures().join("alembic/two_objects.abc")).unwrap();
+    let u64_at = |b: &[u8], at: usize| u64::from_le_bytes(b[at..at + 8].try_into().unwrap());
+    let root = u64_at(&abc, 8) as usize;
+    // Root group children: 2 is the top object's group, 5 the indexed metadata's data.
+    let top = u64_at(&abc, root + 8 + 8 * 2) as usize;
+    let metadata = (u64_at(&abc, root + 8 + 8 * 5) & !(1 << 63)) as usize;
+    let mut looping = abc.clone();
+    // The top object's first child object is the top object itself.
+    looping[top + 8 + 8..top + 16 + 8].copy_from_slice(&(top as u64).to_le_bytes());
+    let mut past_end = abc.clone();
+    past_end[metadata..metadata + 8].copy_from_slice(&(1_u64 << 62).to_le_bytes());
+    let mut absurd = abc.clone();
+    absurd[root..root + 8].copy_from_slice(&(1_u64 << 60).to_le_bytes());
+    let mut not_frozen = abc.clone();
+    not_frozen[5] = 0;
+    let mut hdf5 = b"\x89HDF\r\n\x1a\n".to_vec();
+    hdf5.resize(64, 0);
+    vec![
+        (
+            "empty.abc",
+            vec![],
+            Malformed("shorter than the 16-byte header"),
+        ),
+        ("hdf5.abc", hdf5, Malformed("no Ogawa header")),
+        ("not_frozen.abc", not_frozen, Malformed("not frozen")),
+        (
+            "truncated.abc",
+            abc[..abc.len() / 2].to_vec(),
+            Malformed("past the end of the file"),
+        ),
+        (
+            "looping_groups.abc",
+            looping,
+            Malformed("group offsets loop"),
+        ),
+        (
+            "size_past_end.abc",
+            past_end,
+            Malformed("claims 4611686018427387904 bytes"),
+        ),
+        (
+            "absurd_count.abc",
+            absurd,
+            Malformed("claims 1152921504606846976 children"),
+        ),
+    ]
+}
+
 /// Every corpus file: name, bytes, expected error.
 fn corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
+    let mut all = corpus_of_text_and_legacy_formats();
+    all.extend(usdc_corpus());
+    all.extend(usdz_corpus());
+    all.extend(abc_corpus());
+    all
+}
+
+fn corpus_of_text_and_legacy_formats() -> Vec<(&'static str, Vec<u8>, Expect)> {
     use Expect::*;
     let hair = valid_hair();
     let tfx = valid_tfx();
@@ -267,6 +435,60 @@ fn corpus_sources_are_valid_before_breaking() {
     read_bytes(Format::Usda, VALID_USDA.as_bytes(), &options).unwrap();
     read_bytes(Format::Json, VALID_JSON.as_bytes(), &options).unwrap();
     read_bytes(Format::Obj, VALID_OBJ.as_bytes(), &options).unwrap();
+    read_bytes(Format::Usdc, &valid_usdc(), &options).unwrap();
+}
+
+#[test]
+fn every_damaged_byte_of_a_crate_file_is_caught_before_openusd_reads_it() {
+    // Each byte of a valid .usdc set to a few values: the read succeeds or fails cleanly, and
+    // never by a panic inside openusd (which the reader would report as "openusd panicked"):
+    // the guard refuses every such file first.
+    let pxr = std::fs::read(common::fixtures().join("usd_core/pxr_curves.usdc")).unwrap();
+    for usdc in [valid_usdc(), pxr] {
+        damage_every_byte(&usdc);
+    }
+}
+
+fn damage_every_byte(usdc: &[u8]) {
+    let options = ReadOptions::default();
+    read_bytes(Format::Usdc, usdc, &options).unwrap();
+    let (mut failed, mut read) = (0, 0);
+    for i in 0..usdc.len() {
+        // Every 17th value, all bits, and the neighbours of the byte's own value (every value
+        // of every byte of both files was run once by hand: 17 s, all clean).
+        let own = usdc[i];
+        let values =
+            (0..=255u8)
+                .step_by(17)
+                .chain([0xff, own ^ 1, own.wrapping_add(1), own ^ 0x80]);
+        for value in values {
+            if value == usdc[i] {
+                continue;
+            }
+            let mut b = usdc.to_vec();
+            b[i] = value;
+            match read_bytes(Format::Usdc, &b, &options) {
+                Ok(_) => read += 1,
+                Err(e) => {
+                    let text = e.to_string();
+                    assert!(
+                        !text.contains("panicked"),
+                        "byte {i} set to {value:#04x}: {text}"
+                    );
+                    assert!(
+                        matches!(e, GroomError::Malformed { .. } | GroomError::Invalid { .. }),
+                        "byte {i} set to {value:#04x}: {text}"
+                    );
+                    failed += 1;
+                }
+            }
+        }
+    }
+    assert!(failed > 100 && read > 0, "{failed} failed, {read} read");
+    for len in 0..usdc.len() {
+        let e = read_bytes(Format::Usdc, &usdc[..len], &options).unwrap_err();
+        assert!(!e.to_string().contains("panicked"), "cut at {len}: {e}");
+    }
 }
 
 #[test]
@@ -428,6 +650,10 @@ fn every_reader_survives_every_corpus_file() {
             match (name, format) {
                 ("hair_renamed.tfx", Format::Hair) => assert_eq!(result.unwrap(), valid_hair),
                 ("binary.obj", Format::Tfx) => assert_eq!(result.unwrap(), valid_tfx),
+                ("text.usdc", Format::Usda | Format::Usd)
+                | ("not_zip.usdz", Format::Usdc | Format::Usd) => {
+                    result.unwrap();
+                }
                 _ => {
                     assert_clean_error(&path, result, &case);
                 }
