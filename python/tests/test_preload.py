@@ -192,6 +192,9 @@ def test_ctrl_c_stops_a_long_run_at_its_next_settle():
         import os, signal, sys, threading, time
         sys.path.insert(0, {str(WORKSPACE / "examples/python-settle")!r})
         import preload, server
+        # As in an interactive session: a process started in the background (a CI job) may
+        # inherit SIGINT ignored, and Python then installs no KeyboardInterrupt handler.
+        signal.signal(signal.SIGINT, signal.default_int_handler)
         g = preload.generate(style="wavy", strands=8, points=12, length=0.1, seed=2)
         def slow(problems):
             time.sleep(0.05)
