@@ -40,6 +40,7 @@ __all__ = [
     "PreloadError",
     "InputError",
     "NumericalError",
+    "PreloadWarning",
 ]
 
 STATUSES = (
@@ -70,7 +71,10 @@ These are the fields of the settle protocol (docs/settle-protocol.md)."""
 
 
 def _points(name: str, value: Any) -> np.ndarray:
-    array = np.ascontiguousarray(value, dtype=np.float64)
+    try:
+        array = np.ascontiguousarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as e:
+        raise InputError(f"{name} must be an N×3 array of numbers: {e}") from None
     if array.ndim != 2 or array.shape[1] != 3:
         raise InputError(f"{name} must be an N×3 array (3 columns), got shape {array.shape}")
     return array
@@ -103,17 +107,17 @@ class Groom:
         units_per_meter: float = 1.0,
         groups: Optional[Sequence[tuple]] = None,
     ) -> None:
-        self.points = _points("points", points)
-        self.curve_vertex_counts = np.ascontiguousarray(curve_vertex_counts, dtype=np.int64)
-        self.widths = None if widths is None else np.ascontiguousarray(widths, dtype=np.float64)
-        self.rest_points = None if rest_points is None else _points("rest_points", rest_points)
-        self.pinned = None if pinned is None else np.ascontiguousarray(pinned, dtype=bool)
-        self.primvars = {
-            str(k): np.ascontiguousarray(v, dtype=np.float64) for k, v in (primvars or {}).items()
-        }
+        self.points = points
+        self.curve_vertex_counts = curve_vertex_counts
+        self.widths = widths
+        self.rest_points = rest_points
+        self.pinned = pinned
+        self.primvars = dict(primvars or {})
         self.up_axis = up_axis
-        self.units_per_meter = float(units_per_meter)
-        self.groups = [(str(n), int(c)) for n, c in (groups or [])]
+        self.units_per_meter = units_per_meter
+        self.groups = list(groups or [])
+        # Checked and stored in the layout the compiled half reads.
+        self.__dict__.update(self._native().__dict__)
 
     @classmethod
     def _from_native(cls, d: Dict[str, Any]) -> "Groom":
@@ -137,29 +141,71 @@ class Groom:
         return self.points[start : start + int(self.curve_vertex_counts[s])]
 
     def write(self, path: Union[str, "os.PathLike[str]"]) -> None:
-        """Write the groom (format by extension: .usda, .hair, .obj, .json), atomically: a
-        failure leaves no partial file."""
-        _native.write(self, path)
+        """Write the groom (format by extension: .usda, .usdc, .usd, .usdz, .hair, .obj,
+        .json), atomically: a failure leaves no partial file. What the format cannot store
+        (rest points in .hair, f32 precision in USD, ...) is said in a ``PreloadWarning``, as
+        ``preload convert`` warns."""
+        import warnings
+
+        for lost in _native.write(self._native(), path):
+            warnings.warn(lost, PreloadWarning, stacklevel=2)
 
     def copy(self) -> "Groom":
-        """A deep copy."""
-        return Groom(
-            self.points,
-            self.curve_vertex_counts,
-            self.widths,
-            self.rest_points,
-            self.pinned,
-            self.primvars,
-            self.up_axis,
-            self.units_per_meter,
-            self.groups,
-        )
+        """A deep copy (no array shared with this groom)."""
+        g = Groom._from_native(dict(self._native().__dict__))
+        for name in ("points", "curve_vertex_counts", "widths", "rest_points", "pinned"):
+            value = getattr(g, name)
+            if value is not None:
+                setattr(g, name, value.copy())
+        g.primvars = {k: v.copy() for k, v in g.primvars.items()}
+        g.groups = list(g.groups)
+        return g
+
+    def _native(self) -> "Groom":
+        """This groom with its arrays in the layout the compiled half reads (native-endian,
+        contiguous float64/int64/bool; no copy where they are already so); counts must be
+        whole numbers and pinned flags booleans."""
+        g = Groom.__new__(Groom)
+        g.points = _points("points", self.points)
+        counts = np.asarray(self.curve_vertex_counts)
+        if counts.dtype.kind == "f" and not np.all(np.mod(counts, 1) == 0):
+            raise InputError("curve_vertex_counts must be whole numbers")
+        if counts.dtype.kind not in "iuf":
+            raise InputError(f"curve_vertex_counts must be integers, got dtype {counts.dtype}")
+        g.curve_vertex_counts = np.ascontiguousarray(counts, dtype=np.int64)
+        g.widths = None if self.widths is None else np.ascontiguousarray(self.widths, dtype=np.float64)
+        g.rest_points = None if self.rest_points is None else _points("rest_points", self.rest_points)
+        if self.pinned is None:
+            g.pinned = None
+        else:
+            pinned = np.asarray(self.pinned)
+            if pinned.dtype.kind != "b" and not (
+                pinned.dtype.kind in "iu" and np.all((pinned == 0) | (pinned == 1))
+            ):
+                raise InputError("pinned must be booleans (or 0/1)")
+            g.pinned = np.ascontiguousarray(pinned, dtype=bool)
+        if not isinstance(self.primvars, Mapping):
+            raise InputError("primvars must be a dict of name: per-vertex values")
+        g.primvars = {str(k): np.ascontiguousarray(v, dtype=np.float64) for k, v in self.primvars.items()}
+        if self.up_axis not in ("Y", "Z", "y", "z"):
+            raise InputError(f'up_axis must be "Y" or "Z", got {self.up_axis!r}')
+        g.up_axis = self.up_axis
+        try:
+            g.units_per_meter = float(self.units_per_meter)
+        except (TypeError, ValueError):
+            raise InputError(f"units_per_meter must be a number, got {self.units_per_meter!r}") from None
+        g.groups = [(str(n), int(c)) for n, c in self.groups]
+        return g
 
     def __repr__(self) -> str:
         return (
             f"Groom({self.strand_count} strands, {self.vertex_count} vertices, "
             f"up {self.up_axis}, {self.units_per_meter:g} units/m)"
         )
+
+
+class PreloadWarning(UserWarning):
+    """Data a file format cannot store (``Groom.write``)."""
 
 
 class RunResult:
@@ -184,8 +230,8 @@ class RunResult:
 
     def to_groom(self) -> Groom:
         """The goal groom with the rest shape, pins (and compensation), as ``preload run``
-        writes it."""
-        return Groom._from_native(dict(self._groom))
+        writes it (a new copy at every call)."""
+        return Groom._from_native(dict(self._groom)).copy()
 
 
 class VerifyResult:
@@ -208,8 +254,8 @@ class SettleResult:
 
     def to_groom(self) -> Groom:
         """The settled groom (settled points, the rest shape and pins kept), as ``preload
-        settle`` writes it."""
-        return Groom._from_native(dict(self._groom))
+        settle`` writes it (a new copy at every call)."""
+        return Groom._from_native(dict(self._groom)).copy()
 
 
 def read(path: Union[str, "os.PathLike[str]"], drop_degenerate: bool = False) -> Groom:
@@ -228,10 +274,15 @@ def generate(
 ) -> Groom:
     """A synthetic groom, as ``preload generate`` (``style``: straight, wavy, curly, draped,
     cantilever, column; ``length`` in metres)."""
+    for name, value in (("strands", strands), ("points", points), ("seed", seed)):
+        if value is not None and (not isinstance(value, (int, np.integer)) or value < 0):
+            raise InputError(f"{name} must be a non-negative integer, got {value!r}")
     return Groom._from_native(_native.generate(style, strands, points, length, seed, units_per_meter))
 
 
 def _toml_value(key: str, value: Any) -> str:
+    if isinstance(value, np.generic):  # before float: np.float64 is a float whose repr is not TOML
+        return _toml_value(key, value.item())
     if isinstance(value, bool):
         return "true" if value else "false"
     if isinstance(value, int):
@@ -246,13 +297,13 @@ def _toml_value(key: str, value: Any) -> str:
         return json.dumps(value)
     if isinstance(value, (list, tuple, np.ndarray)):
         return "[" + ", ".join(_toml_value(key, v.item() if isinstance(v, np.generic) else v) for v in value) + "]"
-    if isinstance(value, np.generic):
-        return _toml_value(key, value.item())
     raise InputError(f"config {key}: a {type(value).__name__} is not a configuration value")
 
 
 def _overrides(config: Optional[Mapping[str, Any]], prefix: str = "") -> List[str]:
     """``--set`` items of a config dict (nested dicts or dotted keys)."""
+    if config is not None and not isinstance(config, Mapping):
+        raise InputError(f"config must be a dict of --set keys, got {type(config).__name__}")
     out: List[str] = []
     for key, value in (config or {}).items():
         full = f"{prefix}{key}"
@@ -266,7 +317,12 @@ def _overrides(config: Optional[Mapping[str, Any]], prefix: str = "") -> List[st
 def _check_groom(groom: Any) -> Groom:
     if not isinstance(groom, Groom):
         raise InputError(f"expected a preload.Groom, got {type(groom).__name__}")
-    return groom
+    return groom._native()
+
+
+def _check_type(name: str, value: Any, kinds: tuple, what: str) -> None:
+    if value is not None and not isinstance(value, kinds):
+        raise InputError(f"{name} must be {what}, got {type(value).__name__}")
 
 
 def run(
@@ -290,8 +346,12 @@ def run(
     progress  called with dicts {method, step, steps, strands_done, strands, settles, finished}
     strict    raise NumericalError when a strand could not be preloaded
     """
-    _check_groom(groom)
-    d = _native.run(groom, method, _overrides(config), map, settle, progress, colliders)
+    native = _check_groom(groom)
+    _check_type("method", method, (str,), '"fast" or "paper"')
+    _check_type("map", map, (str,), "a primvar name")
+    if progress is not None and not callable(progress):
+        raise InputError(f"progress must be callable, got {type(progress).__name__}")
+    d = _native.run(native, method, _overrides(config), map, settle, progress, colliders)
     result = RunResult(d)
     if strict and result.failed:
         raise NumericalError(f"{result.report['totals']['failed']} strand(s) could not be preloaded")
@@ -311,9 +371,10 @@ def verify(
     """Settle ``groom``'s rest shape under full gravity with its pins, from the groom (as a
     simulation starts), and measure the largest residual over strand length (``preload
     verify``). ``strict`` raises NumericalError when it does not pass."""
-    _check_groom(groom)
+    native = _check_groom(groom)
+    _check_type("tolerance", tolerance, (int, float), "a number")
     result = VerifyResult(
-        _native.verify(groom, _overrides(config), settle, tolerance, from_rest, hold_map, colliders)
+        _native.verify(native, _overrides(config), settle, float(tolerance), from_rest, hold_map, colliders)
     )
     if strict and not result.passed:
         raise NumericalError(
@@ -331,7 +392,7 @@ def settle(
 ) -> SettleResult:
     """Static equilibrium under gravity of ``groom``'s rest shape (``rest_points``, else
     ``points``) with its pinned flags as pins (``preload settle``)."""
-    _check_groom(groom)
-    return SettleResult(_native.settle(groom, _overrides(config), settle, colliders))
+    native = _check_groom(groom)
+    return SettleResult(_native.settle(native, _overrides(config), settle, colliders))
 
 

@@ -21,7 +21,7 @@ use preload_settle::{
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString};
+use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 use std::collections::BTreeMap;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Mutex, PoisonError};
@@ -236,13 +236,24 @@ fn read<'py>(
     groom_dict(py, groom)
 }
 
-/// Write a groom (format by extension), atomically.
+/// Write a groom (format by extension), atomically; returns what the format cannot store (the
+/// CLI's `convert` warnings), for the caller to warn about.
 #[pyfunction]
-fn write(py: Python<'_>, groom: &Bound<'_, PyAny>, path: std::path::PathBuf) -> PyResult<()> {
+fn write(
+    py: Python<'_>,
+    groom: &Bound<'_, PyAny>,
+    path: std::path::PathBuf,
+) -> PyResult<Vec<String>> {
     let groom = groom_of(groom)?;
     preload_groom::check_output_path(&path).map_err(|e| input_error(&e))?;
+    let format = preload_groom::Format::from_path(&path).map_err(|e| input_error(&e))?;
+    let lost = preload_groom::unstorable_data(format, &groom);
     py.detach(|| preload_groom::write(&groom, &path))
-        .map_err(|e| input_error(&e))
+        .map_err(|e| input_error(&e))?;
+    Ok(lost
+        .into_iter()
+        .map(|l| format!("{} cannot store {l}", path.display()))
+        .collect())
 }
 
 /// Generate a synthetic groom, as `preload generate`.
@@ -416,16 +427,37 @@ impl PySettle {
                  factorization_failed, non_finite, unstable)"
             ))
         })?;
+        // Real numbers only (a complex or text array is refused, not cut or parsed).
         fn as_f64<'py>(
+            py: Python<'py>,
             numpy: &Bound<'py, PyModule>,
             v: Bound<'py, PyAny>,
+            what: &str,
+            strand: usize,
         ) -> PyResult<Bound<'py, PyAny>> {
-            numpy.call_method1("asarray", (v, "float64"))
+            let bad =
+                |m: String| InputError::new_err(format!("settle callable, strand {strand}: {m}"));
+            let array = numpy.call_method1("asarray", (v,)).map_err(|e| {
+                bad(format!(
+                    "`{what}` is not an array of numbers: {}",
+                    e.value(py)
+                ))
+            })?;
+            let kind: String = array.getattr("dtype")?.getattr("kind")?.extract()?;
+            if !matches!(kind.as_str(), "f" | "i" | "u") {
+                return Err(bad(format!(
+                    "`{what}` must hold real numbers, it has numpy dtype kind `{kind}`"
+                )));
+            }
+            array.call_method1("astype", ("float64",))
         }
         let positions =
             get("positions")?.ok_or_else(|| bad("the answer has no `positions`".into()))?;
-        let positions = points_of(&as_f64(numpy, positions)?, "positions")
-            .map_err(|e| bad(e.value(py).to_string()))?;
+        let positions = points_of(
+            &as_f64(py, numpy, positions, "positions", strand)?,
+            "positions",
+        )
+        .map_err(|e| bad(e.value(py).to_string()))?;
         let vertices = entry.problem.rest.len();
         if positions.len() != vertices {
             return Err(bad(format!(
@@ -434,10 +466,20 @@ impl PySettle {
             )));
         }
         let internal = match get("state")? {
-            Some(s) => floats_of(&as_f64(numpy, s)?.call_method0("ravel")?, "state")
-                .map_err(|e| bad(e.value(py).to_string()))?,
+            Some(s) => floats_of(
+                &as_f64(py, numpy, s, "state", strand)?.call_method0("ravel")?,
+                "state",
+            )
+            .map_err(|e| bad(e.value(py).to_string()))?,
             None => Vec::new(),
         };
+        if internal.len() > preload_external::STATE_PER_VERTEX * vertices {
+            return Err(bad(format!(
+                "a state of {} numbers, more than {} per vertex",
+                internal.len(),
+                preload_external::STATE_PER_VERTEX
+            )));
+        }
         if status != SettleStatus::NonFinite
             && !(positions.iter().flatten().chain(&internal)).all(|v| v.is_finite())
         {
@@ -522,9 +564,12 @@ impl Settle for PySettle {
             let answers = self.callable.call1(py, (problems,))?;
             let answers = answers.bind(py);
             let numpy = py.import("numpy")?;
-            let n = answers.len().map_err(|_| {
-                InputError::new_err("the settle callable must return a list (one dict per strand)")
-            })?;
+            if !(answers.is_instance_of::<PyList>() || answers.is_instance_of::<PyTuple>()) {
+                return Err(InputError::new_err(
+                    "the settle callable must return a list (one dict per strand)",
+                ));
+            }
+            let n = answers.len()?;
             if n != batch.len() {
                 return Err(InputError::new_err(format!(
                     "the settle callable returned {n} answers for {} strands",
@@ -552,31 +597,53 @@ impl Settle for PySettle {
 // Running a job: GIL released, Ctrl-C watched.
 
 /// Run `job` on a worker thread with the GIL released; every 20 ms the calling thread checks
-/// for signals (Ctrl-C raises KeyboardInterrupt there): on one it sets `cancel`, waits for the
-/// job to stop at its next settle, and returns the signal's exception.
+/// for signals (Ctrl-C raises KeyboardInterrupt there) and calls `tick` (which delivers the
+/// progress events on this thread). On a signal, or an error of `tick`, it sets `cancel`, ends
+/// any settle server this process runs (a job waiting on one would wait out its timeout),
+/// waits for the job to stop at its next settle, and returns that exception.
 fn interruptible<T: Send>(
     py: Python<'_>,
     cancel: &AtomicBool,
+    tick: &mut dyn FnMut(Python<'_>) -> PyResult<()>,
     job: impl FnOnce() -> T + Send,
 ) -> PyResult<T> {
     std::thread::scope(|scope| {
         let handle = scope.spawn(job);
-        let mut interrupted = None;
+        let mut stopped: Option<PyErr> = None;
+        let stop = |err: PyErr, stopped: &mut Option<PyErr>| {
+            if stopped.is_none() {
+                cancel.store(true, Ordering::Relaxed);
+                preload_external::end_all_servers();
+                *stopped = Some(err);
+            }
+        };
         while !handle.is_finished() {
             py.detach(|| std::thread::sleep(Duration::from_millis(20)));
-            if interrupted.is_none()
-                && let Err(signal) = py.check_signals()
+            if let Err(signal) = py.check_signals() {
+                stop(signal, &mut stopped);
+            }
+            if stopped.is_none()
+                && let Err(e) = tick(py)
             {
-                cancel.store(true, Ordering::Relaxed);
-                interrupted = Some(signal);
+                stop(e, &mut stopped);
             }
         }
         let result = py.detach(|| handle.join());
-        if let Some(signal) = interrupted {
-            return Err(signal);
+        if stopped.is_none()
+            && let Err(e) = tick(py)
+        {
+            stopped = Some(e);
+        }
+        if let Some(err) = stopped {
+            return Err(err);
         }
         result.map_err(|_| PreloadError::new_err("internal error: the run panicked"))
     })
+}
+
+/// No progress to deliver.
+fn no_tick(_: Python<'_>) -> PyResult<()> {
+    Ok(())
 }
 
 /// The job's setting: configuration, backend, context.
@@ -632,8 +699,7 @@ fn job(
                     )));
                 }
             };
-            py.detach(|| SimContext::new(config, colliders.as_deref(), &mut groom))
-                .map_err(|e| pipeline_error(&e))?
+            start_context(py, config, colliders.as_deref(), &mut groom)?
         }
         Some(callable) => {
             if !callable.is_callable() {
@@ -659,11 +725,24 @@ fn job(
             let boxed: Backend = Box::new(Shared(backend));
             SimContext::with_backend(config, boxed, &mut groom)
         }
-        None => py
-            .detach(|| SimContext::new(config, colliders.as_deref(), &mut groom))
-            .map_err(|e| pipeline_error(&e))?,
+        None => start_context(py, config, colliders.as_deref(), &mut groom)?,
     };
     Ok(Job { ctx, groom, python })
+}
+
+/// [`SimContext::new`], interruptible (it may start an external server and wait for its
+/// handshake).
+fn start_context(
+    py: Python<'_>,
+    config: Config,
+    colliders: Option<&std::path::Path>,
+    groom: &mut Groom,
+) -> PyResult<SimContext> {
+    let cancel = AtomicBool::new(false);
+    interruptible(py, &cancel, &mut no_tick, || {
+        SimContext::new(config, colliders, groom)
+    })?
+    .map_err(|e| pipeline_error(&e))
 }
 
 impl Job {
@@ -730,31 +809,35 @@ fn run<'py>(
             ..Default::default()
         })
         .map_err(|e| pipeline_error(&e))?;
-    let callback = progress.map(|p| p.clone().unbind());
-    let progress_error: Mutex<Option<PyErr>> = Mutex::new(None);
-    let cancel = AtomicBool::new(false);
+    // Progress events are queued by the worker threads and delivered here, on the calling
+    // thread: a callback never runs on the compute pool (a callback that starts another run
+    // would wait there for the threads it occupies), and its exception stops the run.
+    let (events_tx, events) = std::sync::mpsc::channel::<Progress>();
+    let events_tx = Mutex::new(events_tx);
+    let wants_progress = progress.is_some();
     let tell = |p: &Progress| {
-        if let Some(callback) = &callback {
-            Python::attach(|py| {
-                let outcome = progress_dict(py, p).and_then(|d| callback.call1(py, (d,)));
-                if let Err(e) = outcome {
-                    let mut slot = progress_error
-                        .lock()
-                        .unwrap_or_else(PoisonError::into_inner);
-                    if slot.is_none() {
-                        *slot = Some(e);
-                    }
-                    cancel.store(true, Ordering::Relaxed);
-                }
-            });
+        if wants_progress {
+            let _ = events_tx
+                .lock()
+                .unwrap_or_else(PoisonError::into_inner)
+                .send(*p);
         }
     };
+    let mut deliver = |py: Python<'_>| -> PyResult<()> {
+        if let Some(callback) = progress {
+            while let Ok(event) = events.try_recv() {
+                callback.call1((progress_dict(py, &event)?,))?;
+            }
+        }
+        Ok(())
+    };
+    let cancel = AtomicBool::new(false);
     let backend = Cancellable {
         inner: job.ctx.backend.as_ref(),
         cancel: &cancel,
     };
     let map_name = map.clone();
-    let outcome = interruptible(py, &cancel, || -> Result<_, PipelineError> {
+    let outcome = interruptible(py, &cancel, &mut deliver, || -> Result<_, PipelineError> {
         let map_values = match &map_name {
             Some(name) => Some(preload_pipeline::primvar(&job.groom, name)?),
             None => None,
@@ -769,13 +852,6 @@ fn run<'py>(
             &tell,
         )?)
     })?;
-    if let Some(e) = progress_error
-        .lock()
-        .unwrap_or_else(PoisonError::into_inner)
-        .take()
-    {
-        return Err(e);
-    }
     let result = outcome.map_err(|e| job.error(&e))?;
     let d = PyDict::new(py);
     let out = result.to_groom(&job.groom);
@@ -829,7 +905,7 @@ fn verify<'py>(
         inner: job.ctx.backend.as_ref(),
         cancel: &cancel,
     };
-    let outcome = interruptible(py, &cancel, || -> Result<_, PipelineError> {
+    let outcome = interruptible(py, &cancel, &mut no_tick, || -> Result<_, PipelineError> {
         let physical = job.ctx.physical_view(&job.groom);
         Ok(preload_optimizer::verify_with(
             &physical,
@@ -859,7 +935,7 @@ fn settle<'py>(
         cancel: &cancel,
     };
     let pins = Pins::from_groom_flags(&job.groom);
-    let outcome = interruptible(py, &cancel, || {
+    let outcome = interruptible(py, &cancel, &mut no_tick, || {
         backend.settle(
             &job.ctx.physical_view(&job.groom),
             &job.ctx.load,

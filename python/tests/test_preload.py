@@ -217,3 +217,61 @@ def test_ctrl_c_stops_a_long_run_at_its_next_settle():
     seconds = float(out.stdout.split()[-1])
     assert seconds < 3.0, out.stdout
     assert time.monotonic() - started < 30
+
+
+def test_review_findings_hold(tmp_path):
+    g = preload.read(EXAMPLE)
+    small = preload.generate(style="wavy", strands=3, points=8, length=0.1, seed=1)
+    # A progress callback may start another run: it runs on the calling thread, not the pool.
+    nested = []
+    preload.run(g, progress=lambda d: nested.append(preload.run(small)) if len(nested) < 2 else None)
+    assert len(nested) == 2
+    # A progress callback that raises stops the run and is not called again.
+    calls = []
+
+    def failing(d):
+        calls.append(d)
+        if len(calls) == 3:
+            raise RuntimeError("stop")
+
+    with pytest.raises(RuntimeError, match="stop"):
+        preload.run(g, progress=failing)
+    assert len(calls) == 3
+    # numpy scalars are configuration values.
+    a = preload.run(g, config={"scene.units_per_meter": np.float64(1.0)})
+    b = preload.run(g)
+    np.testing.assert_array_equal(a.rest_points, b.rest_points)
+    # copy() and to_groom() share no array.
+    h = g.copy()
+    h.points[0, 0] += 1.0
+    assert h.points[0, 0] != g.points[0, 0]
+    first = b.to_groom()
+    first.points[0, 0] += 1.0
+    assert b.to_groom().points[0, 0] != first.points[0, 0]
+    # What a format cannot store is a warning, as `preload convert` warns.
+    with pytest.warns(preload.PreloadWarning, match="cannot store"):
+        b.to_groom().write(tmp_path / "lossy.hair")
+    # Sizes that cannot be allocated are refused, not attempted.
+    with pytest.raises(preload.InputError, match="at most 100000000 vertices"):
+        preload.generate(strands=10**12)
+    with pytest.raises(preload.InputError, match="non-negative integer"):
+        preload.generate(strands=-1)
+    with pytest.raises(preload.InputError, match="whole numbers"):
+        preload.Groom(g.points, g.curve_vertex_counts + 0.5)
+    with pytest.raises(preload.InputError, match="method must be"):
+        preload.run(g, method=1)
+    with pytest.raises(preload.InputError, match="config must be a dict"):
+        preload.run(g, config="a=b")
+
+    # A callable's non-numeric or complex answers are InputErrors naming the strand.
+    def text(problems):
+        return [dict(a, positions="abc") for a in numpy_settle(problems)]
+
+    with pytest.raises(preload.InputError, match="strand 0: `positions`"):
+        preload.run(g, settle=text)
+
+    def complex_positions(problems):
+        return [dict(a, positions=np.asarray(a["positions"]) + 0j) for a in numpy_settle(problems)]
+
+    with pytest.raises(preload.InputError, match="real numbers"):
+        preload.run(g, settle=complex_positions)

@@ -11,6 +11,8 @@ mod client;
 pub mod protocol;
 mod server;
 
-pub use client::{ExternalSettings, ExternalSettle, end_all_servers};
+pub use client::{
+    ExternalSettings, ExternalSettle, MAX_TIMEOUT, STATE_PER_VERTEX, end_all_servers,
+};
 pub use protocol::PROTOCOL;
 pub use server::{ServeError, SessionCounts, SessionEnd, serve};

@@ -137,6 +137,10 @@ impl FromStr for Style {
     }
 }
 
+/// The most vertices a generated groom may have (100 million: 2.4 GB of points, ten times
+/// a studio's largest groom).
+pub const MAX_GENERATED_VERTICES: usize = 100_000_000;
+
 /// Settings of [`generate`]. Lengths in metres (the generated groom's units).
 #[derive(Debug, Clone, PartialEq, serde::Serialize)]
 pub struct GenerateParams {
@@ -232,6 +236,13 @@ impl GenerateParams {
         };
         if self.strands == 0 {
             return Err(bad("strands must be at least 1".into()));
+        }
+        // Refused before anything is allocated (a groom of 10¹² strands aborted the process).
+        if self.strands.saturating_mul(self.points) > MAX_GENERATED_VERTICES {
+            return Err(bad(format!(
+                "strands × points must be at most {MAX_GENERATED_VERTICES} vertices, got {} × {}",
+                self.strands, self.points
+            )));
         }
         if !self.style.on_scalp() && self.strands != 1 {
             return Err(bad(format!(
