@@ -365,14 +365,9 @@ pub fn print_config(config: Option<&Path>, overrides: &[String]) -> Result<Outco
     Ok(Outcome::Success)
 }
 
-/// The effective config (file, `--set`, then `--backend`; colliders select `qp` by default)
-/// and the simulation context for `groom` (whose units the config may override). The meshes the
-/// collider scene read must not be any of the command's `paths` (checked before any work).
-pub fn sim_context(
-    sim: &SimArgs,
-    groom: &mut Groom,
-    paths: &[(&str, Option<&Path>)],
-) -> Result<SimContext> {
+/// The effective configuration of a simulating command: file, `--set`, then `--settle-cmd`
+/// (the external backend's server, selecting it), `--backend`, and colliders (selecting `qp`).
+pub(crate) fn sim_config(sim: &SimArgs) -> Result<Config> {
     let mut config = Config::load(sim.config.as_deref(), &sim.overrides)?;
     if let Some(command) = &sim.settle_cmd {
         config.settle.command.clone_from(command);
@@ -390,6 +385,19 @@ pub fn sim_context(
     } else if sim.colliders.is_some() {
         config.settle.backend = BackendKind::Qp;
     }
+    config.validate()?;
+    Ok(config)
+}
+
+/// The effective config (file, `--set`, then `--backend`; colliders select `qp` by default)
+/// and the simulation context for `groom` (whose units the config may override). The meshes the
+/// collider scene read must not be any of the command's `paths` (checked before any work).
+pub fn sim_context(
+    sim: &SimArgs,
+    groom: &mut Groom,
+    paths: &[(&str, Option<&Path>)],
+) -> Result<SimContext> {
+    let config = sim_config(sim)?;
     let ctx = SimContext::new(config, sim.colliders.as_deref(), groom)?;
     let mut all = paths.to_vec();
     all.extend(

@@ -8,9 +8,7 @@ use crate::output::{
 };
 use anyhow::{Result, bail};
 use preload_groom::Groom;
-use preload_pipeline::{
-    BackendKind, Config, DynamicsContext, FrameReport, Motion, Simulation, StrandSummary,
-};
+use preload_pipeline::{Config, DynamicsContext, FrameReport, Motion, Simulation, StrandSummary};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -50,12 +48,7 @@ pub(crate) fn dynamics_config(
     fps: Option<f64>,
     substeps: Option<u32>,
 ) -> Result<Config> {
-    let mut config = Config::load(sim.config.as_deref(), &sim.overrides)?;
-    if let Some(backend) = sim.backend {
-        config.settle.backend = backend;
-    } else if sim.colliders.is_some() {
-        config.settle.backend = BackendKind::Qp;
-    }
+    let mut config = crate::commands::sim_config(sim)?;
     if let Some(f) = fps {
         config.dynamics.fps = f;
     }

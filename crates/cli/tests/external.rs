@@ -475,6 +475,21 @@ fn a_server_that_cannot_start_or_a_bad_command_is_bad_usage() {
         "{}",
         stderr(&o)
     );
+    // Time stepping has no external backend: refused, not ignored.
+    let o = run(&[
+        "simulate",
+        example.to_str().unwrap(),
+        "-o",
+        dir.path().join("anim.json").to_str().unwrap(),
+        "--settle-cmd",
+        "x",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("answers static settles only"),
+        "{}",
+        stderr(&o)
+    );
     let o = run(&["serve", "--backend", "external"]);
     assert_eq!(o.status.code(), Some(2));
     assert!(stderr(&o).contains("not `external`"), "{}", stderr(&o));
