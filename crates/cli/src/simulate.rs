@@ -18,7 +18,8 @@ pub struct SimulateArgs {
     /// Input groom: its `rest_points` are the rest shape (else its points), its `pinned` flags
     /// the pins, its points the start (at rest).
     pub input: PathBuf,
-    /// Output: `.usda` (time-sampled points) or `.json` (the groom plus `frames`).
+    /// Output: `.usda`, `.usdc` or `.usd` (time-sampled points) or `.json` (the groom plus
+    /// `frames`).
     #[arg(short, long)]
     pub output: PathBuf,
     /// Frames to write; frame 1 is the start (t = 0), frame N is at (N − 1) / fps s.
@@ -221,9 +222,10 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
         .extension()
         .and_then(|e| e.to_str())
         .map(str::to_ascii_lowercase);
-    if !matches!(extension.as_deref(), Some("usda" | "json")) {
+    if !matches!(extension.as_deref(), Some("usda" | "usdc" | "usd" | "json")) {
         bail!(
-            "{}: simulate writes an animation as .usda (time-sampled points) or .json (frames)",
+            "{}: simulate writes an animation as .usda, .usdc or .usd (time-sampled points) or \
+             .json (frames)",
             args.output.display()
         );
     }
@@ -255,19 +257,20 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
     let wall = started.elapsed().as_secs_f64();
     let step = ctx.config.dynamics.step();
     let fps = ctx.config.dynamics.fps;
-    let bytes = if extension.as_deref() == Some("usda") {
-        preload_groom::usda::write_string_animated(
-            &groom,
-            &preload_groom::usda::Animation {
-                frames: &sim.frames,
-                fps,
-                start: 1.0,
-            },
-        )?
-    } else {
-        preload_groom::json::write_string_with_frames(&groom, &sim.frames)?
+    let animation = preload_groom::usda::Animation {
+        frames: &sim.frames,
+        fps,
+        start: 1.0,
     };
-    write_bytes_atomic(bytes.as_bytes(), &args.output)?;
+    let bytes = match extension.as_deref() {
+        Some("usda") => {
+            preload_groom::usda::write_string_animated(&groom, &animation)?.into_bytes()
+        }
+        // `.usd` is written as a crate file, as every other command writes it.
+        Some("usdc" | "usd") => preload_groom::usdc::write_bytes_animated(&groom, &animation)?,
+        _ => preload_groom::json::write_string_with_frames(&groom, &sim.frames)?.into_bytes(),
+    };
+    write_bytes_atomic(&bytes, &args.output)?;
     let substeps = ctx.config.dynamics.substeps;
     let totals = totals(
         &sim,

@@ -169,6 +169,22 @@ fn a_turn_writes_json_frames_usda_time_samples_and_a_report() {
     assert!(text.contains("timeCodesPerSecond = 24.0"));
     assert!(text.contains("endTimeCode = 3.0"));
     assert!(text.contains("points.timeSamples"));
+    // The same animation as a crate file: a groom the readers take (its default points are the
+    // groom's), bigger than nothing, and usd-core reads its samples (crates/groom/tests/usd_core.rs).
+    let o = run(&[
+        "simulate",
+        &example(),
+        "-o",
+        &p("t.usdc"),
+        "--frames",
+        "3",
+        "--motion",
+        "nod",
+    ]);
+    assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    let crate_groom = preload_groom::read(Path::new(&p("t.usdc"))).unwrap();
+    let text_groom = preload_groom::read(Path::new(&p("t.usda"))).unwrap();
+    assert_eq!(crate_groom.points, text_groom.points);
     // Other outputs are refused before any work.
     let o = run(&["simulate", &example(), "-o", &p("t.hair")]);
     assert_eq!(o.status.code(), Some(2));

@@ -122,6 +122,12 @@ pub struct Animation<'a> {
 /// curves prim's `points` keeps the groom's points as its default and gets one time sample
 /// (`point3f[]`) per frame. Every frame must have one finite position per point.
 pub fn write_string_animated(groom: &Groom, animation: &Animation<'_>) -> Result<String> {
+    check_animation(groom, animation)?;
+    encode_text(groom, &UsdNames::default(), Some(animation))
+}
+
+/// Check a groom and its animation before it is encoded (`.usda` or `.usdc`).
+pub(crate) fn check_animation(groom: &Groom, animation: &Animation<'_>) -> Result<()> {
     check_writable(groom)?;
     if !(animation.fps.is_finite() && animation.fps > 0.0 && animation.start.is_finite()) {
         return Err(GroomError::invalid(
@@ -153,7 +159,7 @@ pub fn write_string_animated(groom: &Groom, animation: &Animation<'_>) -> Result
             ));
         }
     }
-    encode_text(groom, &UsdNames::default(), Some(animation))
+    Ok(())
 }
 
 fn invalid_at(prim: &str, message: impl std::fmt::Display) -> GroomError {

@@ -95,6 +95,17 @@ pub(crate) fn encode(groom: &Groom, names: &usda::UsdNames) -> Result<Vec<u8>> {
     retype_children(&out.into_inner())
 }
 
+/// Encode a groom as a crate file with time-sampled `points` (validates first), the layer
+/// [`usda::write_string_animated`] writes, in binary.
+pub fn write_bytes_animated(groom: &Groom, animation: &usda::Animation<'_>) -> Result<Vec<u8>> {
+    usda::check_animation(groom, animation)?;
+    let data = usda::encode_data(groom, &usda::UsdNames::default(), Some(animation))?;
+    let mut out = Cursor::new(Vec::new());
+    openusd::usdc::CrateWriter::write(&data, &mut out)
+        .map_err(|e| GroomError::invalid(None, None, format!("USD crate writer failed: {e:#}")))?;
+    retype_children(&out.into_inner())
+}
+
 /// The fields that hold a spec's children: USD requires them to be `TfTokenVector` values.
 const CHILDREN_FIELDS: [&str; 4] = [
     "primChildren",

@@ -326,3 +326,61 @@ fn usd_core_finds_rest_points_written_under_other_names() {
         assert_eq!(read(path).unwrap(), common::rounded_to_f32(&g));
     }
 }
+
+/// An animation (what `preload simulate` writes) as `.usda` and as `.usdc`: usd-core sees the
+/// same timing and every time sample of the points, at f32 (`point3f[]` samples), per prim.
+#[test]
+fn usd_core_reads_our_animations_in_text_and_crate_files() {
+    let Some(python) = usd_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let groom = common::small_full_groom();
+    let frames: Vec<Vec<[f64; 3]>> = (0..3)
+        .map(|f| {
+            groom
+                .points
+                .iter()
+                .map(|p| [p[0] + 0.01 * f as f64, p[1] - 0.02 * f as f64, p[2]])
+                .collect()
+        })
+        .collect();
+    let animation = preload_groom::usda::Animation {
+        frames: &frames,
+        fps: 24.0,
+        start: 1.0,
+    };
+    let text = dir.path().join("anim.usda");
+    let crate_file = dir.path().join("anim.usdc");
+    std::fs::write(
+        &text,
+        preload_groom::usda::write_string_animated(&groom, &animation).unwrap(),
+    )
+    .unwrap();
+    std::fs::write(
+        &crate_file,
+        preload_groom::usdc::write_bytes_animated(&groom, &animation).unwrap(),
+    )
+    .unwrap();
+    let mut seen = Vec::new();
+    for file in [&text, &crate_file] {
+        let report = run_script(&python, &["samples".as_ref(), file.as_os_str()]);
+        assert_eq!(report["tcps"], 24.0, "{}", file.display());
+        assert_eq!(report["start"], 1.0);
+        assert_eq!(report["end"], 3.0);
+        let mut points: Vec<Vec<[f64; 3]>> = vec![Vec::new(); frames.len()];
+        for prim in report["prims"].as_array().unwrap() {
+            assert_eq!(prim["times"], serde_json::json!([1.0, 2.0, 3.0]));
+            for (f, frame) in prim["frames"].as_array().unwrap().iter().enumerate() {
+                points[f].extend(vec3s(frame));
+            }
+        }
+        for (f, frame) in frames.iter().enumerate() {
+            let f32s: Vec<[f64; 3]> = frame
+                .iter()
+                .map(|p| p.map(|c| f64::from(c as f32)))
+                .collect();
+            assert_eq!(points[f], f32s, "{} frame {f}", file.display());
+        }
+        seen.push(report);
+    }
+    assert_eq!(seen[0], seen[1]);
+}

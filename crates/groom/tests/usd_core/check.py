@@ -4,6 +4,8 @@
                                  BasisCurves prims (depth-first, as preload reads them)
   python check.py write DIR      write BasisCurves files with usd-core (DIR/pxr.usdc,
                                  DIR/pxr.usda, DIR/pxr.usdz) and print, as JSON, what they hold
+  python check.py samples FILE   print, as JSON, the stage's timing and every time sample of each
+                                 BasisCurves prim's points
   python check.py resave IN OUT  open the layer IN with usd-core and export it as OUT (a crate
                                  file of usd-core's own crate version, compressed arrays)
 
@@ -131,7 +133,29 @@ def write(folder):
 
 
 if __name__ == "__main__":
-    if len(sys.argv) >= 3 and sys.argv[1] == "read":
+    if len(sys.argv) == 3 and sys.argv[1] == "samples":
+        stage = Usd.Stage.Open(sys.argv[2])
+        out = {
+            "tcps": stage.GetTimeCodesPerSecond(),
+            "start": stage.GetStartTimeCode(),
+            "end": stage.GetEndTimeCode(),
+            "prims": [],
+        }
+        for prim in stage.Traverse():
+            if prim.GetTypeName() == "BasisCurves":
+                attr = UsdGeom.BasisCurves(prim).GetPointsAttr()
+                out["prims"].append(
+                    {
+                        "path": str(prim.GetPath()),
+                        "times": list(attr.GetTimeSamples()),
+                        "frames": [
+                            [[float(c) for c in p] for p in attr.Get(t)]
+                            for t in attr.GetTimeSamples()
+                        ],
+                    }
+                )
+        json.dump(out, sys.stdout)
+    elif len(sys.argv) >= 3 and sys.argv[1] == "read":
         read(sys.argv[2:])
     elif len(sys.argv) == 3 and sys.argv[1] == "write":
         write(sys.argv[2])
