@@ -535,13 +535,7 @@ impl Settle for PySettle {
         problem: &StrandProblem<'_>,
         warm: Option<&StrandState>,
     ) -> Result<StrandSettled, SettleError> {
-        let entry = BatchEntry {
-            problem: *problem,
-            warm,
-        };
-        self.settle_batch(std::slice::from_ref(&entry))
-            .pop()
-            .unwrap_or_else(|| Err(SettleError::Backend("no result".into())))
+        preload_settle::settle_strand_as_batch(self, problem, warm)
     }
 
     fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
@@ -653,28 +647,6 @@ struct Job {
     python: Option<std::sync::Arc<PySettle>>,
 }
 
-/// Shares a [`PySettle`] as the context's backend while the job keeps a handle on its error.
-struct Shared(std::sync::Arc<PySettle>);
-
-impl Settle for Shared {
-    fn name(&self) -> String {
-        self.0.name()
-    }
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        self.0.settle_strand(problem, warm)
-    }
-    fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
-        self.0.settle_batch(batch)
-    }
-    fn drive(&self) -> Drive {
-        self.0.drive()
-    }
-}
-
 fn job(
     py: Python<'_>,
     groom: &Bound<'_, PyAny>,
@@ -722,7 +694,7 @@ fn job(
                 error: Mutex::new(None),
             });
             python = Some(std::sync::Arc::clone(&backend));
-            let boxed: Backend = Box::new(Shared(backend));
+            let boxed: Backend = Box::new(backend);
             SimContext::with_backend(config, boxed, &mut groom)
         }
         None => start_context(py, config, colliders.as_deref(), &mut groom)?,

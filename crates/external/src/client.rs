@@ -486,13 +486,7 @@ impl Settle for ExternalSettle {
         problem: &StrandProblem<'_>,
         warm: Option<&StrandState>,
     ) -> Result<StrandSettled, SettleError> {
-        let entry = BatchEntry {
-            problem: *problem,
-            warm,
-        };
-        self.settle_batch(std::slice::from_ref(&entry))
-            .pop()
-            .unwrap_or_else(|| Err(SettleError::Backend("no result".into())))
+        preload_settle::settle_strand_as_batch(self, problem, warm)
     }
 
     fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {

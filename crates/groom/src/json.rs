@@ -70,26 +70,7 @@ pub fn write_string(groom: &Groom) -> Result<String> {
 /// have one finite position per point.
 pub fn write_string_with_frames(groom: &Groom, frames: &[Vec<[f64; 3]>]) -> Result<String> {
     check_writable(groom)?;
-    for (f, frame) in frames.iter().enumerate() {
-        if frame.len() != groom.points.len() {
-            return Err(GroomError::invalid(
-                None,
-                None,
-                format!(
-                    "frame {f} has {} positions, the groom {} points",
-                    frame.len(),
-                    groom.points.len()
-                ),
-            ));
-        }
-        if let Some(v) = frame.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
-            return Err(GroomError::invalid(
-                None,
-                None,
-                format!("frame {f}: vertex {v} is not finite"),
-            ));
-        }
-    }
+    crate::validate::check_frames(groom, frames)?;
     let mut out = encode(groom);
     // `encode` ends with "\n}\n": the frames go before the closing brace.
     out.truncate(out.len() - 3);

@@ -139,26 +139,7 @@ pub(crate) fn check_animation(groom: &Groom, animation: &Animation<'_>) -> Resul
             ),
         ));
     }
-    for (f, frame) in animation.frames.iter().enumerate() {
-        if frame.len() != groom.points.len() {
-            return Err(GroomError::invalid(
-                None,
-                None,
-                format!(
-                    "frame {f} has {} positions, the groom {} points",
-                    frame.len(),
-                    groom.points.len()
-                ),
-            ));
-        }
-        if let Some(v) = frame.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
-            return Err(GroomError::invalid(
-                None,
-                None,
-                format!("frame {f}: vertex {v} is not finite"),
-            ));
-        }
-    }
+    crate::validate::check_frames(groom, animation.frames)?;
     Ok(())
 }
 

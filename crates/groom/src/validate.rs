@@ -294,3 +294,28 @@ impl Groom {
         );
     }
 }
+
+/// Check an animation's frames against its groom: one finite position per point in every frame.
+pub(crate) fn check_frames(groom: &Groom, frames: &[Vec<[f64; 3]>]) -> Result<()> {
+    for (f, frame) in frames.iter().enumerate() {
+        if frame.len() != groom.points.len() {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!(
+                    "frame {f} has {} positions, the groom {} points",
+                    frame.len(),
+                    groom.points.len()
+                ),
+            ));
+        }
+        if let Some(v) = frame.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(GroomError::invalid(
+                None,
+                None,
+                format!("frame {f}: vertex {v} is not finite"),
+            ));
+        }
+    }
+    Ok(())
+}

@@ -331,6 +331,46 @@ pub struct BatchEntry<'a> {
     pub warm: Option<&'a StrandState>,
 }
 
+/// One strand's settle as a batch of one: the `settle_strand` of a backend whose primitive is
+/// [`Settle::settle_batch`] (an external server, a Python function).
+pub fn settle_strand_as_batch(
+    settle: &(impl Settle + ?Sized),
+    problem: &StrandProblem<'_>,
+    warm: Option<&StrandState>,
+) -> Result<StrandSettled, SettleError> {
+    let entry = BatchEntry {
+        problem: *problem,
+        warm,
+    };
+    settle
+        .settle_batch(std::slice::from_ref(&entry))
+        .pop()
+        .unwrap_or_else(|| Err(SettleError::Backend("a batch of one gave no result".into())))
+}
+
+/// A shared backend is a backend (the same box behind an `Arc`).
+impl<T: Settle + Send + ?Sized> Settle for std::sync::Arc<T> {
+    fn name(&self) -> String {
+        (**self).name()
+    }
+    fn settle_strand(
+        &self,
+        problem: &StrandProblem<'_>,
+        warm: Option<&StrandState>,
+    ) -> Result<StrandSettled, SettleError> {
+        (**self).settle_strand(problem, warm)
+    }
+    fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
+        (**self).settle_batch(batch)
+    }
+    fn drive(&self) -> Drive {
+        (**self).drive()
+    }
+    fn vertex_masses(&self, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
+        (**self).vertex_masses(problem)
+    }
+}
+
 /// How a backend prefers its caller to drive the strands of a groom.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "snake_case")]
