@@ -21,43 +21,22 @@ fn check(what: &str, output: std::process::Output) {
 
 #[test]
 fn pytest_suite_of_the_python_module() {
-    if Command::new("python3").arg("--version").output().is_err() {
-        println!("skipped: no python3 on this machine");
+    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR"));
+    // The project's venv helper (reused while the requirements are unchanged, one installer
+    // at a time); exit 3 means no python3.
+    let venv = Command::new("bash")
+        .arg(workspace().join(".ci/py-venv"))
+        .arg(workspace().join("python/requirements-test.txt"))
+        .arg(tmp.join("py-venv-module"))
+        .output()
+        .unwrap();
+    if venv.status.code() == Some(3) {
+        println!("skipped: {}", String::from_utf8_lossy(&venv.stderr).trim());
         return;
     }
-    let tmp = Path::new(env!("CARGO_TARGET_TMPDIR"));
-    let venv = tmp.join("py-venv-module");
-    let bin = venv.join("bin");
-    let python = bin.join("python");
-    let requirements = workspace().join("python/requirements-test.txt");
-    let stamp = venv.join("requirements.installed");
-    let wanted = std::fs::read(&requirements).unwrap();
-    if std::fs::read(&stamp).ok().as_ref() != Some(&wanted) || !python.exists() {
-        check(
-            "python3 -m venv",
-            Command::new("python3")
-                .args(["-m", "venv", "--clear"])
-                .arg(&venv)
-                .output()
-                .unwrap(),
-        );
-        check(
-            "pip install -r python/requirements-test.txt",
-            Command::new(&python)
-                .args([
-                    "-m",
-                    "pip",
-                    "install",
-                    "--quiet",
-                    "--disable-pip-version-check",
-                    "-r",
-                ])
-                .arg(&requirements)
-                .output()
-                .unwrap(),
-        );
-        std::fs::write(&stamp, wanted).unwrap();
-    }
+    let python = PathBuf::from(String::from_utf8(venv.stdout.clone()).unwrap().trim());
+    check(".ci/py-venv python/requirements-test.txt", venv);
+    let bin = python.parent().unwrap().to_path_buf();
     // maturin runs cargo in this workspace (the target directory of this test run, so the
     // dependencies built for it are reused); its executable must be on PATH.
     let path = format!(

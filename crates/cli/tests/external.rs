@@ -151,39 +151,20 @@ fn verify_and_settle_through_serve_agree_with_in_process() {
 /// A Python with numpy in a venv under the target directory, from the example's pinned
 /// requirements; `None` (and the reason printed) only where no `python3` exists.
 fn numpy_python() -> Option<PathBuf> {
-    let venv = Path::new(env!("CARGO_TARGET_TMPDIR")).join("py-venv-settle");
-    let python = venv.join("bin/python");
-    let requirements = workspace().join("examples/python-settle/requirements.txt");
-    let stamp = venv.join("requirements.installed");
-    let wanted = std::fs::read(&requirements).unwrap();
-    if std::fs::read(&stamp).ok().as_ref() == Some(&wanted) && python.exists() {
-        return Some(python);
-    }
-    if Command::new("python3").arg("--version").output().is_err() {
-        println!("skipped: no python3 on this machine");
+    // The project's venv helper (reused while the requirements are unchanged, one installer
+    // at a time); exit 3 means no python3.
+    let out = Command::new("bash")
+        .arg(workspace().join(".ci/py-venv"))
+        .arg(workspace().join("examples/python-settle/requirements.txt"))
+        .arg(Path::new(env!("CARGO_TARGET_TMPDIR")).join("py-venv-settle"))
+        .output()
+        .unwrap();
+    if out.status.code() == Some(3) {
+        println!("skipped: {}", stderr(&out).trim());
         return None;
     }
-    let o = Command::new("python3")
-        .args(["-m", "venv", "--clear"])
-        .arg(&venv)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "python3 -m venv: {}", stderr(&o));
-    let o = Command::new(&python)
-        .args([
-            "-m",
-            "pip",
-            "install",
-            "--quiet",
-            "--disable-pip-version-check",
-            "-r",
-        ])
-        .arg(&requirements)
-        .output()
-        .unwrap();
-    assert!(o.status.success(), "pip install: {}", stderr(&o));
-    std::fs::write(&stamp, wanted).unwrap();
-    Some(python)
+    assert!(out.status.success(), ".ci/py-venv: {}", stderr(&out));
+    Some(PathBuf::from(String::from_utf8(out.stdout).unwrap().trim()))
 }
 
 /// The independent numpy rod server preloads a generated groom of 20 wavy strands, and verify
