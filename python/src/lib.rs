@@ -47,28 +47,13 @@ create_exception!(
      (with strict=True) strands that did not converge (the CLI's exit 1)."
 );
 
-/// The CLI's message of an error and its causes, each once.
-fn message(err: &dyn std::error::Error) -> String {
-    let mut text = err.to_string();
-    let mut source = err.source();
-    while let Some(cause) = source {
-        let more = cause.to_string();
-        if !text.contains(&more) {
-            text.push_str(": ");
-            text.push_str(&more);
-        }
-        source = cause.source();
-    }
-    text
-}
-
-fn input_error(err: &dyn std::error::Error) -> PyErr {
-    InputError::new_err(message(err))
+fn input_error(err: &(dyn std::error::Error + 'static)) -> PyErr {
+    InputError::new_err(preload_pipeline::error_text(err))
 }
 
 fn pipeline_error(err: &PipelineError) -> PyErr {
     if err.is_backend_fault() {
-        NumericalError::new_err(message(err))
+        NumericalError::new_err(preload_pipeline::error_text(err))
     } else {
         input_error(err)
     }

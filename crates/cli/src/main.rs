@@ -214,7 +214,7 @@ fn main() -> ExitCode {
         Ok(_) if output::stdout_failed() => ExitCode::from(2),
         Ok(outcome) => outcome.exit_code(),
         Err(err) => {
-            output::errln!("error: {}", error_message(&err));
+            output::errln!("error: {}", preload_pipeline::error_text(err.as_ref()));
             // A settle server that failed during the job: the input was fine, the run failed.
             let fault = err
                 .downcast_ref::<preload_pipeline::PipelineError>()
@@ -226,21 +226,4 @@ fn main() -> ExitCode {
             ExitCode::from(if fault { 1 } else { 2 })
         }
     }
-}
-
-/// The error and its causes joined by `: `, leaving out a cause whose text is already in the
-/// message: many errors print their source in their own text, and `{:#}` would print it twice.
-fn error_message(err: &anyhow::Error) -> String {
-    let mut message = String::new();
-    for cause in err.chain() {
-        let text = cause.to_string();
-        if text.is_empty() || message.contains(&text) {
-            continue;
-        }
-        if !message.is_empty() {
-            message.push_str(": ");
-        }
-        message.push_str(&text);
-    }
-    message
 }

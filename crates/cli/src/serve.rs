@@ -6,7 +6,6 @@ use crate::output::{Outcome, Verbosity, errln};
 use anyhow::{Result, bail};
 use clap::Args;
 use preload_pipeline::{BackendKind, BackendSpec, Config};
-use preload_qp::Scene;
 use std::path::PathBuf;
 
 /// Options of `preload serve`.
@@ -36,20 +35,13 @@ pub fn serve(args: &ServeArgs, verbosity: Verbosity) -> Result<Outcome> {
     } else if args.colliders.is_some() {
         config.settle.backend = BackendKind::Qp;
     }
-    let scene = match (config.settle.backend, &args.colliders) {
-        (BackendKind::External, _) => bail!(
+    if config.settle.backend == BackendKind::External {
+        bail!(
             "preload serve serves the newton or qp backend, not `external` (a server that \
              starts itself would never end)"
-        ),
-        (BackendKind::Newton, Some(path)) => {
-            bail!(
-                "{}: colliders need the qp backend (--backend qp)",
-                path.display()
-            )
-        }
-        (BackendKind::Qp, Some(path)) => Scene::load(path)?,
-        (_, None) => Scene::default(),
-    };
+        );
+    }
+    let scene = preload_pipeline::collider_scene(config.settle.backend, args.colliders.as_deref())?;
     let backend = BackendSpec::from_config(&config, scene).build()?;
     let name = backend.name();
     if verbosity.verbose() {

@@ -126,15 +126,7 @@ impl SimContext {
     ) -> Result<SimContext, PipelineError> {
         config.apply_units(groom);
         let warnings = config.check_physical(groom)?;
-        let scene = match (config.settle.backend, colliders) {
-            (BackendKind::Newton | BackendKind::External, Some(path)) => {
-                return Err(PipelineError::CollidersNeedQp {
-                    path: path.to_path_buf(),
-                });
-            }
-            (BackendKind::Qp, Some(path)) => Scene::load(path)?,
-            (_, None) => Scene::default(),
-        };
+        let scene = collider_scene(config.settle.backend, colliders)?;
         check_roots_outside(&scene, groom)?;
         let collider_meshes = scene.mesh_files.clone();
         let backend = BackendSpec::from_config(&config, scene).build()?;
@@ -200,6 +192,23 @@ impl SimContext {
         Ok(preload_optimizer::verify_with(
             &physical, backend, self.load, settings,
         )?)
+    }
+}
+
+/// The collider scene of `backend`: read from `colliders` for `qp`, empty without colliders;
+/// colliders with another backend are an error (only `qp` has contacts).
+pub fn collider_scene(
+    backend: BackendKind,
+    colliders: Option<&Path>,
+) -> Result<Scene, PipelineError> {
+    match (backend, colliders) {
+        (BackendKind::Qp, Some(path)) => Ok(Scene::load(path)?),
+        (BackendKind::Newton | BackendKind::External, Some(path)) => {
+            Err(PipelineError::CollidersNeedQp {
+                path: path.to_path_buf(),
+            })
+        }
+        (_, None) => Ok(Scene::default()),
     }
 }
 

@@ -10,7 +10,6 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use preload_groom::Groom;
-use preload_qp::Scene;
 use preload_settle::{Clamp, Load, Pins, SettleError, SettleStatus, StrandProblem, StrandState};
 use preload_sim::dynamics::{Dynamics, Keyframe, Motion, PRESETS, StrandDynamics};
 use rayon::prelude::*;
@@ -330,15 +329,7 @@ impl DynamicsContext {
         }
         config.apply_units(groom);
         let warnings = config.check_physical(groom)?;
-        let scene = match (config.settle.backend, colliders) {
-            (BackendKind::Newton | BackendKind::External, Some(path)) => {
-                return Err(PipelineError::CollidersNeedQp {
-                    path: path.to_path_buf(),
-                });
-            }
-            (BackendKind::Qp, Some(path)) => Scene::load(path)?,
-            (_, None) => Scene::default(),
-        };
+        let scene = crate::collider_scene(config.settle.backend, colliders)?;
         crate::check_roots_outside(&scene, groom)?;
         let collider_meshes = scene.mesh_files.clone();
         let invalid = |e: &dyn std::fmt::Display| PipelineError::BackendSettings(e.to_string());

@@ -178,3 +178,20 @@ impl PipelineError {
         )
     }
 }
+
+/// An error and its causes joined by `: `, as the CLI prints it, leaving out a cause whose text
+/// is empty or already in the message (many errors print their source in their own text).
+pub fn error_text(err: &(dyn std::error::Error + 'static)) -> String {
+    let mut message = String::new();
+    for cause in std::iter::successors(Some(err), |e| e.source()) {
+        let text = cause.to_string();
+        if text.is_empty() || message.contains(&text) {
+            continue;
+        }
+        if !message.is_empty() {
+            message.push_str(": ");
+        }
+        message.push_str(&text);
+    }
+    message
+}

@@ -20,13 +20,14 @@ mod figure;
 mod settings;
 
 pub use backend::{
-    Backend, BackendSpec, ROOT_DEPTH_TOLERANCE, SimContext, Solver, check_roots_outside, primvar,
+    Backend, BackendSpec, ROOT_DEPTH_TOLERANCE, SimContext, Solver, check_roots_outside,
+    collider_scene, primvar,
 };
 pub use config::{BackendKind, Config, MaterialConfig, PHYSICAL_RANGE, SceneConfig, SettleConfig};
 pub use dynamics::{
     DynamicsContext, FrameReport, Run, Simulation, StrandSummary, load_motion, parse_motion,
 };
-pub use error::{ConfigError, PipelineError};
+pub use error::{ConfigError, PipelineError, error_text};
 pub use figure::{SettledView, Triptych, collider_shapes, fmt_num, max_residual, residuals};
 /// The scalp motion of `preload simulate` (see [`load_motion`]).
 pub use preload_sim::dynamics::Motion;
