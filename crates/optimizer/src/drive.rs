@@ -37,8 +37,8 @@ pub(crate) fn run_now<T>(future: impl Future<Output = T>) -> T {
 /// What a lock-step drive did, for the report.
 #[derive(Debug, Clone, Copy, Default)]
 pub(crate) struct Rounds {
-    /// Batch calls made.
-    pub batches: u64,
+    /// Rounds driven (one `settle_batch` call each).
+    pub count: u64,
     /// The largest batch, in strands.
     pub largest: usize,
 }
@@ -78,7 +78,7 @@ pub(crate) fn lock_step(ctx: &Context<'_>, mut tasks: Vec<Option<Task<'_>>>) -> 
         }
         let entries: Vec<BatchEntry<'_>> = requests.iter().map(|(_, r)| r.entry()).collect();
         let mut answers = ctx.settle.settle_batch(&entries);
-        rounds.batches += 1;
+        rounds.count += 1;
         rounds.largest = rounds.largest.max(entries.len());
         if answers.len() != entries.len() {
             let message = format!(

@@ -301,7 +301,7 @@ pub fn preload(
             strands: reports,
             totals,
             drive,
-            rounds: rounds.batches,
+            rounds: rounds.count,
             largest_round: rounds.largest,
             wall_seconds: start.elapsed().as_secs_f64(),
         },
