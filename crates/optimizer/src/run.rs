@@ -46,6 +46,14 @@ pub(crate) struct Slot {
     pub answer: Option<Result<StrandSettled, SettleError>>,
 }
 
+/// A ramp check under way (`fast.ramp_check_fraction`): the stop it ramps to and the pin
+/// search's result there, which its own search must beat.
+struct RampCheck {
+    stop: f64,
+    failsafe: usize,
+    state: SearchState,
+}
+
 /// An owned [`StrandProblem`] with its warm start.
 pub(crate) struct SettleRequest {
     strand: usize,
@@ -484,7 +492,9 @@ impl<'a> StrandRun<'a> {
         let mut previous: Option<(Vec<f64>, Vec<f64>)> = None;
         let mut best: Option<(Vec<f64>, Vec<f64>, f64)> = None;
         let mut rejected = 0;
-        for _ in 0..s.fast.max_iterations {
+        // The best residual after each settle of this attempt (for `fast.stall_window`).
+        let mut best_after: Vec<f64> = Vec::new();
+        for settle in 0..s.fast.max_iterations {
             unpack(&z, &free, &mut self.rest);
             let ev = self.evaluate(ctx, t, &free).await?;
             let usable = ev.settled.report.status.is_converged()
@@ -498,6 +508,19 @@ impl<'a> StrandRun<'a> {
                 return Ok(Attempt::Converged);
             }
             let improved = usable && best.as_ref().is_none_or(|b| ev.residual < b.2);
+            let best_now = if improved {
+                ev.residual
+            } else {
+                best.as_ref().map_or(f64::INFINITY, |b| b.2)
+            };
+            best_after.push(best_now);
+            let window = s.fast.stall_window;
+            if window > 0 && settle >= window && best_now > 0.5 * best_after[settle - window] {
+                // Not halved in `window` settles: this load is not converging at the rate an
+                // attempt that gets there does; a halved step or the pin search answers it
+                // sooner than the attempt cap would.
+                return Ok(Attempt::Failed(FailureReason::Stalled));
+            }
             if improved {
                 rejected = 0;
                 self.residual = ev.residual;
@@ -853,6 +876,8 @@ impl<'a> StrandRun<'a> {
         let mut previous: Option<(f64, Vec<[f64; 3]>)> = None;
         // Failed attempts since the last accepted step (see `search_after_rejections`).
         let mut failed_in_a_row = 0;
+        // A ramp check under way: the search's result it must beat (see `ramp_check_fraction`).
+        let mut check: Option<RampCheck> = None;
         while t < n && self.active() {
             let next_stop = stops.iter().copied().find(|&v| v > t).unwrap_or(n);
             let target = (t + dt).min(next_stop);
@@ -876,6 +901,10 @@ impl<'a> StrandRun<'a> {
                     self.ramp_steps += 1;
                     dt = (dt * 2.0).min(n);
                     failed_in_a_row = 0;
+                    if check.as_ref().is_some_and(|c| c.stop == t) {
+                        // The ramp carried the strand to the stop without the search's pins.
+                        check = None;
+                    }
                 }
                 Attempt::Failed(reason) => {
                     self.inner_failures.record(reason);
@@ -883,7 +912,9 @@ impl<'a> StrandRun<'a> {
                     self.warm = saved_warm;
                     let tried = target - t;
                     failed_in_a_row += 1;
-                    let search_now = if s.fast.search_after_rejections == 0 {
+                    let search_now = if check.is_some() {
+                        failed_in_a_row >= s.fast.ramp_check_failures
+                    } else if s.fast.search_after_rejections == 0 {
                         target == next_stop
                     } else {
                         failed_in_a_row > s.fast.search_after_rejections
@@ -898,34 +929,41 @@ impl<'a> StrandRun<'a> {
                         let base = self.failsafe;
                         self.search_pins_at_stop(ctx, next_stop, s.tolerance)
                             .await?;
+                        if let Some(first) = check.take() {
+                            // The ramp check's own search, from where its ramp got to: keep
+                            // whichever of the two searches pinned fewer vertices.
+                            if self.failed || self.failsafe > first.failsafe {
+                                self.failed = false;
+                                self.failsafe = first.failsafe;
+                                self.restore_state(&first.state);
+                            }
+                        } else if !self.failed {
+                            let added = self.failsafe - base;
+                            let last = (self.vertex_count() - 1) as f64;
+                            if added > 0
+                                && s.fast.ramp_check_failures > 0
+                                && added as f64 <= s.fast.ramp_check_fraction * last
+                            {
+                                // Few pins: the strand stands nearly on its own, where a load
+                                // ramp (which preloads the root side step by step, as the pin
+                                // continuation cannot) may carry it with fewer or none. Go on
+                                // from where the failed step began with the pins from before,
+                                // halving the step as a rejected one.
+                                check = Some(RampCheck {
+                                    stop: next_stop,
+                                    failsafe: self.failsafe,
+                                    state: self.solve_state(),
+                                });
+                                self.ramp_checks += 1;
+                                self.failsafe = base;
+                                self.restore_state(&unpinned);
+                                self.rejected_steps += 1;
+                                dt = tried / 2.0;
+                                continue;
+                            }
+                        }
                         if self.failed {
                             break;
-                        }
-                        let added = self.failsafe - base;
-                        let last = (self.vertex_count() - 1) as f64;
-                        if added > 0
-                            && s.fast.ramp_check_failures > 0
-                            && added as f64 <= s.fast.ramp_check_fraction * last
-                        {
-                            // Few pins: the strand stands nearly on its own, where a load ramp
-                            // (which preloads the root side step by step, as the pin
-                            // continuation cannot) may carry it without them.
-                            let found = self.solve_state();
-                            self.failsafe = base;
-                            self.restore_state(&unpinned);
-                            self.ramp_checks += 1;
-                            let carried = self
-                                .ramp_without_new_pins(
-                                    ctx,
-                                    t,
-                                    next_stop,
-                                    s.fast.ramp_check_failures,
-                                )
-                                .await?;
-                            if !carried {
-                                self.failsafe = base + added;
-                                self.restore_state(&found);
-                            }
                         }
                         previous = Some((t, before));
                         t = next_stop;
@@ -956,60 +994,6 @@ impl<'a> StrandRun<'a> {
             }
         }
         Ok(())
-    }
-
-    /// The ramp check of the pin search: the adaptive ramp from `t0` to the stop `stop` with
-    /// the current pins, the first step half the way (the whole step has just failed), halved
-    /// after each failed attempt, at most `budget` failed attempts and never finer than the
-    /// paper's step, with no damped fallback and no new pins. `true`: it reached `stop` (the
-    /// state is the converged one there); `false`: the caller restores its own state.
-    async fn ramp_without_new_pins(
-        &mut self,
-        ctx: &Context<'_>,
-        t0: f64,
-        stop: f64,
-        budget: usize,
-    ) -> Result<bool, PreloadError> {
-        let s = ctx.settings;
-        let loose = s.fast.intermediate_tolerance.max(s.tolerance);
-        let mut t = t0;
-        let mut dt = (stop - t0) / 2.0;
-        let mut failures = 0;
-        let mut previous: Option<(f64, Vec<[f64; 3]>)> = None;
-        while t < stop {
-            if dt < 1.0 {
-                return Ok(false);
-            }
-            let target = (t + dt).min(stop);
-            let tolerance = if target == stop { s.tolerance } else { loose };
-            let saved_rest = self.rest.clone();
-            let saved_warm = self.warm.clone();
-            if s.fast.predictor {
-                self.predict_rest(previous.as_ref(), t, target, &saved_rest);
-            }
-            match self
-                .anderson_attempt(ctx, target, tolerance, s.growth_limit, false)
-                .await?
-            {
-                Attempt::Converged => {
-                    previous = Some((t, saved_rest));
-                    t = target;
-                    dt = (dt * 2.0).min(stop - t0);
-                }
-                Attempt::Failed(reason) => {
-                    self.inner_failures.record(reason);
-                    self.rest = saved_rest;
-                    self.warm = saved_warm;
-                    self.rejected_steps += 1;
-                    failures += 1;
-                    if failures >= budget {
-                        return Ok(false);
-                    }
-                    dt = (target - t) / 2.0;
-                }
-            }
-        }
-        Ok(true)
     }
 
     /// This strand's report, rest shape and pin flags at the end of the run.

@@ -119,6 +119,15 @@ pub struct FastSettings {
     pub intermediate_tolerance: f64,
     /// Settles per accelerated attempt at one ramp step before it is rejected. Default 40.
     pub max_iterations: usize,
+    /// An accelerated attempt fails (as stalled) when its best residual has not halved within
+    /// this many settles; 0 disables the test. An attempt that converges gains an order of
+    /// magnitude in a few settles; one at a load the strand cannot reach wanders for its whole
+    /// cap, each settle a long Newton solve of a strand falling over. Default 6. Measured with
+    /// the other defaults (Newton iterations, 0 → 6): Ratboy 747,420 → 593,078, the draped
+    /// 0.3 m groom 707,611 → 378,183, the straight 0.25 m groom 275,163 → 228,824, Sintel
+    /// 18,829 → 15,038, the 10k wavy groom 28,666 → 29,738; pins within +2 % (Ratboy) and
+    /// +13 % of the strands (draped).
+    pub stall_window: usize,
     /// Extrapolate the rest shape linearly from the last two accepted ramp steps before a new
     /// one (a secant predictor). Default true.
     pub predictor: bool,
@@ -150,23 +159,34 @@ pub struct FastSettings {
     /// With `pin_search`: when a search added at most this fraction of the strand's vertices
     /// (after the root) as pins, the strand stands nearly on its own, and the pin continuation
     /// (which never preloads the part it had pinned) may have missed that a load ramp carries it
-    /// with the pins it had: the ramp is then tried, from where the failed step began to the
-    /// stop, with the pins from before the search (see `ramp_check_failures`); where it gets
-    /// there, the search's pins are dropped. In [0, 1]; 0 never checks. Default 0.25: of
-    /// Ratboy's 27 strands that need a ramp but no pins (the paper pins one of them), 23 got 2
-    /// to 6 pins without the check, 8 keep 3 to 6 with it (68 checks on the groom, 15 of them
-    /// dropped the pins).
+    /// with fewer: the ramp check goes on from where the failed step began with the pins from
+    /// before the search, halving the step as after a rejection; where it reaches the stop,
+    /// the search's pins are dropped; where it fails `ramp_check_failures` times in a row, it
+    /// searches the pin count at the stop from where its ramp got to, and the strand keeps
+    /// whichever of the two searches pinned fewer vertices. In [0, 1]; 0 never checks.
+    /// Default 0.25. Measured (search at the first failed stop, `search_after_rejections = 0`):
+    /// 0.25 pins 211 of the draped groom's 400 strands (1,214 vertices) in 430,890 Newton
+    /// iterations, 0.5 pins 131 (565) in 522,895, but doubles Ratboy's iterations (414,973 →
+    /// 831,247), whose pinned strands need about half their vertices pinned.
     pub ramp_check_fraction: f64,
-    /// Failed attempts that end a ramp check (0: no ramp check). Default 3.
+    /// Failed attempts in a row after which a ramp check searches the pin count at its stop
+    /// (0: no ramp check). Default 3.
     pub ramp_check_failures: usize,
     /// With `pin_search`: 0 searches the pin count as soon as an attempt at a stop fails; N > 0
     /// first halves the ramp step N times (N + 1 failed attempts in a row), so that a strand
-    /// which stands with a load ramp gets its ramp before any pins. Default 2. Measured on the
-    /// draped 0.3 m groom (400 × 25): 0 pinned 308 strands (1,438 vertices) in 51,694 settles,
-    /// 1 pinned 143 (679) in 58,529, 2 pinned 120 (621) in 59,747, as many strands as the
-    /// stepwise fail-safe (`pin_search` off: 120, 521 vertices, 169,487 settles); on Ratboy 0,
-    /// 1 and 2 pinned 766, 765 and 765 strands (11,887, 11,894 and 11,924 vertices) in 49,167,
-    /// 60,345 and 86,399 settles, at about the same wall time.
+    /// which stands with a load ramp gets its ramp before any pins. Default 1. Measured with
+    /// the other defaults (Newton iterations; strands pinned, vertices pinned):
+    ///
+    /// | groom | 0 | 1 | 2 |
+    /// |---|---|---|---|
+    /// | draped 0.3 m, 400 × 25 | 430,890; 211, 1,214 | 467,392; 120, 615 | 447,748; 129, 677 |
+    /// | Ratboy | 414,973; 776 | 605,882; 777 | 961,204; 776 |
+    /// | straight 0.25 m, 400 × 25 | 115,768; 400 | 228,824; 400 | 351,295; 400 |
+    ///
+    /// (2 was measured before the ramp check searched on its own.) The stepwise fail-safe
+    /// (`pin_search` off) pins 120 draped strands (521 vertices). 1 pins the draped groom as
+    /// the stepwise fail-safe does; 0 costs upright grooms (Ratboy, the straight groom) a
+    /// third to a half fewer iterations for the same pins, and is the choice for them.
     pub search_after_rejections: usize,
 }
 
@@ -178,11 +198,12 @@ impl Default for FastSettings {
             initial_step: 1.0,
             intermediate_tolerance: 1e-3,
             max_iterations: 40,
+            stall_window: 6,
             predictor: true,
             damped_fallback: true,
             pin_search: true,
             search_rejections: 2,
-            search_after_rejections: 2,
+            search_after_rejections: 1,
             ramp_check_fraction: 0.25,
             ramp_check_failures: 3,
         }

@@ -261,9 +261,9 @@ fn a_map_stop_gets_its_own_search_and_pins_only_grow() {
 
 #[test]
 fn the_default_ramps_before_it_searches() {
-    // A strand that stands with a load ramp: the default halves the step (two failed attempts
-    // in a row are allowed) and takes the ramp without searching or pinning; searching at once
-    // gives it a pin the ramp check must take back.
+    // A strand that stands with a load ramp: the default halves the step once (two failed
+    // attempts in a row are allowed) and takes the ramp without searching or pinning;
+    // searching at once gives it a pin the ramp check must take back.
     let groom = groom_of(&[horizontal([0.0; 3], 10, 0.1)]);
     let settle = RampNeedingBox {
         inner: BendBox::new(0.004, 0.0),
@@ -285,5 +285,99 @@ fn the_default_ramps_before_it_searches() {
     assert_eq!(
         result.report.strands[0].failsafe_pins,
         (1..=9).collect::<Vec<_>>()
+    );
+}
+
+#[test]
+fn a_ramp_check_that_fails_searches_again_and_keeps_the_fewer_pins() {
+    // Two pins of 15 (within `ramp_check_fraction`) from onset on: the ramp check cannot carry
+    // the strand without them, searches at the stop from where its ramp got to, and the strand
+    // ends with the minimal count either way.
+    let groom = groom_of(&[horizontal([0.0; 3], 16, 0.1)]);
+    let settle = rising(2, None);
+    for settings in [search_first(), PreloadSettings::fast()] {
+        let result = run(&groom, &settle, &settings);
+        let r = &result.report.strands[0];
+        assert_eq!(r.outcome, StrandOutcome::ConvergedWithPins, "{r:?}");
+        assert_eq!(r.failsafe_pins, vec![1, 2], "{r:?}");
+        assert_eq!((r.pin_searches, r.ramp_checks), (2, 1), "{r:?}");
+        assert!(r.residual <= settings.tolerance, "{r:?}");
+        let check = verify(&result.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
+        assert!(check.passed, "{check:?}");
+    }
+}
+
+/// A strand whose settles with fewer than `support` pins creep towards a sag they never get
+/// below, whatever the rest shape (vertex `j` of `n` sits `0.3 m · (0.1 + 0.9^k) j / n` below
+/// the goal at the box's `k`-th such settle of the strand): every iterate improves, none
+/// converges.
+struct CreepingBox {
+    inner: BendBox,
+    goal: Vec<V3>,
+    support: usize,
+    creeping: std::sync::Mutex<Vec<i32>>,
+}
+
+impl Settle for CreepingBox {
+    fn name(&self) -> String {
+        "mock/creeping".into()
+    }
+
+    fn settle_strand(
+        &self,
+        problem: &preload_settle::StrandProblem<'_>,
+        warm: Option<&preload_settle::StrandState>,
+    ) -> Result<preload_settle::StrandSettled, preload_settle::SettleError> {
+        let mut out = self.inner.settle_strand(problem, warm)?;
+        let pinned = pinned_prefix(problem);
+        if problem.load.factor > 0.05 && pinned < self.support {
+            let k = {
+                let mut creeping = self.creeping.lock().unwrap();
+                creeping[problem.strand] += 1;
+                creeping[problem.strand]
+            };
+            let x = &mut out.state.positions;
+            let n = x.len() as f64;
+            for (j, p) in x.iter_mut().enumerate().skip(pinned + 1) {
+                *p = self.goal[j];
+                p[1] -= 0.3 * (0.1 + 0.9_f64.powi(k)) * j as f64 / n;
+            }
+        }
+        Ok(out)
+    }
+}
+
+#[test]
+fn an_attempt_that_creeps_fails_within_the_stall_window() {
+    let goal = horizontal([0.0; 3], 16, 0.1);
+    let groom = groom_of(std::slice::from_ref(&goal));
+    let settle = || CreepingBox {
+        inner: BendBox::new(0.004, 0.0),
+        goal: goal.clone(),
+        support: 6,
+        creeping: std::sync::Mutex::new(vec![0; 1]),
+    };
+    let mut results = Vec::new();
+    for window in [0, 6] {
+        let mut settings = PreloadSettings::fast();
+        settings.fast.stall_window = window;
+        let settle = settle();
+        let result = run(&groom, &settle, &settings);
+        let r = result.report.strands[0].clone();
+        assert_eq!(r.failsafe_pins, (1..=6).collect::<Vec<_>>(), "{r:?}");
+        let check = verify(&result.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
+        assert!(check.passed, "{check:?}");
+        results.push(r);
+    }
+    let (capped, windowed) = (&results[0], &results[1]);
+    // Without the window the full step and the halved step each run to the attempt cap.
+    assert_eq!(capped.inner_failures.stalled, 0, "{capped:?}");
+    assert!(capped.settle_calls >= 80, "{capped:?}");
+    // With it each fails after its window (a residual down by at most 0.9⁶ = 0.53 has not
+    // halved), and so do the search's tests with too few pins.
+    assert!(windowed.inner_failures.stalled >= 2, "{windowed:?}");
+    assert!(
+        windowed.settle_calls + 60 <= capped.settle_calls,
+        "{windowed:?} against {capped:?}"
     );
 }
