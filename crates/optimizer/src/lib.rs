@@ -61,7 +61,8 @@
 //! warm-started from the rest shape of the smallest count that converged, then a polish to the
 //! tolerance), and a search that added few pins is checked against a load ramp with the pins
 //! from before it ([`FastSettings::ramp_check_fraction`]); an attempt whose best residual has
-//! not halved within [`FastSettings::stall_window`] settles fails. With `pin_search` off, a step that
+//! not halved within [`FastSettings::stall_window`] settles fails, and a strand that the load
+//! turned over ([`FastSettings::fall_limit`]) is searched without halving the step first. With `pin_search` off, a step that
 //! fails at the paper's resolution falls back to the paper's damped update with the fail-safe
 //! (each pin count tries the accelerated loop first). It stops at the same `h·L` at full load.
 //!

@@ -224,6 +224,9 @@ pub(crate) struct StrandRun<'a> {
     pin_searches: u64,
     search_tests: u64,
     ramp_checks: u64,
+    /// The residual of the first settle of the last accelerated attempt (how far the strand
+    /// moved from the goal under that attempt's load before any correction).
+    attempt_first_residual: f64,
 }
 
 impl<'a> StrandRun<'a> {
@@ -268,6 +271,7 @@ impl<'a> StrandRun<'a> {
             pin_searches: 0,
             search_tests: 0,
             ramp_checks: 0,
+            attempt_first_residual: 0.0,
         }
     }
 
@@ -497,6 +501,9 @@ impl<'a> StrandRun<'a> {
         for settle in 0..s.fast.max_iterations {
             unpack(&z, &free, &mut self.rest);
             let ev = self.evaluate(ctx, t, &free).await?;
+            if settle == 0 {
+                self.attempt_first_residual = ev.residual;
+            }
             let usable = ev.settled.report.status.is_converged()
                 && ev.residual.is_finite()
                 && ev.settled.state.positions.iter().all(|p| is_finite(*p));
@@ -912,9 +919,12 @@ impl<'a> StrandRun<'a> {
                     self.warm = saved_warm;
                     let tried = target - t;
                     failed_in_a_row += 1;
+                    // A strand that the load turned over (see `fast.fall_limit`) needs pins,
+                    // not a smaller load step.
+                    let fell = self.attempt_first_residual > s.fast.fall_limit;
                     let search_now = if check.is_some() {
                         failed_in_a_row >= s.fast.ramp_check_failures
-                    } else if s.fast.search_after_rejections == 0 {
+                    } else if s.fast.search_after_rejections == 0 || fell {
                         target == next_stop
                     } else {
                         failed_in_a_row > s.fast.search_after_rejections

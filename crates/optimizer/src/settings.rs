@@ -183,11 +183,26 @@ pub struct FastSettings {
     /// | Ratboy | 414,973; 776 | 605,882; 777 | 961,204; 776 |
     /// | straight 0.25 m, 400 × 25 | 115,768; 400 | 228,824; 400 | 351,295; 400 |
     ///
-    /// (2 was measured before the ramp check searched on its own.) The stepwise fail-safe
+    /// (2 was measured before the ramp check searched on its own, all three before
+    /// `fall_limit`, which sends the strands that fall over to the search at once whatever
+    /// this is: with it and 1, Ratboy takes 473,004 iterations, the straight groom 115,768,
+    /// the draped groom 465,464 with 122 strands pinned.) The stepwise fail-safe
     /// (`pin_search` off) pins 120 draped strands (521 vertices). 1 pins the draped groom as
     /// the stepwise fail-safe does; 0 costs upright grooms (Ratboy, the straight groom) a
     /// third to a half fewer iterations for the same pins, and is the choice for them.
     pub search_after_rejections: usize,
+    /// With `pin_search`: a failed attempt at a stop whose first settle left the strand
+    /// farther than this many strand lengths from the goal (at some free vertex) searches the
+    /// pin count at once, without the halvings of `search_after_rejections`. A vertex more
+    /// than `L` from its goal means the load turned the strand over (a straight strand turned
+    /// about its root by more than 60°): it toppled from an equilibrium its rest shape cannot
+    /// hold, as an upright strand above its critical load does, and a smaller load step does
+    /// not change that; pins do. A strand that fails after sagging less is one the fixed-point
+    /// iteration needs a load ramp for. Positive; a value above 2 turns it off. Default 1.
+    /// Measured first-settle distances (over `L`): Ratboy's pinned strands 0.69 to 1.75, its
+    /// strands that stand with a ramp 0.55 to 0.84, the straight 0.25 m groom 1.5 to 1.8, the
+    /// draped groom 0.03 to 0.29.
+    pub fall_limit: f64,
 }
 
 impl Default for FastSettings {
@@ -204,6 +219,7 @@ impl Default for FastSettings {
             pin_search: true,
             search_rejections: 2,
             search_after_rejections: 1,
+            fall_limit: 1.0,
             ramp_check_fraction: 0.25,
             ramp_check_failures: 3,
         }
@@ -275,6 +291,9 @@ impl FastSettings {
         }
         if !(0.0..=1.0).contains(&self.ramp_check_fraction) {
             return Err(invalid("fast.ramp_check_fraction", "must be in [0, 1]"));
+        }
+        if !(self.fall_limit.is_finite() && self.fall_limit > 0.0) {
+            return Err(invalid("fast.fall_limit", "must be finite and positive"));
         }
         if self.search_rejections == 0 {
             return Err(invalid("fast.search_rejections", "must be at least 1"));

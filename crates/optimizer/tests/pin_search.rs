@@ -381,3 +381,50 @@ fn an_attempt_that_creeps_fails_within_the_stall_window() {
         "{windowed:?} against {capped:?}"
     );
 }
+
+#[test]
+fn a_strand_that_the_load_turns_over_searches_without_halving_first() {
+    // Without its pins the rising-support strand hangs straight down from its first free
+    // vertex: its tip lands farther than its length from the goal, so the default searches at
+    // the first failed attempt; the ramp-needing strand only bends, and halves first.
+    let groom = groom_of(&[horizontal([0.0; 3], 16, 0.1)]);
+    let fallen = run(&groom, &rising(9, None), &PreloadSettings::fast());
+    let r = &fallen.report.strands[0];
+    assert_eq!(r.failsafe_pins, (1..=9).collect::<Vec<_>>(), "{r:?}");
+    assert_eq!((r.pin_searches, r.rejected_steps), (1, 0), "{r:?}");
+    let mut halving = PreloadSettings::fast();
+    halving.fast.fall_limit = 10.0;
+    let halved = run(&groom, &rising(9, None), &halving);
+    let h = &halved.report.strands[0];
+    assert_eq!(h.failsafe_pins, r.failsafe_pins, "{h:?}");
+    assert_eq!((h.pin_searches, h.rejected_steps), (1, 1), "{h:?}");
+    assert!(r.settle_calls < h.settle_calls, "{r:?} against {h:?}");
+    let bent = run(
+        &groom_of(&[horizontal([0.0; 3], 10, 0.1)]),
+        &RampNeedingBox {
+            inner: BendBox::new(0.004, 0.0),
+            max_jump: 0.6,
+        },
+        &PreloadSettings::fast(),
+    );
+    let b = &bent.report.strands[0];
+    assert_eq!(
+        (b.pin_searches, b.outcome),
+        (0, StrandOutcome::Converged),
+        "{b:?}"
+    );
+    for bad in [0.0, -1.0, f64::INFINITY, f64::NAN] {
+        let mut settings = PreloadSettings::fast();
+        settings.fast.fall_limit = bad;
+        assert!(
+            matches!(
+                settings.validate(),
+                Err(PreloadError::InvalidSettings {
+                    field: "fast.fall_limit",
+                    ..
+                })
+            ),
+            "{bad}"
+        );
+    }
+}
