@@ -118,6 +118,7 @@ pub(crate) enum FailureReason {
     Stalled,
     SettleStatus,
     NonFinite,
+    Fell,
 }
 
 /// Counts of failed inner-loop attempts, by reason. In the paper method each one is followed by
@@ -134,6 +135,10 @@ pub struct InnerFailureCounts {
     pub settle_status: u64,
     /// The settled positions were not finite.
     pub non_finite: u64,
+    /// The first settle of a ramp attempt left the strand more than `fast.fall_limit` strand
+    /// lengths from the goal: the load turned it over (fast method).
+    #[serde(default)]
+    pub fell: u64,
 }
 
 impl InnerFailureCounts {
@@ -144,12 +149,18 @@ impl InnerFailureCounts {
             FailureReason::Stalled => self.stalled += 1,
             FailureReason::SettleStatus => self.settle_status += 1,
             FailureReason::NonFinite => self.non_finite += 1,
+            FailureReason::Fell => self.fell += 1,
         }
     }
 
     /// All failed attempts.
     pub fn total(&self) -> u64 {
-        self.iteration_cap + self.growing + self.stalled + self.settle_status + self.non_finite
+        self.iteration_cap
+            + self.growing
+            + self.stalled
+            + self.settle_status
+            + self.non_finite
+            + self.fell
     }
 }
 

@@ -479,7 +479,11 @@ impl<'a> StrandRun<'a> {
     /// is a plain step from the best one with halved mixing; `rejection_limit` consecutive
     /// rejections fail the attempt, and so does, with `status_ends`, the first settle whose
     /// status is not converged (the pin search then answers it instead of a retry: a strand
-    /// that falls over under the load makes Newton run to its cap settle after settle).
+    /// that falls over under the load makes Newton run to its cap settle after settle); with
+    /// `fall_ends`, so does a first settle that the load turned over (`fast.fall_limit`: the
+    /// pin search answers it, with the pins such a strand needs, not a wander of settles that
+    /// each topple it again).
+    #[allow(clippy::too_many_arguments)]
     async fn anderson_attempt(
         &mut self,
         ctx: &Context<'_>,
@@ -487,6 +491,7 @@ impl<'a> StrandRun<'a> {
         tolerance: f64,
         rejection_limit: usize,
         status_ends: bool,
+        fall_ends: bool,
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
         let beta = s.fast.mixing;
@@ -503,6 +508,9 @@ impl<'a> StrandRun<'a> {
             let ev = self.evaluate(ctx, t, &free).await?;
             if settle == 0 {
                 self.attempt_first_residual = ev.residual;
+                if fall_ends && ev.residual > s.fast.fall_limit {
+                    return Ok(Attempt::Failed(FailureReason::Fell));
+                }
             }
             let usable = ev.settled.report.status.is_converged()
                 && ev.residual.is_finite()
@@ -579,7 +587,7 @@ impl<'a> StrandRun<'a> {
         loop {
             if accelerated {
                 match self
-                    .anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false)
+                    .anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false, false)
                     .await?
                 {
                     Attempt::Converged => return Ok(()),
@@ -691,7 +699,7 @@ impl<'a> StrandRun<'a> {
         self.rest.copy_from_slice(saved_rest);
         self.warm.clone_from(saved_warm);
         match self
-            .anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false)
+            .anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false, false)
             .await?
         {
             Attempt::Converged => Ok(true),
@@ -794,7 +802,10 @@ impl<'a> StrandRun<'a> {
         } else {
             (tolerance, s.growth_limit)
         };
-        match self.anderson_attempt(ctx, stop, tol, limit, quick).await? {
+        match self
+            .anderson_attempt(ctx, stop, tol, limit, quick, false)
+            .await?
+        {
             Attempt::Converged => Ok(true),
             Attempt::Failed(reason) => {
                 self.inner_failures.record(reason);
@@ -899,7 +910,14 @@ impl<'a> StrandRun<'a> {
                 self.predict_rest(previous.as_ref(), t, target, &saved_rest);
             }
             match self
-                .anderson_attempt(ctx, target, tolerance, s.growth_limit, s.fast.pin_search)
+                .anderson_attempt(
+                    ctx,
+                    target,
+                    tolerance,
+                    s.growth_limit,
+                    s.fast.pin_search,
+                    s.fast.pin_search,
+                )
                 .await?
             {
                 Attempt::Converged => {

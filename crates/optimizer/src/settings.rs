@@ -191,9 +191,10 @@ pub struct FastSettings {
     /// the stepwise fail-safe does; 0 costs upright grooms (Ratboy, the straight groom) a
     /// third to a half fewer iterations for the same pins, and is the choice for them.
     pub search_after_rejections: usize,
-    /// With `pin_search`: a failed attempt at a stop whose first settle left the strand
-    /// farther than this many strand lengths from the goal (at some free vertex) searches the
-    /// pin count at once, without the halvings of `search_after_rejections`. A vertex more
+    /// With `pin_search`: a ramp attempt whose first settle left the strand farther than this
+    /// many strand lengths from the goal (at some free vertex) ends there (counted as `fell`),
+    /// and the pin count is searched at once, without the halvings of
+    /// `search_after_rejections`. A vertex more
     /// than `L` from its goal means the load turned the strand over (a straight strand turned
     /// about its root by more than 60°): it toppled from an equilibrium its rest shape cannot
     /// hold, as an upright strand above its critical load does, and a smaller load step does

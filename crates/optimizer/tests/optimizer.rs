@@ -165,12 +165,15 @@ fn fail_safe_pins_a_strand_that_a_rest_shape_cannot_hold() {
             assert_eq!(r.failsafe_pins, vec![1, 2, 3], "{:?}", settings.method);
             assert!(r.map_held.is_empty());
             assert!(r.residual <= h);
-            // The box says "converged": the residual test caught it.
+            // The box says "converged": the residual test caught it (an attempt that grew,
+            // stalled or reached its cap, or, fast, one the load turned over).
             assert!(
                 r.inner_failures.stalled
                     + r.inner_failures.growing
                     + r.inner_failures.iteration_cap
-                    >= 3
+                    + r.inner_failures.fell
+                    >= 3,
+                "{r:?}"
             );
             assert_eq!(r.settle_failures.total(), 0);
         }

@@ -392,12 +392,15 @@ fn a_strand_that_the_load_turns_over_searches_without_halving_first() {
     let r = &fallen.report.strands[0];
     assert_eq!(r.failsafe_pins, (1..=9).collect::<Vec<_>>(), "{r:?}");
     assert_eq!((r.pin_searches, r.rejected_steps), (1, 0), "{r:?}");
+    // Its full-load attempt ended at its first settle.
+    assert_eq!(r.inner_failures.fell, 1, "{r:?}");
     let mut halving = PreloadSettings::fast();
     halving.fast.fall_limit = 10.0;
     let halved = run(&groom, &rising(9, None), &halving);
     let h = &halved.report.strands[0];
     assert_eq!(h.failsafe_pins, r.failsafe_pins, "{h:?}");
     assert_eq!((h.pin_searches, h.rejected_steps), (1, 1), "{h:?}");
+    assert_eq!(h.inner_failures.fell, 0, "{h:?}");
     assert!(r.settle_calls < h.settle_calls, "{r:?} against {h:?}");
     let bent = run(
         &groom_of(&[horizontal([0.0; 3], 10, 0.1)]),
