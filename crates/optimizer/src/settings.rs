@@ -123,10 +123,9 @@ pub struct FastSettings {
     /// this many settles; 0 disables the test. An attempt that converges gains an order of
     /// magnitude in a few settles; one at a load the strand cannot reach wanders for its whole
     /// cap, each settle a long Newton solve of a strand falling over. Default 6. Measured with
-    /// the other defaults (Newton iterations, 0 → 6): Ratboy 747,420 → 593,078, the draped
-    /// 0.3 m groom 707,611 → 378,183, the straight 0.25 m groom 275,163 → 228,824, Sintel
-    /// 18,829 → 15,038, the 10k wavy groom 28,666 → 29,738; pins within +2 % (Ratboy) and
-    /// +13 % of the strands (draped).
+    /// the other defaults (Newton iterations, 0 → 6): the draped 0.3 m groom 759,068 → 463,714
+    /// (116 → 122 strands pinned), Ratboy 431,525 → 367,883 (765 → 777), Sintel 15,332 →
+    /// 14,522, the straight 0.25 m groom 67,875 → 67,609, the 10k wavy groom 28,666 → 29,738.
     pub stall_window: usize,
     /// Extrapolate the rest shape linearly from the last two accepted ramp steps before a new
     /// one (a secant predictor). Default true.
@@ -174,22 +173,18 @@ pub struct FastSettings {
     pub ramp_check_failures: usize,
     /// With `pin_search`: 0 searches the pin count as soon as an attempt at a stop fails; N > 0
     /// first halves the ramp step N times (N + 1 failed attempts in a row), so that a strand
-    /// which stands with a load ramp gets its ramp before any pins. Default 1. Measured with
-    /// the other defaults (Newton iterations; strands pinned, vertices pinned):
+    /// which stands with a load ramp gets its ramp before any pins. Default 1. Strands that
+    /// the load turns over skip the halvings whatever this is (`fall_limit`). Measured with the
+    /// other defaults (Newton iterations; strands pinned, vertices pinned):
     ///
-    /// | groom | 0 | 1 | 2 |
-    /// |---|---|---|---|
-    /// | draped 0.3 m, 400 × 25 | 430,890; 211, 1,214 | 467,392; 120, 615 | 447,748; 129, 677 |
-    /// | Ratboy | 414,973; 776 | 605,882; 777 | 961,204; 776 |
-    /// | straight 0.25 m, 400 × 25 | 115,768; 400 | 228,824; 400 | 351,295; 400 |
+    /// | groom | 0 | 1 |
+    /// |---|---|---|
+    /// | draped 0.3 m, 400 × 25 | 429,362; 211, 1,214 | 463,714; 122, 620 |
+    /// | Ratboy | 318,713; 776, 11,959 | 367,883; 777, 11,981 |
+    /// | straight 0.25 m, 400 × 25 | 67,609; 400, 6,734 | 67,609; 400, 6,734 |
     ///
-    /// (2 was measured before the ramp check searched on its own, all three before
-    /// `fall_limit`, which sends the strands that fall over to the search at once whatever
-    /// this is: with it and 1, Ratboy takes 473,004 iterations, the straight groom 115,768,
-    /// the draped groom 465,464 with 122 strands pinned.) The stepwise fail-safe
-    /// (`pin_search` off) pins 120 draped strands (521 vertices). 1 pins the draped groom as
-    /// the stepwise fail-safe does; 0 costs upright grooms (Ratboy, the straight groom) a
-    /// third to a half fewer iterations for the same pins, and is the choice for them.
+    /// The stepwise fail-safe (`pin_search` off) pins 120 draped strands (521 vertices): 1
+    /// pins long hair about as it does, for 13 % more iterations on Ratboy than 0.
     pub search_after_rejections: usize,
     /// With `pin_search`: a ramp attempt whose first settle left the strand farther than this
     /// many strand lengths from the goal (at some free vertex) ends there (counted as `fell`),
