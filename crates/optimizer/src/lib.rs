@@ -54,7 +54,7 @@
 //! fractions where the artist map freezes vertices (so map-held rest shapes match the paper's);
 //! a loose tolerance on the other steps; a secant predictor of the rest shape; type-II Anderson
 //! acceleration (small memory, least squares by QR, safeguarded by rejecting iterates that do
-//! not lower the best residual) of the fixed-point map `G(X) = X + F⁻¹(x_goal − S(X, f))`;
+//! not lower the best residual, which stay in the history as secants) of the fixed-point map `G(X) = X + F⁻¹(x_goal − S(X, f))`;
 //! warm-started settles and per-strand early exit. When an attempt at a mandatory stop (full
 //! load, a map stop) fails, the fail-safe pin count is searched once, at that stop
 //! ([`FastSettings::pin_search`]: bisection on whether an accelerated test converges, each test

@@ -46,6 +46,30 @@ pub(crate) struct Slot {
     pub answer: Option<Result<StrandSettled, SettleError>>,
 }
 
+/// What an accelerated attempt is for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum AttemptKind {
+    /// A ramp step without the pin search, a polish or a damped-fallback pin count: it ends
+    /// only by its rejections, its stall window or its cap. A rejected iterate is kept in the
+    /// history as a secant of the map (relative to the best iterate), and the next iterate is
+    /// the Anderson step from the best one: measured against dropping the history and taking
+    /// a damped plain step, the draped 0.3 m groom pins 90 strands (420 vertices) instead of
+    /// 122 (620) for 18 % fewer Newton iterations, Ratboy 752 (11,803) instead of 777 (11,981)
+    /// for 1.4 % more, Sintel 1 (2) instead of 2 (6).
+    Full,
+    /// A ramp step with the pin search (`fast.pin_search`): as `Full`, and it also ends at its
+    /// first settle that does not converge (a strand that falls over under the load makes
+    /// Newton run to its cap settle after settle) or that the load turned over
+    /// (`fast.fall_limit`): the pin search answers both, not a retry.
+    Ramp,
+    /// A test of the pin search: `fast.search_rejections` rejections end it, and so does a
+    /// settle that does not converge. A test only has to tell a pin count that converges from
+    /// one that does not, so a rejection drops the history and halves the plain step, which
+    /// ends a failing test sooner (keeping the secants in tests too cost the straight 0.25 m
+    /// groom 75 % more Newton iterations).
+    Test,
+}
+
 /// A ramp check under way (`fast.ramp_check_fraction`): the stop it ramps to and the pin
 /// search's result there, which its own search must beat.
 struct RampCheck {
@@ -475,25 +499,24 @@ impl<'a> StrandRun<'a> {
 
     /// Anderson-accelerated (type II) inner loop at ramp position `t` on the fixed-point map
     /// `G(X) = X + F⁻¹ (x_goal - S(X))`, safeguarded: an iterate that does not lower the best
-    /// residual (or whose settle fails) is rejected, the history is dropped, and the next iterate
-    /// is a plain step from the best one with halved mixing; `rejection_limit` consecutive
-    /// rejections fail the attempt, and so does, with `status_ends`, the first settle whose
-    /// status is not converged (the pin search then answers it instead of a retry: a strand
-    /// that falls over under the load makes Newton run to its cap settle after settle); with
-    /// `fall_ends`, so does a first settle that the load turned over (`fast.fall_limit`: the
-    /// pin search answers it, with the pins such a strand needs, not a wander of settles that
-    /// each topple it again).
-    #[allow(clippy::too_many_arguments)]
+    /// residual (or whose settle fails) is rejected and the next iterate starts from the best
+    /// one; consecutive rejections (`growth_limit`, a test's `fast.search_rejections`) fail the
+    /// attempt, and so does a best residual that has not halved in `fast.stall_window` settles.
+    /// What else ends it, and how a rejection is followed, depends on `kind` (see
+    /// [`AttemptKind`]).
     async fn anderson_attempt(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
         tolerance: f64,
-        rejection_limit: usize,
-        status_ends: bool,
-        fall_ends: bool,
+        kind: AttemptKind,
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
+        let rejection_limit = match kind {
+            AttemptKind::Test => s.fast.search_rejections.min(s.growth_limit),
+            AttemptKind::Full | AttemptKind::Ramp => s.growth_limit,
+        };
+        let status_ends = kind != AttemptKind::Full;
         let beta = s.fast.mixing;
         let free = self.free_vertices(t);
         let mut z = pack(free.iter().map(|&j| &self.rest[j]));
@@ -508,7 +531,7 @@ impl<'a> StrandRun<'a> {
             let ev = self.evaluate(ctx, t, &free).await?;
             if settle == 0 {
                 self.attempt_first_residual = ev.residual;
-                if fall_ends && ev.residual > s.fast.fall_limit {
+                if kind == AttemptKind::Ramp && ev.residual > s.fast.fall_limit {
                     return Ok(Attempt::Failed(FailureReason::Fell));
                 }
             }
@@ -562,10 +585,19 @@ impl<'a> StrandRun<'a> {
                 let Some((bz, bg, _)) = best.as_ref().filter(|_| !give_up) else {
                     return Ok(Attempt::Failed(failure));
                 };
-                history.clear();
-                previous = Some((bz.clone(), bg.clone()));
-                let damping = beta * 0.5_f64.powi(rejected as i32);
-                z = bz.iter().zip(bg).map(|(a, b)| a + damping * b).collect();
+                if usable && kind != AttemptKind::Test {
+                    // The rejected iterate is still a secant of the map: keep it (relative to
+                    // the best iterate) and take the Anderson step from the best one.
+                    let g = pack(&self.corrections(&ev.settled.state.positions, &free));
+                    history.push(difference(&z, bz), difference(&g, bg));
+                    previous = Some((bz.clone(), bg.clone()));
+                    z = history.step(bz, bg, beta);
+                } else {
+                    history.clear();
+                    previous = Some((bz.clone(), bg.clone()));
+                    let damping = beta * 0.5_f64.powi(rejected as i32);
+                    z = bz.iter().zip(bg).map(|(a, b)| a + damping * b).collect();
+                }
             }
         }
         Ok(Attempt::Failed(FailureReason::IterationCap))
@@ -587,7 +619,7 @@ impl<'a> StrandRun<'a> {
         loop {
             if accelerated {
                 match self
-                    .anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false, false)
+                    .anderson_attempt(ctx, t, tolerance, AttemptKind::Full)
                     .await?
                 {
                     Attempt::Converged => return Ok(()),
@@ -699,7 +731,7 @@ impl<'a> StrandRun<'a> {
         self.rest.copy_from_slice(saved_rest);
         self.warm.clone_from(saved_warm);
         match self
-            .anderson_attempt(ctx, t, tolerance, ctx.settings.growth_limit, false, false)
+            .anderson_attempt(ctx, t, tolerance, AttemptKind::Full)
             .await?
         {
             Attempt::Converged => Ok(true),
@@ -794,18 +826,15 @@ impl<'a> StrandRun<'a> {
         self.failsafe = pins;
         self.restore_state(from);
         self.search_tests += 1;
-        let (tol, limit) = if quick {
+        let (tol, kind) = if quick {
             (
                 s.fast.intermediate_tolerance.max(tolerance),
-                s.fast.search_rejections.min(s.growth_limit),
+                AttemptKind::Test,
             )
         } else {
-            (tolerance, s.growth_limit)
+            (tolerance, AttemptKind::Full)
         };
-        match self
-            .anderson_attempt(ctx, stop, tol, limit, quick, false)
-            .await?
-        {
+        match self.anderson_attempt(ctx, stop, tol, kind).await? {
             Attempt::Converged => Ok(true),
             Attempt::Failed(reason) => {
                 self.inner_failures.record(reason);
@@ -914,9 +943,11 @@ impl<'a> StrandRun<'a> {
                     ctx,
                     target,
                     tolerance,
-                    s.growth_limit,
-                    s.fast.pin_search,
-                    s.fast.pin_search,
+                    if s.fast.pin_search {
+                        AttemptKind::Ramp
+                    } else {
+                        AttemptKind::Full
+                    },
                 )
                 .await?
             {

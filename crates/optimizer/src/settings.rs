@@ -123,9 +123,9 @@ pub struct FastSettings {
     /// this many settles; 0 disables the test. An attempt that converges gains an order of
     /// magnitude in a few settles; one at a load the strand cannot reach wanders for its whole
     /// cap, each settle a long Newton solve of a strand falling over. Default 6. Measured with
-    /// the other defaults (Newton iterations, 0 → 6): the draped 0.3 m groom 759,068 → 463,714
-    /// (116 → 122 strands pinned), Ratboy 431,525 → 367,883 (765 → 777), Sintel 15,332 →
-    /// 14,522, the straight 0.25 m groom 67,875 → 67,609, the 10k wavy groom 28,666 → 29,738.
+    /// the other defaults (Newton iterations, 0 → 6): the draped 0.3 m groom 443,333 → 380,303
+    /// (87 → 90 strands pinned), Ratboy 377,559 → 372,878, Sintel 13,490 → 14,600; the
+    /// straight 0.25 m groom (66,797) and the 10k wavy groom (29,615) unchanged.
     pub stall_window: usize,
     /// Extrapolate the rest shape linearly from the last two accepted ramp steps before a new
     /// one (a secant predictor). Default true.
@@ -163,7 +163,8 @@ pub struct FastSettings {
     /// the search's pins are dropped; where it fails `ramp_check_failures` times in a row, it
     /// searches the pin count at the stop from where its ramp got to, and the strand keeps
     /// whichever of the two searches pinned fewer vertices. In [0, 1]; 0 never checks.
-    /// Default 0.25. Measured (search at the first failed stop, `search_after_rejections = 0`):
+    /// Default 0.25. Measured (search at the first failed stop, `search_after_rejections = 0`,
+    /// before `fall_limit` and the secants kept by rejected iterates):
     /// 0.25 pins 211 of the draped groom's 400 strands (1,214 vertices) in 430,890 Newton
     /// iterations, 0.5 pins 131 (565) in 522,895, but doubles Ratboy's iterations (414,973 →
     /// 831,247), whose pinned strands need about half their vertices pinned.
@@ -179,12 +180,12 @@ pub struct FastSettings {
     ///
     /// | groom | 0 | 1 |
     /// |---|---|---|
-    /// | draped 0.3 m, 400 × 25 | 429,362; 211, 1,214 | 463,714; 122, 620 |
-    /// | Ratboy | 318,713; 776, 11,959 | 367,883; 777, 11,981 |
-    /// | straight 0.25 m, 400 × 25 | 67,609; 400, 6,734 | 67,609; 400, 6,734 |
+    /// | draped 0.3 m, 400 × 25 | 397,740; 156, 880 | 380,303; 90, 420 |
+    /// | Ratboy | 304,686; 752, 11,807 | 372,878; 752, 11,803 |
+    /// | straight 0.25 m, 400 × 25 | 66,797; 400, 6,719 | 66,797; 400, 6,719 |
     ///
     /// The stepwise fail-safe (`pin_search` off) pins 120 draped strands (521 vertices): 1
-    /// pins long hair about as it does, for 13 % more iterations on Ratboy than 0.
+    /// pins long hair less than it does, for 22 % more iterations on Ratboy than 0.
     pub search_after_rejections: usize,
     /// With `pin_search`: a ramp attempt whose first settle left the strand farther than this
     /// many strand lengths from the goal (at some free vertex) ends there (counted as `fell`),
