@@ -55,7 +55,8 @@ enum AttemptKind {
     /// the Anderson step from the best one: measured against dropping the history and taking
     /// a damped plain step, the draped 0.3 m groom pins 90 strands (420 vertices) instead of
     /// 122 (620) for 18 % fewer Newton iterations, Ratboy 752 (11,803) instead of 777 (11,981)
-    /// for 1.4 % more, Sintel 1 (2) instead of 2 (6).
+    /// for 1.4 % more, Sintel 1 (2) instead of 2 (6); the 10k wavy groom unchanged at 25
+    /// points, 10 % more iterations at 100 points (16,290 → 17,990).
     Full,
     /// A ramp step with the pin search (`fast.pin_search`): as `Full`, and it also ends at its
     /// first settle that does not converge (a strand that falls over under the load makes
