@@ -249,9 +249,6 @@ pub(crate) struct StrandRun<'a> {
     pin_searches: u64,
     search_tests: u64,
     ramp_checks: u64,
-    /// The residual of the first settle of the last accelerated attempt (how far the strand
-    /// moved from the goal under that attempt's load before any correction).
-    attempt_first_residual: f64,
 }
 
 impl<'a> StrandRun<'a> {
@@ -296,7 +293,6 @@ impl<'a> StrandRun<'a> {
             pin_searches: 0,
             search_tests: 0,
             ramp_checks: 0,
-            attempt_first_residual: 0.0,
         }
     }
 
@@ -530,11 +526,8 @@ impl<'a> StrandRun<'a> {
         for settle in 0..s.fast.max_iterations {
             unpack(&z, &free, &mut self.rest);
             let ev = self.evaluate(ctx, t, &free).await?;
-            if settle == 0 {
-                self.attempt_first_residual = ev.residual;
-                if kind == AttemptKind::Ramp && ev.residual > s.fast.fall_limit {
-                    return Ok(Attempt::Failed(FailureReason::Fell));
-                }
+            if settle == 0 && kind == AttemptKind::Ramp && ev.residual > s.fast.fall_limit {
+                return Ok(Attempt::Failed(FailureReason::Fell));
             }
             let usable = ev.settled.report.status.is_converged()
                 && ev.residual.is_finite()
@@ -586,16 +579,15 @@ impl<'a> StrandRun<'a> {
                 let Some((bz, bg, _)) = best.as_ref().filter(|_| !give_up) else {
                     return Ok(Attempt::Failed(failure));
                 };
+                previous = Some((bz.clone(), bg.clone()));
                 if usable && kind != AttemptKind::Test {
                     // The rejected iterate is still a secant of the map: keep it (relative to
                     // the best iterate) and take the Anderson step from the best one.
                     let g = pack(&self.corrections(&ev.settled.state.positions, &free));
                     history.push(difference(&z, bz), difference(&g, bg));
-                    previous = Some((bz.clone(), bg.clone()));
                     z = history.step(bz, bg, beta);
                 } else {
                     history.clear();
-                    previous = Some((bz.clone(), bg.clone()));
                     let damping = beta * 0.5_f64.powi(rejected as i32);
                     z = bz.iter().zip(bg).map(|(a, b)| a + damping * b).collect();
                 }
@@ -971,7 +963,7 @@ impl<'a> StrandRun<'a> {
                     failed_in_a_row += 1;
                     // A strand that the load turned over (see `fast.fall_limit`) needs pins,
                     // not a smaller load step.
-                    let fell = self.attempt_first_residual > s.fast.fall_limit;
+                    let fell = reason == FailureReason::Fell;
                     let search_now = if check.is_some() {
                         failed_in_a_row >= s.fast.ramp_check_failures
                     } else if s.fast.search_after_rejections == 0 || fell {
