@@ -37,6 +37,18 @@
 //! Degenerate input: a zero-length or non-finite edge keeps the previous tangent and frame; a
 //! collapsed rest edge gets stretch 1; the stretch is clamped below at [`MIN_STRETCH`] so that
 //! `F⁻¹` stays finite.
+//!
+//! **The update in intrinsic coordinates** ([`intrinsic_update`], the fast method's update for
+//! large motions). The same frames give every curve intrinsic coordinates: edge `e` expressed
+//! in the Bishop frame of edge `e − 1` (the root frame for the first edge), its length and its
+//! turn from its parent. Those coordinates determine the curve from the clamp, and they are
+//! what a rod's elastic energy depends on. Writing `ℓ(c)` for them, the rest shape becomes the
+//! curve with `ℓ(X) + ℓ(x_goal) − ℓ(x)` at the free vertices. For small motions this is the
+//! position update `X + (x_goal − x)` to first order; for a strand that sags through a large
+//! rotation it is exact wherever the settle changes the local shape by a strain that does not
+//! depend on the rest shape (a constant moment, say), where the position update is off by
+//! the rotation the displacement went through, so only the change of the load's moment with
+//! the shape is left for the fixed-point iteration.
 
 use preload_math::vec3::{Vec3, add, axpy, cross, dot, normalized, scale, sub};
 
@@ -271,5 +283,105 @@ pub fn vertex_deformation_gradients(
         (0..d.vertex_count())
             .map(|v| d.vertex_gradient(v))
             .collect(),
+    )
+}
+
+/// The intrinsic coordinates of `points` (see the module docs): edge `e` (vertex `e` to
+/// `e + 1`) expressed in the Bishop frame of edge `e − 1`, `[along its tangent, normal,
+/// binormal]`, the root frame on `root_tangent` standing in for the first edge's parent.
+/// Returns `None` when `root_tangent` is zero or not finite; fewer than 2 points give no edges.
+/// [`curve_from_local_edges`] is its inverse.
+pub fn local_edges(points: &[[f64; 3]], root_tangent: [f64; 3]) -> Option<Vec<Vec3>> {
+    let frames = bishop_frames(points, root_tangent)?;
+    let t0 = normalized(root_tangent)?;
+    let mut parent = Frame {
+        tangent: t0,
+        normal: perpendicular(t0),
+        binormal: cross(t0, perpendicular(t0)),
+    };
+    let mut out = Vec::with_capacity(frames.len());
+    for (e, frame) in frames.iter().enumerate() {
+        let edge = sub(points[e + 1], points[e]);
+        out.push([
+            dot(parent.tangent, edge),
+            dot(parent.normal, edge),
+            dot(parent.binormal, edge),
+        ]);
+        parent = *frame;
+    }
+    Some(out)
+}
+
+/// The rest-shape update in the strand's intrinsic coordinates (see the module docs): every
+/// edge whose far vertex is `free` gets, in the frame of its parent edge, the rest edge plus
+/// the difference between the goal's edge and the `deformed` (settled) edge, each in its own
+/// curve's parent frame; the rest shape is then rebuilt from the root `rest[0]`, and the
+/// vertices that are not free keep their rest positions (the edges after them are placed
+/// from there). Hence `deformed == rest` gives the goal at every free vertex. Returns the new
+/// rest positions, or `None` when the four slices differ in length, have fewer than 2 points,
+/// or `root_tangent` is zero or not finite.
+pub fn intrinsic_update(
+    rest: &[[f64; 3]],
+    deformed: &[[f64; 3]],
+    goal: &[[f64; 3]],
+    free: &[bool],
+    root_tangent: [f64; 3],
+) -> Option<Vec<[f64; 3]>> {
+    let n = rest.len();
+    if deformed.len() != n || goal.len() != n || free.len() != n || n < 2 {
+        return None;
+    }
+    let l_rest = local_edges(rest, root_tangent)?;
+    let l_x = local_edges(deformed, root_tangent)?;
+    let l_goal = local_edges(goal, root_tangent)?;
+    let mut t = normalized(root_tangent)?;
+    let mut u = perpendicular(t);
+    let mut out = Vec::with_capacity(n);
+    out.push(rest[0]);
+    for e in 0..n - 1 {
+        let next = if free[e + 1] {
+            add(
+                out[e],
+                from_frame(t, u, add(l_rest[e], sub(l_goal[e], l_x[e]))),
+            )
+        } else {
+            rest[e + 1]
+        };
+        if let Some(tn) = normalized(sub(next, out[e])) {
+            u = transport(u, t, tn);
+            t = tn;
+        }
+        out.push(next);
+    }
+    Some(out)
+}
+
+/// The curve from `root` whose intrinsic coordinates ([`local_edges`] with `root_tangent`) are
+/// `local`. Returns `None` when `root_tangent` is zero or not finite.
+pub fn curve_from_local_edges(
+    root: [f64; 3],
+    root_tangent: [f64; 3],
+    local: &[Vec3],
+) -> Option<Vec<[f64; 3]>> {
+    let mut t = normalized(root_tangent)?;
+    let mut u = perpendicular(t);
+    let mut out = Vec::with_capacity(local.len() + 1);
+    out.push(root);
+    for (e, l) in local.iter().enumerate() {
+        let next = add(out[e], from_frame(t, u, *l));
+        if let Some(tn) = normalized(sub(next, out[e])) {
+            u = transport(u, t, tn);
+            t = tn;
+        }
+        out.push(next);
+    }
+    Some(out)
+}
+
+/// `l` given in the frame `[t u t×u]`, in world coordinates.
+fn from_frame(t: Vec3, u: Vec3, l: Vec3) -> Vec3 {
+    add(
+        add(scale(t, l[0]), scale(u, l[1])),
+        scale(cross(t, u), l[2]),
     )
 }

@@ -130,7 +130,7 @@ mod summary;
 
 pub use deformation::{
     EdgeDeformation, Frame, IDENTITY, MIN_STRETCH, Mat3, StrandDeformation, bishop_frames,
-    vertex_deformation_gradients,
+    curve_from_local_edges, intrinsic_update, local_edges, vertex_deformation_gradients,
 };
 pub use error::PreloadError;
 pub use report::{

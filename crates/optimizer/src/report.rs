@@ -135,8 +135,9 @@ pub struct InnerFailureCounts {
     pub settle_status: u64,
     /// The settled positions were not finite.
     pub non_finite: u64,
-    /// The first settle of a ramp attempt left the strand more than `fast.fall_limit` strand
-    /// lengths from the goal: the load turned it over (fast method).
+    /// The first settle of a ramp attempt (a pin-search test) left the free part of the strand
+    /// farther from the goal than `fast.fall_limit` (`fast.topple_limit`) times that part's
+    /// length: the load turned it over (fast method).
     #[serde(default)]
     pub fell: u64,
 }

@@ -63,8 +63,9 @@ enum AttemptKind {
     /// Newton run to its cap settle after settle) or that the load turned over
     /// (`fast.fall_limit`): the pin search answers both, not a retry.
     Ramp,
-    /// A test of the pin search: `fast.search_rejections` rejections end it, and so does a
-    /// settle that does not converge. A test only has to tell a pin count that converges from
+    /// A test of the pin search: `fast.search_rejections` rejections end it, and so do a
+    /// settle that does not converge and a first settle that the load turned the free part
+    /// over in (`fast.topple_limit`: the new free vertices cannot stand). A test only has to tell a pin count that converges from
     /// one that does not, so a rejection drops the history and halves the plain step, which
     /// ends a failing test sooner (keeping the secants in tests too cost the straight 0.25 m
     /// groom 75 % more Newton iterations).
@@ -249,6 +250,9 @@ pub(crate) struct StrandRun<'a> {
     pin_searches: u64,
     search_tests: u64,
     ramp_checks: u64,
+    /// Whether the first settle of the last accelerated attempt left the free part beyond
+    /// `fast.topple_limit` (see [`StrandRun::fell`]).
+    toppled: bool,
 }
 
 impl<'a> StrandRun<'a> {
@@ -293,6 +297,7 @@ impl<'a> StrandRun<'a> {
             pin_searches: 0,
             search_tests: 0,
             ramp_checks: 0,
+            toppled: false,
         }
     }
 
@@ -418,6 +423,40 @@ impl<'a> StrandRun<'a> {
         })
     }
 
+    /// The accelerated loop's fixed-point residual `G(X) - X` at the `free` vertices: the rest
+    /// shape's change by the update in intrinsic coordinates
+    /// ([`crate::deformation::intrinsic_update`]) when `intrinsic`, else `F⁻¹ (x_goal - x)`.
+    fn fast_corrections(&self, x: &[[f64; 3]], free: &[usize], intrinsic: bool) -> Vec<Vec3> {
+        if intrinsic {
+            let mut is_free = vec![false; self.vertex_count()];
+            for &j in free {
+                is_free[j] = true;
+            }
+            if let Some(updated) = crate::deformation::intrinsic_update(
+                &self.rest,
+                x,
+                self.goal,
+                &is_free,
+                self.clamp.tangent,
+            ) {
+                return free
+                    .iter()
+                    .map(|&j| sub(updated[j], self.rest[j]))
+                    .collect();
+            }
+        }
+        self.corrections(x, free)
+    }
+
+    /// Whether a settle `residual` (over `L`) left a free vertex farther from its goal than
+    /// `limit` times the length of the strand's free part, the part that hangs from the last
+    /// fail-safe pin (the whole strand without pins): see `fast.fall_limit` and
+    /// `fast.topple_limit`.
+    fn fell(&self, residual: f64, limit: f64) -> bool {
+        let free_length = preload_groom::polyline_length(&self.goal[self.failsafe..]);
+        residual * self.length > limit * free_length
+    }
+
     /// `F⁻¹ (x_goal - x)` at the `free` vertices, from the current rest shape to `x`.
     fn corrections(&self, x: &[[f64; 3]], free: &[usize]) -> Vec<Vec3> {
         let def = StrandDeformation::new(&self.rest, x, self.clamp.tangent);
@@ -523,11 +562,23 @@ impl<'a> StrandRun<'a> {
         let mut rejected = 0;
         // The best residual after each settle of this attempt (for `fast.stall_window`).
         let mut best_after: Vec<f64> = Vec::new();
+        // Which fixed-point map this attempt iterates (see `fast.intrinsic_above`), decided by
+        // its first settle so that every secant in the history is one of the same map.
+        let mut intrinsic = false;
         for settle in 0..s.fast.max_iterations {
             unpack(&z, &free, &mut self.rest);
             let ev = self.evaluate(ctx, t, &free).await?;
-            if settle == 0 && kind == AttemptKind::Ramp && ev.residual > s.fast.fall_limit {
-                return Ok(Attempt::Failed(FailureReason::Fell));
+            if settle == 0 {
+                self.toppled = self.fell(ev.residual, s.fast.topple_limit);
+                let fell = match kind {
+                    AttemptKind::Ramp => self.fell(ev.residual, s.fast.fall_limit),
+                    AttemptKind::Test => self.toppled,
+                    AttemptKind::Full => false,
+                };
+                if fell {
+                    return Ok(Attempt::Failed(FailureReason::Fell));
+                }
+                intrinsic = ev.residual > s.fast.intrinsic_above;
             }
             let usable = ev.settled.report.status.is_converged()
                 && ev.residual.is_finite()
@@ -556,7 +607,7 @@ impl<'a> StrandRun<'a> {
             if improved {
                 rejected = 0;
                 self.residual = ev.residual;
-                let g = pack(&self.corrections(&ev.settled.state.positions, &free));
+                let g = pack(&self.fast_corrections(&ev.settled.state.positions, &free, intrinsic));
                 self.warm = Some(ev.settled.state);
                 if let Some((pz, pg)) = &previous {
                     history.push(difference(&z, pz), difference(&g, pg));
@@ -583,7 +634,8 @@ impl<'a> StrandRun<'a> {
                 if usable && kind != AttemptKind::Test {
                     // The rejected iterate is still a secant of the map: keep it (relative to
                     // the best iterate) and take the Anderson step from the best one.
-                    let g = pack(&self.corrections(&ev.settled.state.positions, &free));
+                    let g =
+                        pack(&self.fast_corrections(&ev.settled.state.positions, &free, intrinsic));
                     history.push(difference(&z, bz), difference(&g, bg));
                     z = history.step(bz, bg, beta);
                 } else {
@@ -961,9 +1013,9 @@ impl<'a> StrandRun<'a> {
                     self.warm = saved_warm;
                     let tried = target - t;
                     failed_in_a_row += 1;
-                    // A strand that the load turned over (see `fast.fall_limit`) needs pins,
-                    // not a smaller load step.
-                    let fell = reason == FailureReason::Fell;
+                    // A strand that the load turned over (see `fast.fall_limit` and
+                    // `fast.topple_limit`) needs pins, not a smaller load step.
+                    let fell = reason == FailureReason::Fell || self.toppled;
                     let search_now = if check.is_some() {
                         failed_in_a_row >= s.fast.ramp_check_failures
                     } else if s.fast.search_after_rejections == 0 || fell {

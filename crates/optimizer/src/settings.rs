@@ -187,19 +187,63 @@ pub struct FastSettings {
     /// The stepwise fail-safe (`pin_search` off) pins 120 draped strands (521 vertices): 1
     /// pins long hair less than it does, for 22 % more iterations on Ratboy than 0.
     pub search_after_rejections: usize,
-    /// With `pin_search`: a ramp attempt whose first settle left the strand farther than this
-    /// many strand lengths from the goal (at some free vertex) ends there (counted as `fell`),
-    /// and the pin count is searched at once, without the halvings of
-    /// `search_after_rejections`. A vertex more
-    /// than `L` from its goal means the load turned the strand over (a straight strand turned
-    /// about its root by more than 60°): it toppled from an equilibrium its rest shape cannot
-    /// hold, as an upright strand above its critical load does, and a smaller load step does
-    /// not change that; pins do. A strand that fails after sagging less is one the fixed-point
-    /// iteration needs a load ramp for. Positive; a value above 2 turns it off. Default 1.
-    /// Measured first-settle distances (over `L`): Ratboy's pinned strands 0.69 to 1.75, its
-    /// strands that stand with a ramp 0.55 to 0.84, the straight 0.25 m groom 1.5 to 1.8, the
-    /// draped groom 0.03 to 0.29.
+    /// With `pin_search`: a ramp attempt whose first settle left the free part of the strand
+    /// farther from the goal (at some free vertex) than this many times that part's length
+    /// (the part hanging from the last fail-safe pin: the whole strand without pins) ends
+    /// there (counted as `fell`), and the pin count is searched at once, without the halvings
+    /// of `search_after_rejections`. A vertex more than `L` from its goal means the load
+    /// turned the strand over (a straight strand turned about its root by more than 60°): it
+    /// toppled from an equilibrium its rest shape cannot hold, as an upright strand above its
+    /// critical load does, and a smaller load step does not change that; pins do. A strand
+    /// that fails after sagging less is one the fixed-point iteration needs a load ramp for.
+    /// Positive; a value above 2 turns it off. Default 1. Measured first-settle distances
+    /// (over `L`): Ratboy's pinned strands 0.69 to 1.75, its strands that stand with a ramp
+    /// 0.55 to 0.84, the straight 0.25 m groom 1.5 to 1.8, the draped groom 0.03 to 0.29, the
+    /// 10k wavy groom (every strand free at full load, after sagging) up to 0.63. A strand
+    /// that falls this far and could still be preloaded keeps its chance: the search's tests
+    /// start from the preloaded rest shapes of the counts that converged, down to no pins.
     pub fall_limit: f64,
+    /// With `pin_search`: where the first settle of an attempt leaves the free part farther
+    /// from the goal than this many times its length (as `fall_limit` measures it), the part
+    /// has toppled, though perhaps not far enough to stop the attempt at once: a test of the
+    /// pin search fails there (counted as `fell`), and a ramp attempt that goes on to fail
+    /// searches the pins at once instead of halving the load step first. Neither can cost a
+    /// strand that converges at the load its attempt is at; only the test's pin count or the
+    /// ramp's halvings are at stake. 0.7 is a straight part turned about its base by 41°.
+    /// Positive; a value above 2 turns it off. Default 0.7. Of Ratboy's 4,085 tests, the 216
+    /// whose first settle was above 0.7 of the free length all failed (9 of the 628 above 0.5
+    /// converged). Measured against off (Newton iterations; strands pinned, vertices pinned),
+    /// with the other defaults:
+    ///
+    /// | groom | off | 0.7 |
+    /// |---|---|---|
+    /// | Ratboy | 334,390; 751, 11,800 | 262,593; 752, 11,826 |
+    /// | draped 0.3 m, 400 × 25 | 401,967; 89, 417 | 407,056; 90, 424 |
+    /// | straight 0.25 m, 400 × 25 | 66,535; 400, 6,719 | 45,324; 400, 6,719 |
+    pub topple_limit: f64,
+    /// An accelerated attempt whose first settle left the strand farther than this many strand
+    /// lengths from the goal iterates the update in intrinsic coordinates
+    /// ([`crate::deformation::intrinsic_update`]) instead of `X + F⁻¹ (x_goal - x)`: every edge
+    /// of the rest shape, in the frame of its parent edge, moves by the difference between the
+    /// goal's edge and the settled edge, each in its own curve's parent frame, and the rest
+    /// shape is rebuilt from the root. Both updates agree to first order in small motions; at
+    /// large rotations (a sag of half the strand) the position update is off by the rotation
+    /// the displacement went through along the strand, the intrinsic one only by the change of
+    /// the load's moment with the shape, since it works on the strain (the change of the
+    /// strand's local shape) that the material responds to. Below the threshold the position
+    /// update converges faster on hanging, tension-held strands (measured: the draped groom).
+    /// At least 0; 0 always, `inf` never. Default 0.3. Measured (Newton iterations, with
+    /// `topple_limit` off; strands pinned, vertices pinned):
+    ///
+    /// | groom | `inf` (the position update) | 0.3 | 0 |
+    /// |---|---|---|---|
+    /// | 10k wavy 0.1 m, 400 × 25 | 29,615 | 20,779 | 20,734 |
+    /// | wavy 0.1 m, 100 × 100 | 17,990 | 12,958 | |
+    /// | Ratboy | 372,878; 752, 11,803 | 334,390; 751, 11,800 | 312,860; 752, 11,920 |
+    /// | draped 0.3 m, 400 × 25 | 380,303; 90, 420 | 401,967; 89, 417 | 442,575; 183, 946 |
+    /// | straight 0.25 m, 400 × 25 | 66,797 | 66,535 | 64,193 |
+    /// | Sintel (cm) | 14,600; 1, 2 | 14,823; 1, 2 | |
+    pub intrinsic_above: f64,
 }
 
 impl Default for FastSettings {
@@ -217,6 +261,8 @@ impl Default for FastSettings {
             search_rejections: 2,
             search_after_rejections: 1,
             fall_limit: 1.0,
+            topple_limit: 0.7,
+            intrinsic_above: 0.3,
             ramp_check_fraction: 0.25,
             ramp_check_failures: 3,
         }
@@ -291,6 +337,15 @@ impl FastSettings {
         }
         if !(self.fall_limit.is_finite() && self.fall_limit > 0.0) {
             return Err(invalid("fast.fall_limit", "must be finite and positive"));
+        }
+        if !(self.topple_limit.is_finite() && self.topple_limit > 0.0) {
+            return Err(invalid("fast.topple_limit", "must be finite and positive"));
+        }
+        if !(self.intrinsic_above >= 0.0) {
+            return Err(invalid(
+                "fast.intrinsic_above",
+                "must be at least 0 (inf: never)",
+            ));
         }
         if self.search_rejections == 0 {
             return Err(invalid("fast.search_rejections", "must be at least 1"));

@@ -4,7 +4,8 @@ mod common;
 
 use common::*;
 use preload_optimizer::{
-    IDENTITY, MIN_STRETCH, Mat3, StrandDeformation, bishop_frames, vertex_deformation_gradients,
+    IDENTITY, MIN_STRETCH, Mat3, StrandDeformation, bishop_frames, curve_from_local_edges,
+    intrinsic_update, local_edges, vertex_deformation_gradients,
 };
 
 fn mat_vec(m: &Mat3, v: V3) -> V3 {
@@ -231,4 +232,100 @@ fn degenerate_input_is_handled() {
     assert_eq!(d.edges()[1].stretch, MIN_STRETCH);
     let back = d.apply_inverse_at_vertex(2, [1.0, 1.0, 1.0]);
     assert!(back.iter().all(|c| c.is_finite()));
+}
+
+fn max_distance(a: &[V3], b: &[V3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| dist(*p, *q))
+        .fold(0.0, f64::max)
+}
+
+#[test]
+fn local_edges_and_the_curve_they_build_are_inverse() {
+    let points = deform(&wavy([0.1, 0.2, 0.3], 16, 0.05, 0.7));
+    // The clamp tangent need not be the first edge's direction (a rest bend at the root).
+    for t in [tangent(&points), [0.0, 0.0, 1.0]] {
+        let local = local_edges(&points, t).unwrap();
+        assert_eq!(local.len(), points.len() - 1);
+        for (e, l) in local.iter().enumerate() {
+            let length = dist(points[e + 1], points[e]);
+            assert!((norm(*l) - length).abs() < 1e-14, "edge {e}");
+        }
+        let rebuilt = curve_from_local_edges(points[0], t, &local).unwrap();
+        assert!(max_distance(&rebuilt, &points) < 1e-13);
+    }
+    assert!(local_edges(&points, [0.0; 3]).is_none());
+    assert!(curve_from_local_edges(points[0], [f64::NAN, 0.0, 0.0], &[]).is_none());
+}
+
+#[test]
+fn intrinsic_update_is_exact_for_a_local_strain_that_does_not_depend_on_the_rest_shape() {
+    // A settle that adds the same offset to every edge in its parent's frame (a strain fixed by
+    // the load, not by the rest shape): here each edge turns 0.1 rad further and stretches 1 %,
+    // so the tip of the 30-edge strand swings through about 3 rad.
+    let goal = wavy([0.0; 3], 31, 0.03, 0.4);
+    let t = tangent(&goal);
+    let offsets: Vec<V3> = (0..goal.len() - 1)
+        .map(|e| {
+            let d = dist(goal[e + 1], goal[e]);
+            [0.01 * d, 0.1 * d, 0.03 * d * (e as f64 * 0.5).sin()]
+        })
+        .collect();
+    let settle = |rest: &[V3]| -> Vec<V3> {
+        let local: Vec<V3> = local_edges(rest, t)
+            .unwrap()
+            .iter()
+            .zip(&offsets)
+            .map(|(l, o)| add(*l, *o))
+            .collect();
+        curve_from_local_edges(rest[0], t, &local).unwrap()
+    };
+    let free = vec![true; goal.len()];
+    let length: f64 = goal.windows(2).map(|w| dist(w[0], w[1])).sum();
+    let x = settle(&goal);
+    assert!(
+        max_distance(&x, &goal) > 0.5 * length,
+        "the settle barely moves"
+    );
+    let rest = intrinsic_update(&goal, &x, &goal, &free, t).unwrap();
+    assert!(max_distance(&settle(&rest), &goal) < 1e-12 * length);
+    // The position update `X + F⁻¹ (x_goal − x)` is off by the rotation along the strand.
+    let f = StrandDeformation::new(&goal, &x, t).unwrap();
+    let position: Vec<V3> = (0..goal.len())
+        .map(|j| add(goal[j], f.apply_inverse_at_vertex(j, sub(goal[j], x[j]))))
+        .collect();
+    assert!(max_distance(&settle(&position), &goal) > 0.1 * length);
+}
+
+#[test]
+fn intrinsic_update_keeps_the_vertices_that_are_not_free() {
+    let rest = wavy([0.0; 3], 12, 0.05, 0.2);
+    let goal = deform(&rest);
+    let t = tangent(&goal);
+    // Vertices 1 to 3 pinned, 7 held by a map; the root is never free.
+    let free: Vec<bool> = (0..12).map(|j| j > 3 && j != 7).collect();
+    // An unmoved settle: the free vertices get the goal's local shape, placed from the kept ones.
+    let updated = intrinsic_update(&rest, &rest, &goal, &free, t).unwrap();
+    for j in [0, 1, 2, 3, 7] {
+        assert_eq!(updated[j], rest[j], "vertex {j}");
+    }
+    let l_updated = local_edges(&updated, t).unwrap();
+    let l_goal = local_edges(&goal, t).unwrap();
+    for e in (3..11).filter(|&e| e != 6) {
+        assert!(dist(l_updated[e], l_goal[e]) < 1e-13, "edge {e}");
+    }
+    // Everything free: the goal itself.
+    let all = vec![true; 12];
+    assert!(
+        max_distance(
+            &intrinsic_update(&rest, &rest, &goal, &all, t).unwrap(),
+            &goal
+        ) < 1e-13
+    );
+    // Mismatched input.
+    assert!(intrinsic_update(&rest, &rest[..11], &goal, &all, t).is_none());
+    assert!(intrinsic_update(&rest, &rest, &goal, &all[..11], t).is_none());
+    assert!(intrinsic_update(&rest[..1], &rest[..1], &goal[..1], &all[..1], t).is_none());
+    assert!(intrinsic_update(&rest, &rest, &goal, &all, [0.0; 3]).is_none());
 }

@@ -798,3 +798,58 @@ fn a_failing_batch_backend_is_an_error() {
         }
     }
 }
+
+#[test]
+fn the_intrinsic_update_follows_a_strand_through_a_large_rotation() {
+    // Edge k turns by 0.08 (k + 1) rad: the tip edge of the 25-vertex strand by 1.9 rad, of the
+    // 31-vertex one by 2.4 rad, while every edge's local shape changes by the same 0.08 rad.
+    let groom = groom_of(&[
+        horizontal([0.0, 0.0, 0.0], 25, 0.04),
+        wavy([0.0, 0.0, 0.5], 31, 0.03, 0.3),
+    ]);
+    let moment = MomentBox::new(0.08 / norm(gravity().acceleration()));
+    let h = PreloadSettings::default().tolerance;
+    // A moment that does not depend on the shape curls the 31-vertex strand's first settle
+    // farther than `L` from its goal, which a load that turns a strand over does and a
+    // preloadable strand under gravity does not: the fall limit is off here, since it is not
+    // what this tests. The default threshold picks the intrinsic update: each first settle
+    // leaves the tip far beyond 0.3 L from its goal.
+    let mut settings = PreloadSettings::fast();
+    settings.fast.fall_limit = 3.0;
+    let intrinsic = run(&groom, &moment, &settings, None);
+    moment.calls.store(0, Ordering::Relaxed);
+    check_converged(&intrinsic, h);
+    let check = verify(&intrinsic.to_groom(&groom), &moment, gravity(), 1e-5).unwrap();
+    assert!(check.passed, "{check:?}");
+    settings.fast.intrinsic_above = f64::INFINITY;
+    let position = run(&groom, &moment, &settings, None);
+    let total = |r: &PreloadResult| r.report.strands.iter().map(|s| s.settle_calls).sum::<u64>();
+    for (i, p) in intrinsic
+        .report
+        .strands
+        .iter()
+        .zip(&position.report.strands)
+    {
+        eprintln!(
+            "strand {}: intrinsic {} settles; position {} settles, {} pins",
+            i.strand,
+            i.settle_calls,
+            p.settle_calls,
+            p.failsafe_pins.len()
+        );
+        assert!(
+            i.settle_calls < p.settle_calls,
+            "strand {}: intrinsic {}, position {}",
+            i.strand,
+            i.settle_calls,
+            p.settle_calls
+        );
+    }
+    // Measured: 12 settles against 19.
+    assert!(
+        3 * total(&intrinsic) <= 2 * total(&position),
+        "intrinsic {} vs position {}",
+        total(&intrinsic),
+        total(&position)
+    );
+}

@@ -392,10 +392,21 @@ fn a_strand_that_the_load_turns_over_searches_without_halving_first() {
     let r = &fallen.report.strands[0];
     assert_eq!(r.failsafe_pins, (1..=9).collect::<Vec<_>>(), "{r:?}");
     assert_eq!((r.pin_searches, r.rejected_steps), (1, 0), "{r:?}");
-    // Its full-load attempt ended at its first settle.
-    assert_eq!(r.inner_failures.fell, 1, "{r:?}");
-    let mut halving = PreloadSettings::fast();
-    halving.fast.fall_limit = 10.0;
+    // Its full-load attempt ended at its first settle (and so did the search's tests whose
+    // free part toppled).
+    assert!(r.inner_failures.fell >= 1, "{r:?}");
+    // Without the fall limit the attempt runs until it fails; its first settle toppled, so
+    // the search still comes at once.
+    let mut toppling = PreloadSettings::fast();
+    toppling.fast.fall_limit = 10.0;
+    let toppled = run(&groom, &rising(9, None), &toppling);
+    let t = &toppled.report.strands[0];
+    assert_eq!(t.failsafe_pins, r.failsafe_pins, "{t:?}");
+    assert_eq!((t.pin_searches, t.rejected_steps), (1, 0), "{t:?}");
+    assert!(r.settle_calls < t.settle_calls, "{r:?} against {t:?}");
+    // Without either, it halves first, and every test runs until it fails.
+    let mut halving = toppling.clone();
+    halving.fast.topple_limit = 10.0;
     let halved = run(&groom, &rising(9, None), &halving);
     let h = &halved.report.strands[0];
     assert_eq!(h.failsafe_pins, r.failsafe_pins, "{h:?}");
@@ -424,6 +435,32 @@ fn a_strand_that_the_load_turns_over_searches_without_halving_first() {
                 settings.validate(),
                 Err(PreloadError::InvalidSettings {
                     field: "fast.fall_limit",
+                    ..
+                })
+            ),
+            "{bad}"
+        );
+        let mut settings = PreloadSettings::fast();
+        settings.fast.topple_limit = bad;
+        assert!(
+            matches!(
+                settings.validate(),
+                Err(PreloadError::InvalidSettings {
+                    field: "fast.topple_limit",
+                    ..
+                })
+            ),
+            "{bad}"
+        );
+    }
+    for bad in [-1e-9, f64::NAN] {
+        let mut settings = PreloadSettings::fast();
+        settings.fast.intrinsic_above = bad;
+        assert!(
+            matches!(
+                settings.validate(),
+                Err(PreloadError::InvalidSettings {
+                    field: "fast.intrinsic_above",
                     ..
                 })
             ),

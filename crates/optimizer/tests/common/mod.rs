@@ -181,6 +181,40 @@ mock_settle!(BendBox, "mock/bend", |this, problem, _warm| {
     Ok(settled(this.shape(problem), SettleStatus::Converged))
 });
 
+/// A planar rod under a moment that does not depend on its shape: in the xy-plane every edge
+/// turns from its parent by `−c·|a|` more than it does at rest (edge `k` turns by
+/// `−c·|a|·(k + 1)` in all), lengths unchanged, so the tip of a long strand swings through a
+/// large angle while every edge's local shape changes by the same small amount. The chain is
+/// rebuilt from the clamp root; a pinned vertex jumps to its pin. Exact inverse: the goal with
+/// every edge `k` turned by `+c·|a|·(k + 1)`.
+pub struct MomentBox {
+    /// Turn per edge, rad per (m/s²).
+    pub c: f64,
+    pub calls: AtomicU64,
+}
+
+impl MomentBox {
+    pub fn new(c: f64) -> MomentBox {
+        MomentBox {
+            c,
+            calls: AtomicU64::new(0),
+        }
+    }
+}
+
+mock_settle!(MomentBox, "mock/moment", |this, problem, _warm| {
+    this.calls.fetch_add(1, Ordering::Relaxed);
+    let n = problem.rest.len();
+    let turn = this.c * norm(problem.load.acceleration());
+    let mut x = vec![problem.clamp.root; n];
+    for k in 0..n - 1 {
+        let rest_edge = sub(problem.rest[k + 1], problem.rest[k]);
+        x[k + 1] = add(x[k], rot_z(rest_edge, -turn * (k + 1) as f64));
+    }
+    apply_pins(problem, &mut x);
+    Ok(settled(x, SettleStatus::Converged))
+});
+
 /// A "buckling" strand on top of [`BendBox`]: above `critical_factor` of the load, unless the
 /// first `support` vertices are pinned, everything beyond the first free vertex hangs straight
 /// down from it in segments of `segment`, whatever the rest shape (a rest shape alone cannot hold
