@@ -341,7 +341,7 @@ impl FastSettings {
         if !(self.topple_limit.is_finite() && self.topple_limit > 0.0) {
             return Err(invalid("fast.topple_limit", "must be finite and positive"));
         }
-        if !(self.intrinsic_above >= 0.0) {
+        if self.intrinsic_above.is_nan() || self.intrinsic_above < 0.0 {
             return Err(invalid(
                 "fast.intrinsic_above",
                 "must be at least 0 (inf: never)",
