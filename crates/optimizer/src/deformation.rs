@@ -293,12 +293,7 @@ pub fn vertex_deformation_gradients(
 /// [`curve_from_local_edges`] is its inverse.
 pub fn local_edges(points: &[[f64; 3]], root_tangent: [f64; 3]) -> Option<Vec<Vec3>> {
     let frames = bishop_frames(points, root_tangent)?;
-    let t0 = normalized(root_tangent)?;
-    let mut parent = Frame {
-        tangent: t0,
-        normal: perpendicular(t0),
-        binormal: cross(t0, perpendicular(t0)),
-    };
+    let mut parent = root_frame(root_tangent)?;
     let mut out = Vec::with_capacity(frames.len());
     for (e, frame) in frames.iter().enumerate() {
         let edge = sub(points[e + 1], points[e]);
@@ -312,38 +307,98 @@ pub fn local_edges(points: &[[f64; 3]], root_tangent: [f64; 3]) -> Option<Vec<Ve
     Some(out)
 }
 
+/// The body load of a strand for [`intrinsic_update`]'s moment correction: the acceleration of
+/// the load and each vertex's share of the strand's mass (any common scale; the root's is
+/// unused).
+#[derive(Debug, Clone, Copy)]
+pub struct BodyLoad<'a> {
+    /// The load's acceleration (its direction and relative size along the strand matter, not
+    /// its scale).
+    pub acceleration: [f64; 3],
+    /// Per vertex, its share of the mass (e.g. Voronoi length times radius squared).
+    pub weights: &'a [f64],
+}
+
 /// The rest-shape update in the strand's intrinsic coordinates (see the module docs): every
 /// edge whose far vertex is `free` gets, in the frame of its parent edge, the rest edge plus
 /// the difference between the goal's edge and the `deformed` (settled) edge, each in its own
 /// curve's parent frame; the rest shape is then rebuilt from the root `rest[0]`, and the
 /// vertices that are not free keep their rest positions (the edges after them are placed
-/// from there). Hence `deformed == rest` gives the goal at every free vertex. Returns the new
-/// rest positions, or `None` when the four slices differ in length, have fewer than 2 points,
-/// or `root_tangent` is zero or not finite.
+/// from there). Hence `deformed == rest` gives the goal at every free vertex.
+///
+/// With `load`, the bend of every edge in the free part beyond the last vertex that is not
+/// free is also corrected for the change of the load's moment between the settled shape and
+/// the goal (the **moment correction**). The edge's turn from its parent responds to the
+/// moment `M` of the load on the part beyond it as `C M` for a hinge compliance `C` that the
+/// update does not know; the settle shows it: the settled turn minus the rest turn, projected
+/// on the moment of the settled shape, is `C` times that moment. The corrected edge is the
+/// goal's minus `C` times the goal's moment, which is exact for a linear hinge, and is the
+/// plain update plus `C (μ(x) − μ(x_goal))`, `μ` the turn the moment gives per unit
+/// compliance. Where the estimate is not positive and finite the plain update stands. At a
+/// fixed point (`deformed` the goal) the correction vanishes whatever `C` and the weights
+/// are, so the rest shape it converges to is the one without it; the load and the mass model
+/// only shape the steps.
+///
+/// Returns the new rest positions, or `None` when the slices differ in length (the weights
+/// included), have fewer than 2 points, or `root_tangent` is zero or not finite.
 pub fn intrinsic_update(
     rest: &[[f64; 3]],
     deformed: &[[f64; 3]],
     goal: &[[f64; 3]],
     free: &[bool],
     root_tangent: [f64; 3],
+    load: Option<BodyLoad<'_>>,
 ) -> Option<Vec<[f64; 3]>> {
     let n = rest.len();
-    if deformed.len() != n || goal.len() != n || free.len() != n || n < 2 {
+    if deformed.len() != n
+        || goal.len() != n
+        || free.len() != n
+        || n < 2
+        || load.is_some_and(|l| l.weights.len() != n)
+    {
         return None;
     }
     let l_rest = local_edges(rest, root_tangent)?;
     let l_x = local_edges(deformed, root_tangent)?;
     let l_goal = local_edges(goal, root_tangent)?;
-    let mut t = normalized(root_tangent)?;
-    let mut u = perpendicular(t);
+    // The moment correction's data: both curves' frames, and the first vertex of the free
+    // suffix (before it, a held vertex carries a reaction the load's moment leaves out).
+    let moments = match load {
+        Some(load) => {
+            let mut suffix = n;
+            while suffix > 1 && free[suffix - 1] {
+                suffix -= 1;
+            }
+            Some((
+                load,
+                suffix,
+                bishop_frames(deformed, root_tangent)?,
+                bishop_frames(goal, root_tangent)?,
+            ))
+        }
+        None => None,
+    };
+    let root = root_frame(root_tangent)?;
+    let mut t = root.tangent;
+    let mut u = root.normal;
     let mut out = Vec::with_capacity(n);
     out.push(rest[0]);
     for e in 0..n - 1 {
         let next = if free[e + 1] {
-            add(
-                out[e],
-                from_frame(t, u, add(l_rest[e], sub(l_goal[e], l_x[e]))),
-            )
+            let mut l = add(l_rest[e], sub(l_goal[e], l_x[e]));
+            if let Some((load, suffix, frames_x, frames_goal)) = &moments
+                && e + 1 >= *suffix
+            {
+                let parent = |frames: &[Frame]| if e == 0 { root } else { frames[e - 1] };
+                let mu_x = unit_compliance_turn(deformed, parent(frames_x), e, load);
+                let mu_goal = unit_compliance_turn(goal, parent(frames_goal), e, load);
+                let turn = sub(l_x[e], l_rest[e]);
+                let compliance = dot(turn, mu_x) / dot(mu_x, mu_x);
+                if compliance.is_finite() && compliance > 0.0 {
+                    l = add(l, scale(sub(mu_x, mu_goal), compliance));
+                }
+            }
+            add(out[e], from_frame(t, u, l))
         } else {
             rest[e + 1]
         };
@@ -356,6 +411,36 @@ pub fn intrinsic_update(
     Some(out)
 }
 
+/// The root frame on `root_tangent` that [`bishop_frames`] starts from.
+fn root_frame(root_tangent: [f64; 3]) -> Option<Frame> {
+    let t = normalized(root_tangent)?;
+    let u = perpendicular(t);
+    Some(Frame {
+        tangent: t,
+        normal: u,
+        binormal: cross(t, u),
+    })
+}
+
+/// `μ_e`: the change of edge `e` of `curve`, in the frame `parent` of its parent edge, that the
+/// load's moment about vertex `e` on the part beyond gives a hinge of unit compliance. A turn
+/// by the small rotation `φ` moves the edge `(|e|, 0, 0)` by `φ × (|e|, 0, 0)`; the bending
+/// part of `φ = M` (the twist part moves no position) is the moment's normal and binormal
+/// components.
+fn unit_compliance_turn(curve: &[[f64; 3]], parent: Frame, e: usize, load: &BodyLoad<'_>) -> Vec3 {
+    let mut moment = [0.0; 3];
+    for j in e + 1..curve.len() {
+        let arm = sub(curve[j], curve[e]);
+        moment = axpy(moment, load.weights[j], cross(arm, load.acceleration));
+    }
+    let length = preload_math::vec3::distance(curve[e + 1], curve[e]);
+    [
+        0.0,
+        length * dot(moment, parent.binormal),
+        -length * dot(moment, parent.normal),
+    ]
+}
+
 /// The curve from `root` whose intrinsic coordinates ([`local_edges`] with `root_tangent`) are
 /// `local`. Returns `None` when `root_tangent` is zero or not finite.
 pub fn curve_from_local_edges(
@@ -363,8 +448,8 @@ pub fn curve_from_local_edges(
     root_tangent: [f64; 3],
     local: &[Vec3],
 ) -> Option<Vec<[f64; 3]>> {
-    let mut t = normalized(root_tangent)?;
-    let mut u = perpendicular(t);
+    let root_frame = root_frame(root_tangent)?;
+    let (mut t, mut u) = (root_frame.tangent, root_frame.normal);
     let mut out = Vec::with_capacity(local.len() + 1);
     out.push(root);
     for (e, l) in local.iter().enumerate() {

@@ -129,8 +129,9 @@ mod shard;
 mod summary;
 
 pub use deformation::{
-    EdgeDeformation, Frame, IDENTITY, MIN_STRETCH, Mat3, StrandDeformation, bishop_frames,
-    curve_from_local_edges, intrinsic_update, local_edges, vertex_deformation_gradients,
+    BodyLoad, EdgeDeformation, Frame, IDENTITY, MIN_STRETCH, Mat3, StrandDeformation,
+    bishop_frames, curve_from_local_edges, intrinsic_update, local_edges,
+    vertex_deformation_gradients,
 };
 pub use error::PreloadError;
 pub use report::{

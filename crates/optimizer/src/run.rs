@@ -5,7 +5,7 @@
 //! the paper's steps are exact integers and the fast method's halved steps exact dyadic numbers:
 //! the artist-map test `t > last_free` is then exact and agrees with the paper's `m < i / n`.
 
-use crate::deformation::StrandDeformation;
+use crate::deformation::{BodyLoad, StrandDeformation};
 use crate::report::{
     FailureReason, InnerFailureCounts, PinKind, SettleFailureCounts, StrandOutcome,
     StrandPreloadReport,
@@ -253,6 +253,10 @@ pub(crate) struct StrandRun<'a> {
     /// Whether the first settle of the last accelerated attempt left the free part beyond
     /// `fast.topple_limit` (see [`StrandRun::fell`]).
     toppled: bool,
+    /// Per vertex, its share of the strand's mass for the moment correction: the goal's
+    /// Voronoi length, times the radius squared where the groom has radii (the settle's
+    /// lumped masses follow the rest lengths, which the goal's approximate).
+    mass_shares: Vec<f64>,
 }
 
 impl<'a> StrandRun<'a> {
@@ -267,6 +271,7 @@ impl<'a> StrandRun<'a> {
             root: goal[0],
             tangent: [1.0, 0.0, 0.0],
         });
+        let mass_shares = mass_shares(goal, radii.as_deref());
         StrandRun {
             strand,
             goal,
@@ -298,6 +303,7 @@ impl<'a> StrandRun<'a> {
             search_tests: 0,
             ramp_checks: 0,
             toppled: false,
+            mass_shares,
         }
     }
 
@@ -425,8 +431,15 @@ impl<'a> StrandRun<'a> {
 
     /// The accelerated loop's fixed-point residual `G(X) - X` at the `free` vertices: the rest
     /// shape's change by the update in intrinsic coordinates
-    /// ([`crate::deformation::intrinsic_update`]) when `intrinsic`, else `F⁻¹ (x_goal - x)`.
-    fn fast_corrections(&self, x: &[[f64; 3]], free: &[usize], intrinsic: bool) -> Vec<Vec3> {
+    /// ([`crate::deformation::intrinsic_update`], with the moment correction of the gravity
+    /// `moment_gravity`) when `intrinsic`, else `F⁻¹ (x_goal - x)`.
+    fn fast_corrections(
+        &self,
+        x: &[[f64; 3]],
+        free: &[usize],
+        intrinsic: bool,
+        moment_gravity: Option<[f64; 3]>,
+    ) -> Vec<Vec3> {
         if intrinsic {
             let mut is_free = vec![false; self.vertex_count()];
             for &j in free {
@@ -438,6 +451,10 @@ impl<'a> StrandRun<'a> {
                 self.goal,
                 &is_free,
                 self.clamp.tangent,
+                moment_gravity.map(|acceleration| BodyLoad {
+                    acceleration,
+                    weights: &self.mass_shares,
+                }),
             ) {
                 return free
                     .iter()
@@ -562,9 +579,11 @@ impl<'a> StrandRun<'a> {
         let mut rejected = 0;
         // The best residual after each settle of this attempt (for `fast.stall_window`).
         let mut best_after: Vec<f64> = Vec::new();
-        // Which fixed-point map this attempt iterates (see `fast.intrinsic_above`), decided by
-        // its first settle so that every secant in the history is one of the same map.
+        // Which fixed-point map this attempt iterates (see `fast.intrinsic_above` and
+        // `fast.moment_correction`), decided by its first settle so that every secant in the
+        // history is one of the same map.
         let mut intrinsic = false;
+        let mut moment_corrected = false;
         for settle in 0..s.fast.max_iterations {
             unpack(&z, &free, &mut self.rest);
             let ev = self.evaluate(ctx, t, &free).await?;
@@ -579,6 +598,12 @@ impl<'a> StrandRun<'a> {
                     return Ok(Attempt::Failed(FailureReason::Fell));
                 }
                 intrinsic = ev.residual > s.fast.intrinsic_above;
+                // Not in the pin search's tests, nor after a topple: there the settled shape's
+                // moment is that of a strand falling, not of one holding itself up.
+                moment_corrected = intrinsic
+                    && s.fast.moment_correction
+                    && kind != AttemptKind::Test
+                    && !self.toppled;
             }
             let usable = ev.settled.report.status.is_converged()
                 && ev.residual.is_finite()
@@ -607,7 +632,12 @@ impl<'a> StrandRun<'a> {
             if improved {
                 rejected = 0;
                 self.residual = ev.residual;
-                let g = pack(&self.fast_corrections(&ev.settled.state.positions, &free, intrinsic));
+                let g = pack(&self.fast_corrections(
+                    &ev.settled.state.positions,
+                    &free,
+                    intrinsic,
+                    moment_corrected.then_some(ctx.full_load.gravity),
+                ));
                 self.warm = Some(ev.settled.state);
                 if let Some((pz, pg)) = &previous {
                     history.push(difference(&z, pz), difference(&g, pg));
@@ -634,8 +664,12 @@ impl<'a> StrandRun<'a> {
                 if usable && kind != AttemptKind::Test {
                     // The rejected iterate is still a secant of the map: keep it (relative to
                     // the best iterate) and take the Anderson step from the best one.
-                    let g =
-                        pack(&self.fast_corrections(&ev.settled.state.positions, &free, intrinsic));
+                    let g = pack(&self.fast_corrections(
+                        &ev.settled.state.positions,
+                        &free,
+                        intrinsic,
+                        moment_corrected.then_some(ctx.full_load.gravity),
+                    ));
                     history.push(difference(&z, bz), difference(&g, bg));
                     z = history.step(bz, bg, beta);
                 } else {
@@ -1143,6 +1177,23 @@ impl<'a> StrandRun<'a> {
         };
         (report, self.rest, kinds)
     }
+}
+
+/// Each vertex's share of a strand's mass: its Voronoi length (half of each adjacent edge) in
+/// `points`, times its radius squared where `radii` are given.
+fn mass_shares(points: &[[f64; 3]], radii: Option<&[f64]>) -> Vec<f64> {
+    let mut shares = vec![0.0; points.len()];
+    for e in 0..points.len().saturating_sub(1) {
+        let half = 0.5 * distance(points[e], points[e + 1]);
+        shares[e] += half;
+        shares[e + 1] += half;
+    }
+    if let Some(radii) = radii.filter(|r| r.len() == points.len()) {
+        for (share, r) in shares.iter_mut().zip(radii) {
+            *share *= r * r;
+        }
+    }
+    shares
 }
 
 fn pack<'p>(points: impl IntoIterator<Item = &'p [f64; 3]>) -> Vec<f64> {

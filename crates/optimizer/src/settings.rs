@@ -244,6 +244,26 @@ pub struct FastSettings {
     /// | straight 0.25 m, 400 × 25 | 66,797 | 66,535 | 64,193 |
     /// | Sintel (cm) | 14,600; 1, 2 | 14,823; 1, 2 | |
     pub intrinsic_above: f64,
+    /// With the update in intrinsic coordinates, in ramp attempts whose first settle did not
+    /// topple the strand (`topple_limit`): correct each edge's bend for the change of the
+    /// load's moment between the settled shape and the goal, with the hinge's compliance
+    /// estimated from the settle (`deformation::intrinsic_update`). For a strand that holds
+    /// itself up under a large sag, the plain update adds the bend the settled shape's moment
+    /// caused, which is not the bend the goal's moment will cause; a linear hinge makes the
+    /// corrected step exact. The vertices' mass shares are the goal's Voronoi lengths (times
+    /// the radius squared where the groom has radii). The fixed point is the same with or
+    /// without it, whatever the mass model: at the goal the correction vanishes. Not in the
+    /// pin search's tests (measured: 8 % more Newton iterations on Ratboy) nor after a topple
+    /// (a falling strand's moment says nothing of the hinge). Default true. Measured against
+    /// false (Newton iterations; strands pinned, vertices pinned):
+    ///
+    /// | groom | false | true |
+    /// |---|---|---|
+    /// | 10k wavy 0.1 m, 400 × 25 | 20,779 | 11,300 |
+    /// | Ratboy | 262,593; 752, 11,826 | 263,677; 752, 11,826 |
+    /// | draped 0.3 m, 400 × 25 | 406,418; 90, 424 | 414,604; 90, 422 |
+    /// | straight 0.25 m, 400 × 25 | 45,324; 400, 6,719 | 45,324; 400, 6,719 |
+    pub moment_correction: bool,
 }
 
 impl Default for FastSettings {
@@ -263,6 +283,7 @@ impl Default for FastSettings {
             fall_limit: 1.0,
             topple_limit: 0.7,
             intrinsic_above: 0.3,
+            moment_correction: true,
             ramp_check_fraction: 0.25,
             ramp_check_failures: 3,
         }

@@ -4,8 +4,8 @@ mod common;
 
 use common::*;
 use preload_optimizer::{
-    IDENTITY, MIN_STRETCH, Mat3, StrandDeformation, bishop_frames, curve_from_local_edges,
-    intrinsic_update, local_edges, vertex_deformation_gradients,
+    BodyLoad, IDENTITY, MIN_STRETCH, Mat3, StrandDeformation, bishop_frames,
+    curve_from_local_edges, intrinsic_update, local_edges, vertex_deformation_gradients,
 };
 
 fn mat_vec(m: &Mat3, v: V3) -> V3 {
@@ -288,7 +288,7 @@ fn intrinsic_update_is_exact_for_a_local_strain_that_does_not_depend_on_the_rest
         max_distance(&x, &goal) > 0.5 * length,
         "the settle barely moves"
     );
-    let rest = intrinsic_update(&goal, &x, &goal, &free, t).unwrap();
+    let rest = intrinsic_update(&goal, &x, &goal, &free, t, None).unwrap();
     assert!(max_distance(&settle(&rest), &goal) < 1e-12 * length);
     // The position update `X + F⁻¹ (x_goal − x)` is off by the rotation along the strand.
     let f = StrandDeformation::new(&goal, &x, t).unwrap();
@@ -306,7 +306,7 @@ fn intrinsic_update_keeps_the_vertices_that_are_not_free() {
     // Vertices 1 to 3 pinned, 7 held by a map; the root is never free.
     let free: Vec<bool> = (0..12).map(|j| j > 3 && j != 7).collect();
     // An unmoved settle: the free vertices get the goal's local shape, placed from the kept ones.
-    let updated = intrinsic_update(&rest, &rest, &goal, &free, t).unwrap();
+    let updated = intrinsic_update(&rest, &rest, &goal, &free, t, None).unwrap();
     for j in [0, 1, 2, 3, 7] {
         assert_eq!(updated[j], rest[j], "vertex {j}");
     }
@@ -319,13 +319,115 @@ fn intrinsic_update_keeps_the_vertices_that_are_not_free() {
     let all = vec![true; 12];
     assert!(
         max_distance(
-            &intrinsic_update(&rest, &rest, &goal, &all, t).unwrap(),
+            &intrinsic_update(&rest, &rest, &goal, &all, t, None).unwrap(),
             &goal
         ) < 1e-13
     );
     // Mismatched input.
-    assert!(intrinsic_update(&rest, &rest[..11], &goal, &all, t).is_none());
-    assert!(intrinsic_update(&rest, &rest, &goal, &all[..11], t).is_none());
-    assert!(intrinsic_update(&rest[..1], &rest[..1], &goal[..1], &all[..1], t).is_none());
-    assert!(intrinsic_update(&rest, &rest, &goal, &all, [0.0; 3]).is_none());
+    assert!(intrinsic_update(&rest, &rest[..11], &goal, &all, t, None).is_none());
+    assert!(intrinsic_update(&rest, &rest, &goal, &all[..11], t, None).is_none());
+    assert!(intrinsic_update(&rest[..1], &rest[..1], &goal[..1], &all[..1], t, None).is_none());
+    assert!(intrinsic_update(&rest, &rest, &goal, &all, [0.0; 3], None).is_none());
+}
+
+/// The equilibrium of a planar rod of linear hinges (in the xy-plane, clamped along the
+/// direction `clamp_angle`) under gravity `g`: every edge turns from its parent by its rest turn
+/// plus `c` times the z-moment, about its base vertex, of the weights `w` beyond it. Solved by
+/// damped fixed-point iteration on the turns to 1e-13.
+fn linear_hinge_settle(rest: &[V3], clamp_angle: f64, c: f64, w: &[f64], g: V3) -> Vec<V3> {
+    let n = rest.len();
+    let angle = |e: usize| (rest[e + 1][1] - rest[e][1]).atan2(rest[e + 1][0] - rest[e][0]);
+    let lengths: Vec<f64> = (0..n - 1).map(|e| dist(rest[e + 1], rest[e])).collect();
+    let rest_turns: Vec<f64> = (0..n - 1)
+        .map(|e| angle(e) - if e == 0 { clamp_angle } else { angle(e - 1) })
+        .collect();
+    let build = |turns: &[f64]| {
+        let mut x = vec![rest[0]; n];
+        let mut phi = clamp_angle;
+        for e in 0..n - 1 {
+            phi += turns[e];
+            x[e + 1] = add(x[e], [lengths[e] * phi.cos(), lengths[e] * phi.sin(), 0.0]);
+        }
+        x
+    };
+    let mut turns = rest_turns.clone();
+    for _ in 0..10_000 {
+        let x = build(&turns);
+        let mut change: f64 = 0.0;
+        for e in 0..n - 1 {
+            let moment: f64 = (e + 1..n)
+                .map(|j| {
+                    let arm = sub(x[j], x[e]);
+                    w[j] * (arm[0] * g[1] - arm[1] * g[0])
+                })
+                .sum();
+            let target = rest_turns[e] + c * moment;
+            change = change.max((target - turns[e]).abs());
+            turns[e] += 0.5 * (target - turns[e]);
+        }
+        if change < 1e-13 {
+            return build(&turns);
+        }
+    }
+    panic!("the mock rod did not settle");
+}
+
+#[test]
+fn the_moment_correction_makes_one_step_nearly_exact_for_linear_hinges() {
+    // A horizontal cantilever of 25 vertices, 0.96 m, sagging by a third of its length.
+    let goal: Vec<V3> = (0..25).map(|j| [0.04 * j as f64, 0.0, 0.0]).collect();
+    let t = tangent(&goal);
+    let clamp_angle = t[1].atan2(t[0]);
+    let length: f64 = goal.windows(2).map(|w| dist(w[0], w[1])).sum();
+    let mut w = vec![0.0; goal.len()];
+    for e in 0..goal.len() - 1 {
+        let half = 0.5 * dist(goal[e], goal[e + 1]);
+        w[e] += half;
+        w[e + 1] += half;
+    }
+    let g = [0.0, -9.81, 0.0];
+    let c = 0.012;
+    let settle = |rest: &[V3]| linear_hinge_settle(rest, clamp_angle, c, &w, g);
+    let free = vec![true; goal.len()];
+    let x = settle(&goal);
+    let sag = max_distance(&x, &goal) / length;
+    assert!(sag > 0.25, "the mock barely sags: {sag}");
+    let load = BodyLoad {
+        acceleration: g,
+        weights: &w,
+    };
+    let plain = intrinsic_update(&goal, &x, &goal, &free, t, None).unwrap();
+    let corrected = intrinsic_update(&goal, &x, &goal, &free, t, Some(load)).unwrap();
+    let plain_residual = max_distance(&settle(&plain), &goal) / length;
+    let corrected_residual = max_distance(&settle(&corrected), &goal) / length;
+    eprintln!("sag {sag:.3}, after one step: plain {plain_residual:e}, corrected {corrected_residual:e}");
+    assert!(corrected_residual < 1e-3, "{corrected_residual:e}");
+    assert!(corrected_residual < 0.02 * plain_residual, "{corrected_residual:e} {plain_residual:e}");
+    // At the fixed point the correction vanishes, whatever the weights.
+    let exact = {
+        let mut rest = corrected.clone();
+        for _ in 0..50 {
+            rest = intrinsic_update(&rest, &settle(&rest), &goal, &free, t, Some(load)).unwrap();
+        }
+        rest
+    };
+    let x_exact = settle(&exact);
+    assert!(max_distance(&x_exact, &goal) < 1e-10 * length);
+    let skewed: Vec<f64> = w.iter().enumerate().map(|(j, v)| v * (1.0 + j as f64)).collect();
+    let skewed_load = BodyLoad {
+        acceleration: [0.3, -9.81, 0.0],
+        weights: &skewed,
+    };
+    for update in [
+        intrinsic_update(&exact, &x_exact, &goal, &free, t, Some(load)).unwrap(),
+        intrinsic_update(&exact, &x_exact, &goal, &free, t, Some(skewed_load)).unwrap(),
+    ] {
+        assert!(max_distance(&update, &exact) < 1e-9 * length);
+    }
+    // Weights of the wrong length are misuse.
+    let short = BodyLoad {
+        acceleration: g,
+        weights: &w[1..],
+    };
+    assert!(intrinsic_update(&goal, &x, &goal, &free, t, Some(short)).is_none());
 }
