@@ -40,15 +40,17 @@
 //!
 //! **The update in intrinsic coordinates** ([`intrinsic_update`], the fast method's update for
 //! large motions). The same frames give every curve intrinsic coordinates: edge `e` expressed
-//! in the Bishop frame of edge `e − 1` (the root frame for the first edge), its length and its
-//! turn from its parent. Those coordinates determine the curve from the clamp, and they are
-//! what a rod's elastic energy depends on. Writing `ℓ(c)` for them, the rest shape becomes the
-//! curve with `ℓ(X) + ℓ(x_goal) − ℓ(x)` at the free vertices. For small motions this is the
-//! position update `X + (x_goal − x)` to first order; for a strand that sags through a large
-//! rotation it is exact wherever the settle changes the local shape by a strain that does not
-//! depend on the rest shape (a constant moment, say), where the position update is off by
-//! the rotation the displacement went through, so only the change of the load's moment with
-//! the shape is left for the fixed-point iteration.
+//! in the Bishop frame of edge `e − 1` (the root frame for the first edge), that is its length
+//! and its turn from its parent (the rotation vector of the minimal rotation from the parent's
+//! tangent). Those coordinates determine the curve from the clamp, and they are what a rod's
+//! elastic energy depends on. Writing `ℓ(c)` for them, the rest shape becomes the curve with
+//! `ℓ(X) + ℓ(x_goal) − ℓ(x)` at the free vertices (lengths and turns added). For small motions
+//! this is the position update `X + (x_goal − x)` to first order; for a strand that sags
+//! through a large rotation it is exact wherever the settle changes the local shape by a strain
+//! that does not depend on the rest shape (a constant moment, say; exactly so in the plane,
+//! where turns add), where the position update is off by the rotation the displacement went
+//! through, so only the change of the load's moment with the shape is left for the
+//! fixed-point iteration, and the moment correction takes most of that too.
 
 use preload_math::vec3::{Vec3, add, axpy, cross, dot, normalized, scale, sub};
 
@@ -320,8 +322,8 @@ pub struct BodyLoad<'a> {
 }
 
 /// The rest-shape update in the strand's intrinsic coordinates (see the module docs): every
-/// edge whose far vertex is `free` gets, in the frame of its parent edge, the rest edge plus
-/// the difference between the goal's edge and the `deformed` (settled) edge, each in its own
+/// edge whose far vertex is `free` gets the rest edge's length and turn from its parent plus
+/// the difference between the goal's and the `deformed` (settled) edge's, each in its own
 /// curve's parent frame; the rest shape is then rebuilt from the root `rest[0]`, and the
 /// vertices that are not free keep their rest positions (the edges after them are placed
 /// from there). Hence `deformed == rest` gives the goal at every free vertex.
@@ -385,20 +387,23 @@ pub fn intrinsic_update(
     out.push(rest[0]);
     for e in 0..n - 1 {
         let next = if free[e + 1] {
-            let mut l = add(l_rest[e], sub(l_goal[e], l_x[e]));
+            let (len_rest, turn_rest) = length_and_turn(l_rest[e]);
+            let (len_x, turn_x) = length_and_turn(l_x[e]);
+            let (len_goal, turn_goal) = length_and_turn(l_goal[e]);
+            let length = len_rest + len_goal - len_x;
+            let mut turn = add(turn_rest, sub(turn_goal, turn_x));
             if let Some((load, suffix, frames_x, frames_goal)) = &moments
                 && e + 1 >= *suffix
             {
                 let parent = |frames: &[Frame]| if e == 0 { root } else { frames[e - 1] };
-                let mu_x = unit_compliance_turn(deformed, parent(frames_x), e, load);
-                let mu_goal = unit_compliance_turn(goal, parent(frames_goal), e, load);
-                let turn = sub(l_x[e], l_rest[e]);
-                let compliance = dot(turn, mu_x) / dot(mu_x, mu_x);
+                let m_x = bending_moment(deformed, parent(frames_x), e, load);
+                let m_goal = bending_moment(goal, parent(frames_goal), e, load);
+                let compliance = dot(sub(turn_x, turn_rest), m_x) / dot(m_x, m_x);
                 if compliance.is_finite() && compliance > 0.0 {
-                    l = add(l, scale(sub(mu_x, mu_goal), compliance));
+                    turn = add(turn, scale(sub(m_x, m_goal), compliance));
                 }
             }
-            add(out[e], from_frame(t, u, l))
+            add(out[e], from_frame(t, u, edge_of(length, turn)))
         } else {
             rest[e + 1]
         };
@@ -422,22 +427,53 @@ fn root_frame(root_tangent: [f64; 3]) -> Option<Frame> {
     })
 }
 
-/// `μ_e`: the change of edge `e` of `curve`, in the frame `parent` of its parent edge, that the
-/// load's moment about vertex `e` on the part beyond gives a hinge of unit compliance. A turn
-/// by the small rotation `φ` moves the edge `(|e|, 0, 0)` by `φ × (|e|, 0, 0)`; the bending
-/// part of `φ = M` (the twist part moves no position) is the moment's normal and binormal
-/// components.
-fn unit_compliance_turn(curve: &[[f64; 3]], parent: Frame, e: usize, load: &BodyLoad<'_>) -> Vec3 {
+/// The bending part of the load's moment about vertex `e` of `curve` on the part beyond, in
+/// the frame `parent` of edge `e`'s parent (`[0, normal, binormal]`: the twist part moves no
+/// position): the turn of edge `e` from its parent that a hinge of unit compliance gives.
+fn bending_moment(curve: &[[f64; 3]], parent: Frame, e: usize, load: &BodyLoad<'_>) -> Vec3 {
     let mut moment = [0.0; 3];
     for j in e + 1..curve.len() {
         let arm = sub(curve[j], curve[e]);
         moment = axpy(moment, load.weights[j], cross(arm, load.acceleration));
     }
-    let length = preload_math::vec3::distance(curve[e + 1], curve[e]);
     [
         0.0,
-        length * dot(moment, parent.binormal),
-        -length * dot(moment, parent.normal),
+        dot(moment, parent.normal),
+        dot(moment, parent.binormal),
+    ]
+}
+
+/// An edge in its parent's frame (`l`, from [`local_edges`]) as its length and its turn from
+/// the parent's tangent, the rotation vector `[0, φ_u, φ_b]` of the minimal rotation taking
+/// `[1, 0, 0]` to `l / |l|`. Lengths and turns add where the vectors do only to first order:
+/// a rotated edge keeps its length. An edge reversed onto its parent turns by π about the
+/// normal; a zero edge has no turn.
+fn length_and_turn(l: Vec3) -> (f64, Vec3) {
+    let length = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt();
+    let across = (l[1] * l[1] + l[2] * l[2]).sqrt();
+    let angle = across.atan2(l[0]);
+    let turn = if across > 0.0 {
+        // R [1, 0, 0] = cos θ [1, 0, 0] + sin θ (a × [1, 0, 0]), a × [1, 0, 0] = [0, a_b, −a_u].
+        [0.0, -angle * l[2] / across, angle * l[1] / across]
+    } else if l[0] < 0.0 {
+        [0.0, std::f64::consts::PI, 0.0]
+    } else {
+        [0.0; 3]
+    };
+    (length, turn)
+}
+
+/// The inverse of [`length_and_turn`].
+fn edge_of(length: f64, turn: Vec3) -> Vec3 {
+    let angle = (turn[1] * turn[1] + turn[2] * turn[2]).sqrt();
+    if angle == 0.0 {
+        return [length, 0.0, 0.0];
+    }
+    let (sin, cos) = angle.sin_cos();
+    [
+        length * cos,
+        length * sin * turn[2] / angle,
+        -length * sin * turn[1] / angle,
     ]
 }
 

@@ -224,9 +224,9 @@ pub struct FastSettings {
     /// An accelerated attempt whose first settle left the strand farther than this many strand
     /// lengths from the goal iterates the update in intrinsic coordinates
     /// ([`crate::deformation::intrinsic_update`]) instead of `X + F⁻¹ (x_goal - x)`: every edge
-    /// of the rest shape, in the frame of its parent edge, moves by the difference between the
-    /// goal's edge and the settled edge, each in its own curve's parent frame, and the rest
-    /// shape is rebuilt from the root. Both updates agree to first order in small motions; at
+    /// of the rest shape changes its length and its turn from its parent edge by the difference
+    /// between the goal's edge and the settled edge, each in its own curve's parent frame, and
+    /// the rest shape is rebuilt from the root. Both updates agree to first order in small motions; at
     /// large rotations (a sag of half the strand) the position update is off by the rotation
     /// the displacement went through along the strand, the intrinsic one only by the change of
     /// the load's moment with the shape, since it works on the strain (the change of the

@@ -259,28 +259,36 @@ fn local_edges_and_the_curve_they_build_are_inverse() {
     assert!(curve_from_local_edges(points[0], [f64::NAN, 0.0, 0.0], &[]).is_none());
 }
 
+/// A planar settle (in the xy-plane) that turns every edge `e` of `rest` from its parent by
+/// `turns[e]` more and lengthens it by `stretches[e]`, whatever the rest shape.
+fn turn_and_stretch(rest: &[V3], turns: &[f64], stretches: &[f64]) -> Vec<V3> {
+    let mut x = vec![rest[0]; rest.len()];
+    let mut extra = 0.0;
+    for e in 0..rest.len() - 1 {
+        extra += turns[e];
+        let edge = sub(rest[e + 1], rest[e]);
+        let length = norm(edge) + stretches[e];
+        let angle = edge[1].atan2(edge[0]) + extra;
+        x[e + 1] = add(x[e], [length * angle.cos(), length * angle.sin(), 0.0]);
+    }
+    x
+}
+
 #[test]
 fn intrinsic_update_is_exact_for_a_local_strain_that_does_not_depend_on_the_rest_shape() {
-    // A settle that adds the same offset to every edge in its parent's frame (a strain fixed by
-    // the load, not by the rest shape): here each edge turns 0.1 rad further and stretches 1 %,
-    // so the tip of the 30-edge strand swings through about 3 rad.
-    let goal = wavy([0.0; 3], 31, 0.03, 0.4);
-    let t = tangent(&goal);
-    let offsets: Vec<V3> = (0..goal.len() - 1)
-        .map(|e| {
-            let d = dist(goal[e + 1], goal[e]);
-            [0.01 * d, 0.1 * d, 0.03 * d * (e as f64 * 0.5).sin()]
-        })
+    // A settle that turns each edge 0.1 rad further from its parent and stretches it 1 % (a
+    // strain fixed by the load, not by the rest shape): the tip of the 30-edge strand swings
+    // through 3 rad. Planar, where turns add exactly.
+    let goal: Vec<V3> = wavy([0.0; 3], 31, 0.03, 0.4)
+        .iter()
+        .map(|p| [p[0], p[1], 0.0])
         .collect();
-    let settle = |rest: &[V3]| -> Vec<V3> {
-        let local: Vec<V3> = local_edges(rest, t)
-            .unwrap()
-            .iter()
-            .zip(&offsets)
-            .map(|(l, o)| add(*l, *o))
-            .collect();
-        curve_from_local_edges(rest[0], t, &local).unwrap()
-    };
+    let t = tangent(&goal);
+    let turns: Vec<f64> = (0..30)
+        .map(|e| 0.1 + 0.02 * (e as f64 * 0.5).sin())
+        .collect();
+    let stretches: Vec<f64> = (0..30).map(|e| 0.01 * dist(goal[e + 1], goal[e])).collect();
+    let settle = |rest: &[V3]| turn_and_stretch(rest, &turns, &stretches);
     let free = vec![true; goal.len()];
     let length: f64 = goal.windows(2).map(|w| dist(w[0], w[1])).sum();
     let x = settle(&goal);
@@ -373,7 +381,7 @@ fn linear_hinge_settle(rest: &[V3], clamp_angle: f64, c: f64, w: &[f64], g: V3) 
 }
 
 #[test]
-fn the_moment_correction_makes_one_step_nearly_exact_for_linear_hinges() {
+fn the_moment_correction_makes_one_step_exact_for_linear_hinges() {
     // A horizontal cantilever of 25 vertices, 0.96 m, sagging by a third of its length.
     let goal: Vec<V3> = (0..25).map(|j| [0.04 * j as f64, 0.0, 0.0]).collect();
     let t = tangent(&goal);
@@ -400,9 +408,12 @@ fn the_moment_correction_makes_one_step_nearly_exact_for_linear_hinges() {
     let corrected = intrinsic_update(&goal, &x, &goal, &free, t, Some(load)).unwrap();
     let plain_residual = max_distance(&settle(&plain), &goal) / length;
     let corrected_residual = max_distance(&settle(&corrected), &goal) / length;
-    eprintln!("sag {sag:.3}, after one step: plain {plain_residual:e}, corrected {corrected_residual:e}");
-    assert!(corrected_residual < 1e-3, "{corrected_residual:e}");
-    assert!(corrected_residual < 0.02 * plain_residual, "{corrected_residual:e} {plain_residual:e}");
+    eprintln!(
+        "sag {sag:.3}, after one step: plain {plain_residual:e}, corrected {corrected_residual:e}"
+    );
+    // Exact up to rounding: in the plane, turns add and a linear hinge turns by `C M`.
+    assert!(corrected_residual < 1e-10, "{corrected_residual:e}");
+    assert!(plain_residual > 1e-2, "{plain_residual:e}");
     // At the fixed point the correction vanishes, whatever the weights.
     let exact = {
         let mut rest = corrected.clone();
@@ -413,7 +424,11 @@ fn the_moment_correction_makes_one_step_nearly_exact_for_linear_hinges() {
     };
     let x_exact = settle(&exact);
     assert!(max_distance(&x_exact, &goal) < 1e-10 * length);
-    let skewed: Vec<f64> = w.iter().enumerate().map(|(j, v)| v * (1.0 + j as f64)).collect();
+    let skewed: Vec<f64> = w
+        .iter()
+        .enumerate()
+        .map(|(j, v)| v * (1.0 + j as f64))
+        .collect();
     let skewed_load = BodyLoad {
         acceleration: [0.3, -9.81, 0.0],
         weights: &skewed,
