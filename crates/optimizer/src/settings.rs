@@ -212,39 +212,42 @@ pub struct FastSettings {
     /// ramp's halvings are at stake. 0.7 is a straight part turned about its base by 41°.
     /// Positive; a value above 2 turns it off. Default 0.7. Of Ratboy's 4,085 tests, the 216
     /// whose first settle was above 0.7 of the free length all failed (9 of the 628 above 0.5
-    /// converged). Measured against off (Newton iterations; strands pinned, vertices pinned),
-    /// with the other defaults:
+    /// converged). Measured against off (3), with the other defaults (Newton iterations;
+    /// strands pinned, vertices pinned):
     ///
     /// | groom | off | 0.7 |
     /// |---|---|---|
-    /// | Ratboy | 334,390; 751, 11,800 | 262,593; 752, 11,826 |
-    /// | draped 0.3 m, 400 × 25 | 401,967; 89, 417 | 407,056; 90, 424 |
-    /// | straight 0.25 m, 400 × 25 | 66,535; 400, 6,719 | 45,324; 400, 6,719 |
+    /// | Ratboy | 358,834; 751, 11,800 | 269,619; 751, 11,805 |
+    /// | draped 0.3 m, 400 × 25 | 418,164; 89, 417 | 413,663; 90, 423 |
+    /// | straight 0.25 m, 400 × 25 | 67,996; 400, 6,719 | 45,324; 400, 6,719 |
     pub topple_limit: f64,
     /// An accelerated attempt whose first settle left the strand farther than this many strand
     /// lengths from the goal iterates the update in intrinsic coordinates
     /// ([`crate::deformation::intrinsic_update`]) instead of `X + F⁻¹ (x_goal - x)`: every edge
     /// of the rest shape changes its length and its turn from its parent edge by the difference
     /// between the goal's edge and the settled edge, each in its own curve's parent frame, and
-    /// the rest shape is rebuilt from the root. Both updates agree to first order in small motions; at
-    /// large rotations (a sag of half the strand) the position update is off by the rotation
-    /// the displacement went through along the strand, the intrinsic one only by the change of
-    /// the load's moment with the shape, since it works on the strain (the change of the
-    /// strand's local shape) that the material responds to. Below the threshold the position
-    /// update converges faster on hanging, tension-held strands (measured: the draped groom).
-    /// At least 0; 0 always, `inf` never. Default 0.3. Measured (Newton iterations, with
-    /// `topple_limit` off; strands pinned, vertices pinned):
+    /// the rest shape is rebuilt from the root. Both updates agree to first order in small
+    /// motions; at large rotations (a sag of half the strand) the position update is off by the
+    /// rotation the displacement went through along the strand, the intrinsic one only by the
+    /// change of the load's moment with the shape, since it works on the strain (the change of
+    /// the strand's local shape) that the material responds to, and `moment_correction` takes
+    /// most of that. Below the threshold the position update is kept: on strands that lie on a
+    /// collider it pins fewer (the contact, not the rest shape, sets their turns there), and
+    /// where they sag little the two differ little. At least 0; 0 always, `inf` never. Default
+    /// 0.3. Measured with the other defaults (Newton iterations; strands pinned, vertices
+    /// pinned):
     ///
     /// | groom | `inf` (the position update) | 0.3 | 0 |
     /// |---|---|---|---|
-    /// | 10k wavy 0.1 m, 400 × 25 | 29,615 | 20,779 | 20,734 |
-    /// | wavy 0.1 m, 100 × 100 | 17,990 | 12,958 | |
-    /// | Ratboy | 372,878; 752, 11,803 | 334,390; 751, 11,800 | 312,860; 752, 11,920 |
-    /// | draped 0.3 m, 400 × 25 | 380,303; 90, 420 | 401,967; 89, 417 | 442,575; 183, 946 |
-    /// | straight 0.25 m, 400 × 25 | 66,797 | 66,535 | 64,193 |
-    /// | Sintel (cm) | 14,600; 1, 2 | 14,823; 1, 2 | |
+    /// | 10k wavy 0.1 m, 400 × 25 | 29,615 | 11,094 | 10,896 |
+    /// | wavy 0.1 m, 100 × 100 | 17,990 | 2,861 | 2,822 |
+    /// | Sintel (cm) | 14,869; 1, 2 | 12,782; 1, 2 | 10,282; 1, 2 |
+    /// | Ratboy | 288,836; 752, 11,807 | 269,619; 751, 11,805 | 256,862; 752, 11,912 |
+    /// | draped 0.3 m, 400 × 25 | 383,745; 91, 427 | 413,663; 90, 423 | 253,048; 90, 438 |
+    /// | draped, strands 0..40 on the head sphere (qp) | 14,034; 17, 117 | 14,208; 17, 117 | 11,693; 23, 146 |
+    /// | straight 0.25 m, 400 × 25 | 45,324; 400, 6,719 | 45,324; 400, 6,719 | 41,247; 400, 6,727 |
     pub intrinsic_above: f64,
-    /// With the update in intrinsic coordinates, in ramp attempts whose first settle did not
+    /// With the update in intrinsic coordinates, in ramp attempts and polishes whose first settle did not
     /// topple the strand (`topple_limit`): correct each edge's bend for the change of the
     /// load's moment between the settled shape and the goal, with the hinge's compliance
     /// estimated from the settle (`deformation::intrinsic_update`). For a strand that holds
@@ -253,15 +256,18 @@ pub struct FastSettings {
     /// corrected step exact. The vertices' mass shares are the goal's Voronoi lengths (times
     /// the radius squared where the groom has radii). The fixed point is the same with or
     /// without it, whatever the mass model: at the goal the correction vanishes. Not in the
-    /// pin search's tests (measured: 8 % more Newton iterations on Ratboy) nor after a topple
-    /// (a falling strand's moment says nothing of the hinge). Default true. Measured against
-    /// false (Newton iterations; strands pinned, vertices pinned):
+    /// pin search's tests (measured, in the vector form of the update: 8 % more Newton
+    /// iterations on Ratboy) nor after a topple (a falling strand's moment says nothing of the
+    /// hinge). Default true. Measured against false, with the other defaults (Newton
+    /// iterations; strands pinned, vertices pinned):
     ///
     /// | groom | false | true |
     /// |---|---|---|
-    /// | 10k wavy 0.1 m, 400 × 25 | 20,779 | 11,300 |
-    /// | Ratboy | 262,593; 752, 11,826 | 263,677; 752, 11,826 |
-    /// | draped 0.3 m, 400 × 25 | 406,418; 90, 424 | 414,604; 90, 422 |
+    /// | 10k wavy 0.1 m, 400 × 25 | 20,957 | 11,094 |
+    /// | wavy 0.1 m, 100 × 100 | 13,334 | 2,861 |
+    /// | Sintel (cm) | 14,888; 1, 2 | 12,782; 1, 2 |
+    /// | Ratboy | 268,759; 751, 11,805 | 269,619; 751, 11,805 |
+    /// | draped 0.3 m, 400 × 25 | 393,312; 90, 425 | 413,663; 90, 423 |
     /// | straight 0.25 m, 400 × 25 | 45,324; 400, 6,719 | 45,324; 400, 6,719 |
     pub moment_correction: bool,
 }
