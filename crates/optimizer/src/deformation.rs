@@ -63,6 +63,10 @@ pub const IDENTITY: Mat3 = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]];
 /// Smallest stretch `|e| / |ē|` used in `F`, so that `F⁻¹` stays finite on a collapsed edge.
 pub const MIN_STRETCH: f64 = 1e-6;
 
+/// The largest ratio of the goal's bending moment to the settled shape's at a hinge that the
+/// moment correction of [`intrinsic_update`] trusts its compliance estimate at.
+pub const MOMENT_RATIO_LIMIT: f64 = 4.0;
+
 /// `1 + t_prev · t_next` below which two tangents count as exactly reversed.
 const REVERSAL: f64 = 1e-12;
 
@@ -336,10 +340,12 @@ pub struct BodyLoad<'a> {
 /// on the moment of the settled shape, is `C` times that moment. The corrected edge is the
 /// goal's minus `C` times the goal's moment, which is exact for a linear hinge, and is the
 /// plain update plus `C (μ(x) − μ(x_goal))`, `μ` the turn the moment gives per unit
-/// compliance. Where the estimate is not positive and finite the plain update stands. At a
-/// fixed point (`deformed` the goal) the correction vanishes whatever `C` and the weights
-/// are, so the rest shape it converges to is the one without it; the load and the mass model
-/// only shape the steps.
+/// compliance. Where the estimate is not positive and finite, or the goal's moment is more
+/// than [`MOMENT_RATIO_LIMIT`] times the settled shape's, the plain update stands. Where the
+/// settle reproduces the goal (`deformed` the goal) the correction vanishes whatever `C` and
+/// the weights are, so the closed-box solution is a fixed point with it as without it; the
+/// load and the mass model only shape the steps (and an attempt is accepted by its residual
+/// alone, so a spurious fixed point could stall one, never pass it).
 ///
 /// Returns the new rest positions, or `None` when the slices differ in length (the weights
 /// included), have fewer than 2 points, or `root_tangent` is zero or not finite.
@@ -399,7 +405,11 @@ pub fn intrinsic_update(
                 let m_x = bending_moment(deformed, parent(frames_x), e, load);
                 let m_goal = bending_moment(goal, parent(frames_goal), e, load);
                 let compliance = dot(sub(turn_x, turn_rest), m_x) / dot(m_x, m_x);
-                if compliance.is_finite() && compliance > 0.0 {
+                // Where the goal's moment is many times the settled one's (near a zero of the
+                // moment along a wavy strand, or where a contact, not the load, turned the
+                // edge), the estimate says little and the step it gives is huge.
+                let trusted = dot(m_goal, m_goal) <= MOMENT_RATIO_LIMIT.powi(2) * dot(m_x, m_x);
+                if trusted && compliance.is_finite() && compliance > 0.0 {
                     turn = add(turn, scale(sub(m_x, m_goal), compliance));
                 }
             }
@@ -429,7 +439,8 @@ fn root_frame(root_tangent: [f64; 3]) -> Option<Frame> {
 
 /// The bending part of the load's moment about vertex `e` of `curve` on the part beyond, in
 /// the frame `parent` of edge `e`'s parent (`[0, normal, binormal]`: the twist part moves no
-/// position): the turn of edge `e` from its parent that a hinge of unit compliance gives.
+/// position to first order): the turn of edge `e` from its parent that a hinge of unit
+/// compliance gives.
 fn bending_moment(curve: &[[f64; 3]], parent: Frame, e: usize, load: &BodyLoad<'_>) -> Vec3 {
     let mut moment = [0.0; 3];
     for j in e + 1..curve.len() {

@@ -54,7 +54,11 @@
 //! fractions where the artist map freezes vertices (so map-held rest shapes match the paper's);
 //! a loose tolerance on the other steps; a secant predictor of the rest shape; type-II Anderson
 //! acceleration (small memory, least squares by QR, safeguarded by rejecting iterates that do
-//! not lower the best residual, which stay in the history as secants) of the fixed-point map `G(X) = X + F⁻¹(x_goal − S(X, f))`;
+//! not lower the best residual, which stay in the history as secants) of the fixed-point map
+//! `G(X) = X + F⁻¹(x_goal − S(X, f))`, or, for an attempt whose first settle sagged more than
+//! [`FastSettings::intrinsic_above`], of its form in intrinsic coordinates (each edge's length
+//! and turn from its parent corrected, with [`FastSettings::moment_correction`]; the same fixed
+//! point, [`intrinsic_update`]);
 //! warm-started settles and per-strand early exit. When an attempt at a mandatory stop (full
 //! load, a map stop) fails, the fail-safe pin count is searched once, at that stop
 //! ([`FastSettings::pin_search`]: bisection on whether an accelerated test converges, each test
@@ -62,7 +66,8 @@
 //! tolerance), and a search that added few pins is checked against a load ramp with the pins
 //! from before it ([`FastSettings::ramp_check_fraction`]); an attempt whose best residual has
 //! not halved within [`FastSettings::stall_window`] settles fails, and a strand that the load
-//! turned over ([`FastSettings::fall_limit`]) is searched without halving the step first. With `pin_search` off, a step that
+//! turned over ([`FastSettings::fall_limit`], [`FastSettings::topple_limit`]) is searched
+//! without halving the step first. With `pin_search` off, a step that
 //! fails at the paper's resolution falls back to the paper's damped update with the fail-safe
 //! (each pin count tries the accelerated loop first). It stops at the same `h·L` at full load.
 //!

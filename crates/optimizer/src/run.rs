@@ -551,7 +551,8 @@ impl<'a> StrandRun<'a> {
     }
 
     /// Anderson-accelerated (type II) inner loop at ramp position `t` on the fixed-point map
-    /// `G(X) = X + F⁻¹ (x_goal - S(X))`, safeguarded: an iterate that does not lower the best
+    /// `G(X) = X + F⁻¹ (x_goal - S(X))` or its form in intrinsic coordinates (see
+    /// [`StrandRun::fast_corrections`]; chosen by the first settle), safeguarded: an iterate that does not lower the best
     /// residual (or whose settle fails) is rejected and the next iterate starts from the best
     /// one; consecutive rejections (`growth_limit`, a test's `fast.search_rejections`) fail the
     /// attempt, and so does a best residual that has not halved in `fast.stall_window` settles.

@@ -191,10 +191,11 @@ pub struct FastSettings {
     /// farther from the goal (at some free vertex) than this many times that part's length
     /// (the part hanging from the last fail-safe pin: the whole strand without pins) ends
     /// there (counted as `fell`), and the pin count is searched at once, without the halvings
-    /// of `search_after_rejections`. A vertex more than `L` from its goal means the load
-    /// turned the strand over (a straight strand turned about its root by more than 60°): it
-    /// toppled from an equilibrium its rest shape cannot hold, as an upright strand above its
-    /// critical load does, and a smaller load step does not change that; pins do. A strand
+    /// of `search_after_rejections`. A vertex farther than that part's length from its goal
+    /// means the load turned it over (a straight part turned about its base by more than
+    /// 60°): it toppled from an equilibrium its rest shape cannot hold, as an upright strand
+    /// above its critical load does, and a smaller load step does not change that; pins do. A
+    /// strand
     /// that fails after sagging less is one the fixed-point iteration needs a load ramp for.
     /// Positive; a value above 2 turns it off. Default 1. Measured first-settle distances
     /// (over `L`): Ratboy's pinned strands 0.69 to 1.75, its strands that stand with a ramp
@@ -206,8 +207,9 @@ pub struct FastSettings {
     /// With `pin_search`: where the first settle of an attempt leaves the free part farther
     /// from the goal than this many times its length (as `fall_limit` measures it), the part
     /// has toppled, though perhaps not far enough to stop the attempt at once: a test of the
-    /// pin search fails there (counted as `fell`), and a ramp attempt that goes on to fail
-    /// searches the pins at once instead of halving the load step first. Neither can cost a
+    /// pin search fails there (counted as `fell`), and a ramp attempt at a stop that goes on
+    /// to fail searches the pins at once instead of halving the load step first. Neither can
+    /// cost a
     /// strand that converges at the load its attempt is at; only the test's pin count or the
     /// ramp's halvings are at stake. 0.7 is a straight part turned about its base by 41°.
     /// Positive; a value above 2 turns it off. Default 0.7. Of Ratboy's 4,085 tests, the 216

@@ -446,3 +446,41 @@ fn the_moment_correction_makes_one_step_exact_for_linear_hinges() {
     };
     assert!(intrinsic_update(&goal, &x, &goal, &free, t, Some(short)).is_none());
 }
+
+#[test]
+fn the_moment_correction_does_not_trust_a_hinge_whose_settled_moment_vanishes() {
+    // The last edge hangs straight down: the load's moment about vertex 2 on the tip is
+    // nearly zero in the settled shape, the goal's is not, so a compliance estimate there
+    // would be near-infinite and the step arbitrary.
+    let goal: Vec<V3> = (0..4).map(|j| [j as f64, 0.0, 0.0]).collect();
+    let w = [0.5, 1.0, 1.0, 0.5];
+    let load = BodyLoad {
+        acceleration: [0.0, -9.81, 0.0],
+        weights: &w,
+    };
+    let free = [false, true, true, true];
+    let t = [1.0, 0.0, 0.0];
+    let plain_for = |eps: f64| {
+        let x = [
+            [0.0, 0.0, 0.0],
+            [0.98, -0.2, 0.0],
+            [1.94, -0.48, 0.0],
+            [1.94 + eps, -1.48, 0.0],
+        ];
+        (
+            intrinsic_update(&goal, &x, &goal, &free, t, None).unwrap(),
+            intrinsic_update(&goal, &x, &goal, &free, t, Some(load)).unwrap(),
+        )
+    };
+    let (plain, reference) = plain_for(1e-3);
+    for eps in [1e-6, 1e-9, 0.0] {
+        let (p, corrected) = plain_for(eps);
+        assert!(max_distance(&p, &plain) < 1e-2);
+        // The trusted hinges' corrections do not depend on the vanishing one.
+        assert!(
+            max_distance(&corrected, &reference) < 1e-2,
+            "{eps}: {corrected:?}"
+        );
+        assert!(corrected.iter().all(|p| p.iter().all(|c| c.is_finite())));
+    }
+}
