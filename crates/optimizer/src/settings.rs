@@ -215,12 +215,12 @@ pub struct FastSettings {
     /// Positive; a value above 2 turns it off. Default 0.7. Of Ratboy's 4,085 tests, the 216
     /// whose first settle was above 0.7 of the free length all failed (9 of the 628 above 0.5
     /// converged). Measured against off (3), with the other defaults (Newton iterations;
-    /// strands pinned, vertices pinned):
+    /// strands pinned, vertices pinned; off before `MOMENT_RATIO_LIMIT`):
     ///
     /// | groom | off | 0.7 |
     /// |---|---|---|
-    /// | Ratboy | 358,834; 751, 11,800 | 269,619; 751, 11,805 |
-    /// | draped 0.3 m, 400 × 25 | 418,164; 89, 417 | 413,663; 90, 423 |
+    /// | Ratboy | 358,834; 751, 11,800 | 269,645; 751, 11,805 |
+    /// | draped 0.3 m, 400 × 25 | 418,164; 89, 417 | 405,150; 90, 424 |
     /// | straight 0.25 m, 400 × 25 | 67,996; 400, 6,719 | 45,324; 400, 6,719 |
     pub topple_limit: f64,
     /// An accelerated attempt whose first settle left the strand farther than this many strand
@@ -237,16 +237,17 @@ pub struct FastSettings {
     /// collider it pins fewer (the contact, not the rest shape, sets their turns there), and
     /// where they sag little the two differ little. At least 0; 0 always, `inf` never. Default
     /// 0.3. Measured with the other defaults (Newton iterations; strands pinned, vertices
-    /// pinned):
+    /// pinned; the 0 and `inf` columns before `MOMENT_RATIO_LIMIT`, which changed the 0.3
+    /// column by at most 2 %):
     ///
     /// | groom | `inf` (the position update) | 0.3 | 0 |
     /// |---|---|---|---|
     /// | 10k wavy 0.1 m, 400 × 25 | 29,615 | 11,094 | 10,896 |
     /// | wavy 0.1 m, 100 × 100 | 17,990 | 2,861 | 2,822 |
-    /// | Sintel (cm) | 14,869; 1, 2 | 12,782; 1, 2 | 10,282; 1, 2 |
-    /// | Ratboy | 288,836; 752, 11,807 | 269,619; 751, 11,805 | 256,862; 752, 11,912 |
-    /// | draped 0.3 m, 400 × 25 | 383,745; 91, 427 | 413,663; 90, 423 | 253,048; 90, 438 |
-    /// | draped, strands 0..40 on the head sphere (qp) | 14,034; 17, 117 | 14,208; 17, 117 | 11,693; 23, 146 |
+    /// | Sintel (cm) | 14,869; 1, 2 | 12,961; 1, 2 | 10,282; 1, 2 |
+    /// | Ratboy | 288,836; 752, 11,807 | 269,645; 751, 11,805 | 256,862; 752, 11,912 |
+    /// | draped 0.3 m, 400 × 25 | 383,745; 91, 427 | 405,150; 90, 424 | 253,048; 90, 438 |
+    /// | draped, strands 0..40 on the head sphere (qp) | 14,034; 17, 117 | 14,214; 17, 117 | 11,693; 23, 146 |
     /// | straight 0.25 m, 400 × 25 | 45,324; 400, 6,719 | 45,324; 400, 6,719 | 41,247; 400, 6,727 |
     pub intrinsic_above: f64,
     /// With the update in intrinsic coordinates, in ramp attempts and polishes whose first settle did not
@@ -261,15 +262,16 @@ pub struct FastSettings {
     /// pin search's tests (measured, in the vector form of the update: 8 % more Newton
     /// iterations on Ratboy) nor after a topple (a falling strand's moment says nothing of the
     /// hinge). Default true. Measured against false, with the other defaults (Newton
-    /// iterations; strands pinned, vertices pinned):
+    /// iterations; strands pinned, vertices pinned; false before `MOMENT_RATIO_LIMIT`, which
+    /// does not act there):
     ///
     /// | groom | false | true |
     /// |---|---|---|
     /// | 10k wavy 0.1 m, 400 × 25 | 20,957 | 11,094 |
     /// | wavy 0.1 m, 100 × 100 | 13,334 | 2,861 |
-    /// | Sintel (cm) | 14,888; 1, 2 | 12,782; 1, 2 |
-    /// | Ratboy | 268,759; 751, 11,805 | 269,619; 751, 11,805 |
-    /// | draped 0.3 m, 400 × 25 | 393,312; 90, 425 | 413,663; 90, 423 |
+    /// | Sintel (cm) | 14,888; 1, 2 | 12,961; 1, 2 |
+    /// | Ratboy | 268,759; 751, 11,805 | 269,645; 751, 11,805 |
+    /// | draped 0.3 m, 400 × 25 | 393,312; 90, 425 | 405,150; 90, 424 |
     /// | straight 0.25 m, 400 × 25 | 45,324; 400, 6,719 | 45,324; 400, 6,719 |
     pub moment_correction: bool,
 }
