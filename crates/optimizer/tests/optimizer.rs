@@ -845,7 +845,7 @@ fn the_intrinsic_update_follows_a_strand_through_a_large_rotation() {
             p.settle_calls
         );
     }
-    // Measured: 12 settles against 19.
+    // Measured: 9 settles (2 and 7) against 19 (9 and 10).
     assert!(
         3 * total(&intrinsic) <= 2 * total(&position),
         "intrinsic {} vs position {}",
