@@ -13,8 +13,8 @@ use crate::report::{
 use crate::{Method, PreloadError, PreloadSettings, Progress};
 use preload_math::vec3::{Vec3, add, distance, is_finite, scale, sub};
 use preload_settle::{
-    BatchEntry, Clamp, Load, Pin, Settle, SettleError, SettleStatus, StrandProblem, StrandSettled,
-    StrandState,
+    BatchEntry, Clamp, Load, Pin, Settle, SettleError, SettleStatus, StrandProblem, StrandReport,
+    StrandSettled, StrandState,
 };
 use std::collections::VecDeque;
 use std::sync::atomic::{AtomicU64, AtomicUsize, Ordering};
@@ -70,6 +70,19 @@ enum AttemptKind {
     /// ends a failing test sooner (keeping the secants in tests too cost the straight 0.25 m
     /// groom 75 % more Newton iterations).
     Test,
+}
+
+/// What a test of the pin search is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum PinTest {
+    /// An accelerated attempt to the loose intermediate tolerance that gives up after
+    /// `fast.search_rejections` rejections or a settle that does not converge.
+    Quick,
+    /// A full attempt to the tolerance.
+    Polish,
+    /// A polish from the state a quick test at this very count converged to: it does not ask
+    /// that test's last settle again.
+    PolishOfTested,
 }
 
 /// A ramp check under way (`fast.ramp_check_fraction`): the stop it ramps to and the pin
@@ -556,7 +569,9 @@ impl<'a> StrandRun<'a> {
     /// residual (or whose settle fails) is rejected and the next iterate starts from the best
     /// one; consecutive rejections (`growth_limit`, a test's `fast.search_rejections`) fail the
     /// attempt, and so does a best residual that has not halved in `fast.stall_window` settles.
-    /// What else ends it, and how a rejection is followed, depends on `kind` (see
+    /// With `reuse`, the first settle is that evaluation instead of a new one (it must be the
+    /// settle the current rest shape would get). What else ends it, and how a rejection is
+    /// followed, depends on `kind` (see
     /// [`AttemptKind`]).
     async fn anderson_attempt(
         &mut self,
@@ -564,6 +579,7 @@ impl<'a> StrandRun<'a> {
         t: f64,
         tolerance: f64,
         kind: AttemptKind,
+        mut reuse: Option<Evaluation>,
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
         let rejection_limit = match kind {
@@ -587,7 +603,10 @@ impl<'a> StrandRun<'a> {
         let mut moment_corrected = false;
         for settle in 0..s.fast.max_iterations {
             unpack(&z, &free, &mut self.rest);
-            let ev = self.evaluate(ctx, t, &free).await?;
+            let ev = match reuse.take() {
+                Some(ev) => ev,
+                None => self.evaluate(ctx, t, &free).await?,
+            };
             if settle == 0 {
                 self.toppled = self.fell(ev.residual, s.fast.topple_limit);
                 let fell = match kind {
@@ -699,7 +718,7 @@ impl<'a> StrandRun<'a> {
         loop {
             if accelerated {
                 match self
-                    .anderson_attempt(ctx, t, tolerance, AttemptKind::Full)
+                    .anderson_attempt(ctx, t, tolerance, AttemptKind::Full, None)
                     .await?
                 {
                     Attempt::Converged => return Ok(()),
@@ -811,7 +830,7 @@ impl<'a> StrandRun<'a> {
         self.rest.copy_from_slice(saved_rest);
         self.warm.clone_from(saved_warm);
         match self
-            .anderson_attempt(ctx, t, tolerance, AttemptKind::Full)
+            .anderson_attempt(ctx, t, tolerance, AttemptKind::Full, None)
             .await?
         {
             Attempt::Converged => Ok(true),
@@ -856,7 +875,7 @@ impl<'a> StrandRun<'a> {
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
             if self
-                .pin_test(ctx, stop, tolerance, mid, true, &from)
+                .pin_test(ctx, stop, tolerance, mid, PinTest::Quick, &from)
                 .await?
             {
                 hi = mid;
@@ -875,7 +894,12 @@ impl<'a> StrandRun<'a> {
                 self.failsafe = pins;
                 true
             } else {
-                self.pin_test(ctx, stop, tolerance, pins, false, &from)
+                let kind = if hi_tested && pins == hi {
+                    PinTest::PolishOfTested
+                } else {
+                    PinTest::Polish
+                };
+                self.pin_test(ctx, stop, tolerance, pins, kind, &from)
                     .await?
             };
             if converged {
@@ -889,24 +913,22 @@ impl<'a> StrandRun<'a> {
         }
     }
 
-    /// One test of the pin search at `stop` with `pins` fail-safe pins, from the state `from`.
-    /// A `quick` test is an accelerated attempt to the loose intermediate tolerance that gives
-    /// up after `fast.search_rejections` rejections or a settle that does not converge; a polish
-    /// (not `quick`) is a full attempt to `tolerance`. `true` when it converges.
+    /// One test of the pin search at `stop` with `pins` fail-safe pins, from the state `from`
+    /// (see [`PinTest`]). `true` when it converges.
     async fn pin_test(
         &mut self,
         ctx: &Context<'_>,
         stop: f64,
         tolerance: f64,
         pins: usize,
-        quick: bool,
+        test: PinTest,
         from: &SearchState,
     ) -> Result<bool, PreloadError> {
         let s = ctx.settings;
         self.failsafe = pins;
         self.restore_state(from);
         self.search_tests += 1;
-        let (tol, kind) = if quick {
+        let (tol, kind) = if test == PinTest::Quick {
             (
                 s.fast.intermediate_tolerance.max(tolerance),
                 AttemptKind::Test,
@@ -914,7 +936,27 @@ impl<'a> StrandRun<'a> {
         } else {
             (tolerance, AttemptKind::Full)
         };
-        match self.anderson_attempt(ctx, stop, tol, kind).await? {
+        // A polish of the count the last converged test was at, at a stop where every settle
+        // starts from the groom, would repeat that test's last settle: the same rest shape,
+        // pins, load and start. Its result is in `from` (the warm start is that settle's
+        // state), so the polish starts from it instead.
+        let last = self.vertex_count() - 1;
+        let reuse = (test == PinTest::PolishOfTested
+            && pins < last
+            && stop >= self.final_position.min(ctx.steps()))
+        .then(|| from.1.clone())
+        .flatten()
+        .map(|state| Evaluation {
+            settled: StrandSettled {
+                state,
+                report: StrandReport {
+                    status: from.3,
+                    ..StrandReport::default()
+                },
+            },
+            residual: from.2,
+        });
+        match self.anderson_attempt(ctx, stop, tol, kind, reuse).await? {
             Attempt::Converged => Ok(true),
             Attempt::Failed(reason) => {
                 self.inner_failures.record(reason);
@@ -1028,6 +1070,7 @@ impl<'a> StrandRun<'a> {
                     } else {
                         AttemptKind::Full
                     },
+                    None,
                 )
                 .await?
             {

@@ -468,3 +468,68 @@ fn a_strand_that_the_load_turns_over_searches_without_halving_first() {
         );
     }
 }
+
+/// One request: strand, rest shape, pinned vertices and load factor.
+type Request = (usize, Vec<[f64; 3]>, Vec<usize>, f64);
+
+/// Every request a box is asked, in order.
+struct Recording<S> {
+    inner: S,
+    requests: std::sync::Mutex<Vec<Request>>,
+}
+
+impl<S: Settle> Settle for Recording<S> {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+
+    fn settle_strand(
+        &self,
+        problem: &preload_settle::StrandProblem<'_>,
+        warm: Option<&preload_settle::StrandState>,
+    ) -> Result<preload_settle::StrandSettled, preload_settle::SettleError> {
+        self.requests.lock().unwrap().push((
+            problem.strand,
+            problem.rest.to_vec(),
+            problem.pins.iter().map(|p| p.vertex).collect(),
+            problem.load.factor,
+        ));
+        self.inner.settle_strand(problem, warm)
+    }
+}
+
+#[test]
+fn the_polish_does_not_repeat_the_last_tests_settle() {
+    // Full-load settles all start from the groom, so the same rest shape, pins and load give
+    // the same answer: a polish that began by asking it again would waste a settle a strand.
+    let groom = three_lengths();
+    let settle = Recording {
+        inner: rising(9, None),
+        requests: std::sync::Mutex::new(Vec::new()),
+    };
+    let result = run(&groom, &settle, &PreloadSettings::fast());
+    let requests = settle.requests.into_inner().unwrap();
+    let mut polished = 0;
+    for strand in 0..3 {
+        let mine: Vec<_> = requests.iter().filter(|r| r.0 == strand).collect();
+        assert_eq!(
+            mine.len() as u64,
+            result.report.strands[strand].settle_calls,
+            "strand {strand}"
+        );
+        for pair in mine.windows(2) {
+            assert!(
+                pair[0] != pair[1],
+                "strand {strand} asked the same settle twice"
+            );
+        }
+        polished +=
+            u64::from(result.report.strands[strand].outcome == StrandOutcome::ConvergedWithPins);
+    }
+    assert!(
+        polished >= 2,
+        "the mock pins too few strands to test this: {polished}"
+    );
+    let check = verify(&result.to_groom(&groom), &settle.inner, gravity(), 1e-5).unwrap();
+    assert!(check.passed, "{check:?}");
+}
