@@ -52,7 +52,7 @@
 //! through, so only the change of the load's moment with the shape is left for the
 //! fixed-point iteration, and the moment correction takes most of that too.
 
-use preload_math::vec3::{Vec3, add, axpy, cross, dot, normalized, scale, sub};
+use preload_math::vec3::{Vec3, add, axpy, cross, dot, norm, normalized, scale, sub};
 
 /// A 3×3 matrix, row-major: `m[row][column]`.
 pub type Mat3 = [[f64; 3]; 3];
@@ -121,14 +121,11 @@ fn transport(u: Vec3, a: Vec3, b: Vec3) -> Vec3 {
 /// built on `root_tangent` (see the module docs). Returns `None` when `root_tangent` is zero or
 /// not finite. A polyline with fewer than 2 points has no edges and gives an empty list.
 pub fn bishop_frames(points: &[[f64; 3]], root_tangent: [f64; 3]) -> Option<Vec<Frame>> {
-    let mut t = normalized(root_tangent)?;
-    let mut u = perpendicular(t);
+    let root = root_frame(root_tangent)?;
+    let (mut t, mut u) = (root.tangent, root.normal);
     let mut frames = Vec::with_capacity(points.len().saturating_sub(1));
     for w in points.windows(2) {
-        if let Some(next) = normalized(sub(w[1], w[0])) {
-            u = transport(u, t, next);
-            t = next;
-        }
+        advance_frame(&mut t, &mut u, sub(w[1], w[0]));
         frames.push(Frame {
             tangent: t,
             normal: u,
@@ -298,6 +295,14 @@ pub fn vertex_deformation_gradients(
 /// Returns `None` when `root_tangent` is zero or not finite; fewer than 2 points give no edges.
 /// [`curve_from_local_edges`] is its inverse.
 pub fn local_edges(points: &[[f64; 3]], root_tangent: [f64; 3]) -> Option<Vec<Vec3>> {
+    Some(local_edges_and_frames(points, root_tangent)?.0)
+}
+
+/// [`local_edges`] with the Bishop frames ([`bishop_frames`]) they were expressed in.
+fn local_edges_and_frames(
+    points: &[[f64; 3]],
+    root_tangent: [f64; 3],
+) -> Option<(Vec<Vec3>, Vec<Frame>)> {
     let frames = bishop_frames(points, root_tangent)?;
     let mut parent = root_frame(root_tangent)?;
     let mut out = Vec::with_capacity(frames.len());
@@ -310,7 +315,7 @@ pub fn local_edges(points: &[[f64; 3]], root_tangent: [f64; 3]) -> Option<Vec<Ve
         ]);
         parent = *frame;
     }
-    Some(out)
+    Some((out, frames))
 }
 
 /// The body load of a strand for [`intrinsic_update`]'s moment correction: the acceleration of
@@ -367,25 +372,17 @@ pub fn intrinsic_update(
         return None;
     }
     let l_rest = local_edges(rest, root_tangent)?;
-    let l_x = local_edges(deformed, root_tangent)?;
-    let l_goal = local_edges(goal, root_tangent)?;
-    // The moment correction's data: both curves' frames, and the first vertex of the free
-    // suffix (before it, a held vertex carries a reaction the load's moment leaves out).
-    let moments = match load {
-        Some(load) => {
-            let mut suffix = n;
-            while suffix > 1 && free[suffix - 1] {
-                suffix -= 1;
-            }
-            Some((
-                load,
-                suffix,
-                bishop_frames(deformed, root_tangent)?,
-                bishop_frames(goal, root_tangent)?,
-            ))
+    let (l_x, frames_x) = local_edges_and_frames(deformed, root_tangent)?;
+    let (l_goal, frames_goal) = local_edges_and_frames(goal, root_tangent)?;
+    // The moment correction's data: the first vertex of the free suffix (before it, a held
+    // vertex carries a reaction the load's moment leaves out).
+    let moments = load.map(|load| {
+        let mut suffix = n;
+        while suffix > 1 && free[suffix - 1] {
+            suffix -= 1;
         }
-        None => None,
-    };
+        (load, suffix)
+    });
     let root = root_frame(root_tangent)?;
     let mut t = root.tangent;
     let mut u = root.normal;
@@ -398,12 +395,12 @@ pub fn intrinsic_update(
             let (len_goal, turn_goal) = length_and_turn(l_goal[e]);
             let length = len_rest + len_goal - len_x;
             let mut turn = add(turn_rest, sub(turn_goal, turn_x));
-            if let Some((load, suffix, frames_x, frames_goal)) = &moments
+            if let Some((load, suffix)) = &moments
                 && e + 1 >= *suffix
             {
                 let parent = |frames: &[Frame]| if e == 0 { root } else { frames[e - 1] };
-                let m_x = bending_moment(deformed, parent(frames_x), e, load);
-                let m_goal = bending_moment(goal, parent(frames_goal), e, load);
+                let m_x = bending_moment(deformed, parent(&frames_x), e, load);
+                let m_goal = bending_moment(goal, parent(&frames_goal), e, load);
                 let compliance = dot(sub(turn_x, turn_rest), m_x) / dot(m_x, m_x);
                 // Where the goal's moment is many times the settled one's (near a zero of the
                 // moment along a wavy strand, or where a contact, not the load, turned the
@@ -417,13 +414,19 @@ pub fn intrinsic_update(
         } else {
             rest[e + 1]
         };
-        if let Some(tn) = normalized(sub(next, out[e])) {
-            u = transport(u, t, tn);
-            t = tn;
-        }
+        advance_frame(&mut t, &mut u, sub(next, out[e]));
         out.push(next);
     }
     Some(out)
+}
+
+/// Carry the frame `(t, u)` of one edge onto the next edge `edge` by parallel transport; a
+/// zero-length or non-finite edge keeps the frame.
+fn advance_frame(t: &mut Vec3, u: &mut Vec3, edge: Vec3) {
+    if let Some(next) = normalized(edge) {
+        *u = transport(*u, *t, next);
+        *t = next;
+    }
 }
 
 /// The root frame on `root_tangent` that [`bishop_frames`] starts from.
@@ -460,7 +463,7 @@ fn bending_moment(curve: &[[f64; 3]], parent: Frame, e: usize, load: &BodyLoad<'
 /// a rotated edge keeps its length. An edge reversed onto its parent turns by π about the
 /// normal; a zero edge has no turn.
 fn length_and_turn(l: Vec3) -> (f64, Vec3) {
-    let length = (l[0] * l[0] + l[1] * l[1] + l[2] * l[2]).sqrt();
+    let length = norm(l);
     let across = (l[1] * l[1] + l[2] * l[2]).sqrt();
     let angle = across.atan2(l[0]);
     let turn = if across > 0.0 {
@@ -501,10 +504,7 @@ pub fn curve_from_local_edges(
     out.push(root);
     for (e, l) in local.iter().enumerate() {
         let next = add(out[e], from_frame(t, u, *l));
-        if let Some(tn) = normalized(sub(next, out[e])) {
-            u = transport(u, t, tn);
-            t = tn;
-        }
+        advance_frame(&mut t, &mut u, sub(next, out[e]));
         out.push(next);
     }
     Some(out)
