@@ -212,18 +212,7 @@ fn a_strand_that_needs_a_ramp_but_no_pins_is_not_pinned() {
 #[test]
 fn ramp_check_fraction_must_be_a_fraction() {
     for bad in [-0.1, 1.5, f64::NAN] {
-        let mut settings = search_first();
-        settings.fast.ramp_check_fraction = bad;
-        assert!(
-            matches!(
-                settings.validate(),
-                Err(PreloadError::InvalidSettings {
-                    field: "fast.ramp_check_fraction",
-                    ..
-                })
-            ),
-            "{bad}"
-        );
+        assert_refused("fast.ramp_check_fraction", |f| f.ramp_check_fraction = bad);
     }
 }
 
@@ -428,45 +417,23 @@ fn a_strand_that_the_load_turns_over_searches_without_halving_first() {
         "{b:?}"
     );
     for bad in [0.0, -1.0, f64::INFINITY, f64::NAN] {
-        let mut settings = PreloadSettings::fast();
-        settings.fast.fall_limit = bad;
-        assert!(
-            matches!(
-                settings.validate(),
-                Err(PreloadError::InvalidSettings {
-                    field: "fast.fall_limit",
-                    ..
-                })
-            ),
-            "{bad}"
-        );
-        let mut settings = PreloadSettings::fast();
-        settings.fast.topple_limit = bad;
-        assert!(
-            matches!(
-                settings.validate(),
-                Err(PreloadError::InvalidSettings {
-                    field: "fast.topple_limit",
-                    ..
-                })
-            ),
-            "{bad}"
-        );
+        assert_refused("fast.fall_limit", |f| f.fall_limit = bad);
+        assert_refused("fast.topple_limit", |f| f.topple_limit = bad);
     }
     for bad in [-1e-9, f64::NAN] {
-        let mut settings = PreloadSettings::fast();
-        settings.fast.intrinsic_above = bad;
-        assert!(
-            matches!(
-                settings.validate(),
-                Err(PreloadError::InvalidSettings {
-                    field: "fast.intrinsic_above",
-                    ..
-                })
-            ),
-            "{bad}"
-        );
+        assert_refused("fast.intrinsic_above", |f| f.intrinsic_above = bad);
     }
+}
+
+/// The fast settings with `change` applied fail validation, naming `field`.
+fn assert_refused(field: &str, change: impl Fn(&mut preload_optimizer::FastSettings)) {
+    let mut settings = PreloadSettings::fast();
+    change(&mut settings.fast);
+    let result = settings.validate();
+    assert!(
+        matches!(&result, Err(PreloadError::InvalidSettings { field: f, .. }) if *f == field),
+        "{field}: {result:?}"
+    );
 }
 
 /// One request: strand, rest shape, pinned vertices and load factor.
