@@ -65,10 +65,10 @@ enum AttemptKind {
     Ramp,
     /// A test of the pin search: `fast.search_rejections` rejections end it, and so do a
     /// settle that does not converge and a first settle that the load turned the free part
-    /// over in (`fast.topple_limit`: the new free vertices cannot stand). A test only has to tell a pin count that converges from
-    /// one that does not, so a rejection drops the history and halves the plain step, which
-    /// ends a failing test sooner (keeping the secants in tests too cost the straight 0.25 m
-    /// groom 75 % more Newton iterations).
+    /// over in (`fast.topple_limit`: the new free vertices cannot stand). A test only has to
+    /// tell a pin count that converges from one that does not, so a rejection drops the
+    /// history and halves the plain step, which ends a failing test sooner (keeping the
+    /// secants in tests too cost the straight 0.25 m groom 75 % more Newton iterations).
     Test,
 }
 
@@ -565,13 +565,13 @@ impl<'a> StrandRun<'a> {
 
     /// Anderson-accelerated (type II) inner loop at ramp position `t` on the fixed-point map
     /// `G(X) = X + F⁻¹ (x_goal - S(X))` or its form in intrinsic coordinates (see
-    /// [`StrandRun::fast_corrections`]; chosen by the first settle), safeguarded: an iterate that does not lower the best
-    /// residual (or whose settle fails) is rejected and the next iterate starts from the best
-    /// one; consecutive rejections (`growth_limit`, a test's `fast.search_rejections`) fail the
-    /// attempt, and so does a best residual that has not halved in `fast.stall_window` settles.
-    /// With `reuse`, the first settle is that evaluation instead of a new one (it must be the
-    /// settle the current rest shape would get). What else ends it, and how a rejection is
-    /// followed, depends on `kind` (see
+    /// [`StrandRun::fast_corrections`]; chosen by the first settle), safeguarded: an iterate
+    /// that does not lower the best residual (or whose settle fails) is rejected and the next
+    /// iterate starts from the best one; consecutive rejections (`growth_limit`, a test's
+    /// `fast.search_rejections`) fail the attempt, and so does a best residual that has not
+    /// halved in `fast.stall_window` settles. With `reuse`, the first settle is that
+    /// evaluation instead of a new one (it must be the settle the current rest shape would
+    /// get). What else ends it, and how a rejection is followed, depends on `kind` (see
     /// [`AttemptKind`]).
     async fn anderson_attempt(
         &mut self,
