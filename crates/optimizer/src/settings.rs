@@ -191,18 +191,30 @@ pub struct FastSettings {
     /// farther from the goal (at some free vertex) than this many times that part's length
     /// (the part hanging from the last fail-safe pin: the whole strand without pins) ends
     /// there (counted as `fell`), and the pin count is searched at once, without the halvings
-    /// of `search_after_rejections`. A vertex farther than that part's length from its goal
-    /// means the load turned it over (a straight part turned about its base by more than
-    /// 60°): it toppled from an equilibrium its rest shape cannot hold, as an upright strand
-    /// above its critical load does, and a smaller load step does not change that; pins do. A
-    /// strand
-    /// that fails after sagging less is one the fixed-point iteration needs a load ramp for.
-    /// Positive; a value above 2 turns it off. Default 1. Measured first-settle distances
-    /// (over `L`): Ratboy's pinned strands 0.69 to 1.75, its strands that stand with a ramp
-    /// 0.55 to 0.84, the straight 0.25 m groom 1.5 to 1.8, the draped groom 0.03 to 0.29, the
-    /// 10k wavy groom (every strand free at full load, after sagging) up to 0.63. A strand
-    /// that falls this far and could still be preloaded keeps its chance: the search's tests
-    /// start from the preloaded rest shapes of the counts that converged, down to no pins.
+    /// of `search_after_rejections`. A vertex that far from its goal means the load turned
+    /// the part over (0.8 is a straight part turned about its base by 47°): it toppled from
+    /// an equilibrium its rest shape cannot hold, as an upright strand above its critical
+    /// load does, and a smaller load step does not change that; pins do. A strand that fails
+    /// after sagging less is one the fixed-point iteration needs a load ramp for. Positive; a
+    /// value above 2 turns it off. Default 0.8. Measured first-settle distances (over `L`, at
+    /// full load without pins, with the ramp check): Ratboy's strands that need more than 7
+    /// pins 0.78 to 1.75 (a tenth of them below 0.91), the ones a ramp check freed 0.67 to
+    /// 0.90, the ones that converged at once up to 0.79; the straight 0.25 m groom 1.5 to
+    /// 1.8, the draped groom 0.03 to 0.29, the 10k wavy groom up to 0.63. Where a strand that
+    /// stands with a ramp falls this far, the search's few pins send it to the ramp check
+    /// (`ramp_check_fraction`), which frees it. Measured with the other defaults (Newton
+    /// iterations; strands pinned, vertices pinned):
+    ///
+    /// | groom | 1 | 0.85 | 0.8 | 0.75 |
+    /// |---|---|---|---|---|
+    /// | Ratboy | 266,339; 751, 11,805 | 231,729; 751, 11,805 | 231,369; 751, 11,805 | 238,342; 751, 11,805 |
+    /// | draped 0.3 m, 400 × 25 | 403,762; 90, 424 | 402,279; 90, 423 | 401,677; 90, 423 | – |
+    /// | draped, strands 0..40 on the head sphere (qp) | 14,047; 17, 117 | 14,047; 17, 117 | 13,971; 17, 117 | – |
+    /// | Sintel (cm) | 12,935; 1, 2 | 12,935; 1, 2 | 12,513; 1, 2 | – |
+    ///
+    /// The straight 0.25 m groom (44,227), the 10k wavy groom (11,094), the wavy 100 × 100
+    /// groom (2,861) and the curly 20 × 100 groom (33,599; 20, 725) are the same at all
+    /// four.
     pub fall_limit: f64,
     /// With `pin_search`: where the first settle of an attempt leaves the free part farther
     /// from the goal than this many times its length (as `fall_limit` measures it), the part
@@ -290,7 +302,7 @@ impl Default for FastSettings {
             pin_search: true,
             search_rejections: 2,
             search_after_rejections: 1,
-            fall_limit: 1.0,
+            fall_limit: 0.8,
             topple_limit: 0.7,
             intrinsic_above: 0.3,
             moment_correction: true,
