@@ -857,20 +857,38 @@ impl<'a> StrandRun<'a> {
     /// attempt at `tolerance`). Returns with `failsafe`, rest shape, warm start, residual and
     /// status of the accepted attempt, or `failed` when even the whole strand pinned does not
     /// converge.
+    ///
+    /// With `below`, only counts below it are searched (a ramp check's own search, which only
+    /// matters where it pins fewer than the first search did), and `failed` means that none of
+    /// them converged.
     async fn search_pins_at_stop(
         &mut self,
         ctx: &Context<'_>,
         stop: f64,
         tolerance: f64,
+        below: Option<usize>,
     ) -> Result<(), PreloadError> {
         self.pin_searches += 1;
-        let last = self.vertex_count() - 1;
+        // The largest count searched: every vertex after the root pinned (which holds the whole
+        // strand), or one below `below`.
+        let last = match below {
+            Some(0) => {
+                self.failed = true;
+                return Ok(());
+            }
+            Some(b) => (self.vertex_count() - 1).min(b - 1),
+            None => self.vertex_count() - 1,
+        };
+        if self.failsafe > last {
+            self.failed = true;
+            return Ok(());
+        }
         // The state every test starts from: the smallest count that converged so far (its rest
         // shape, warm start, residual and status), else the state the search began with.
         let mut from = self.solve_state();
-        // Invariant: the smallest converging count lies in `lo..=hi`; `hi` converged loosely
-        // (from `from`), or is `last` and untested.
-        let (mut lo, mut hi) = (self.failsafe.min(last), last);
+        // Invariant: the smallest converging count lies in `lo..=hi` (if any does); `hi`
+        // converged loosely (from `from`), or is `last` and untested.
+        let (mut lo, mut hi) = (self.failsafe, last);
         let mut hi_tested = false;
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
@@ -1109,12 +1127,18 @@ impl<'a> StrandRun<'a> {
                         let before = self.rest.clone();
                         let unpinned = self.solve_state();
                         let base = self.failsafe;
-                        self.search_pins_at_stop(ctx, next_stop, s.tolerance)
-                            .await?;
+                        self.search_pins_at_stop(
+                            ctx,
+                            next_stop,
+                            s.tolerance,
+                            check.as_ref().map(|c| c.failsafe),
+                        )
+                        .await?;
                         if let Some(first) = check.take() {
-                            // The ramp check's own search, from where its ramp got to: keep
-                            // whichever of the two searches pinned fewer vertices.
-                            if self.failed || self.failsafe > first.failsafe {
+                            // The ramp check's own search, from where its ramp got to, over the
+                            // counts below the first search's: keep the first search's result
+                            // unless it found one.
+                            if self.failed || self.failsafe >= first.failsafe {
                                 self.failed = false;
                                 self.failsafe = first.failsafe;
                                 self.restore_state(&first.state);

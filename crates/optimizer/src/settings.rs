@@ -161,8 +161,11 @@ pub struct FastSettings {
     /// with fewer: the ramp check goes on from where the failed step began with the pins from
     /// before the search, halving the step as after a rejection; where it reaches the stop,
     /// the search's pins are dropped; where it fails `ramp_check_failures` times in a row, it
-    /// searches the pin count at the stop from where its ramp got to, and the strand keeps
-    /// whichever of the two searches pinned fewer vertices. In [0, 1]; 0 never checks.
+    /// searches the pin count at the stop from where its ramp got to, over the counts below
+    /// the first search's (no other count could win: on Ratboy, bounding it so pins 11,778
+    /// vertices instead of 11,805 in 230,888 Newton iterations instead of 231,369; on the
+    /// draped groom 416 instead of 423 in 406,183 instead of 401,677), and the strand keeps
+    /// the first search's pins unless this one found fewer. In [0, 1]; 0 never checks.
     /// Default 0.25. Measured (search at the first failed stop, `search_after_rejections = 0`,
     /// before `fall_limit` and the secants kept by rejected iterates):
     /// 0.25 pins 211 of the draped groom's 400 strands (1,214 vertices) in 430,890 Newton

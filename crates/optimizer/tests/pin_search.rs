@@ -281,17 +281,39 @@ fn the_default_ramps_before_it_searches() {
 fn a_ramp_check_that_fails_searches_again_and_keeps_the_fewer_pins() {
     // Two pins of 15 (within `ramp_check_fraction`) from onset on: the ramp check cannot carry
     // the strand without them, searches at the stop from where its ramp got to, and the strand
-    // ends with the minimal count either way.
+    // ends with the minimal count either way. That second search only tries counts below the
+    // first search's, the only ones that could win: once the check has begun, no settle has
+    // two pins or more.
     let groom = groom_of(&[horizontal([0.0; 3], 16, 0.1)]);
-    let settle = rising(2, None);
     for settings in [search_first(), PreloadSettings::fast()] {
+        let settle = Recording {
+            inner: rising(2, None),
+            requests: std::sync::Mutex::new(Vec::new()),
+        };
         let result = run(&groom, &settle, &settings);
         let r = &result.report.strands[0];
         assert_eq!(r.outcome, StrandOutcome::ConvergedWithPins, "{r:?}");
         assert_eq!(r.failsafe_pins, vec![1, 2], "{r:?}");
         assert_eq!((r.pin_searches, r.ramp_checks), (2, 1), "{r:?}");
         assert!(r.residual <= settings.tolerance, "{r:?}");
-        let check = verify(&result.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
+        // Pin counts asked in order: the ramp, the first search (never below one pin here),
+        // the ramp check (unpinned) and its own search.
+        let pins: Vec<usize> = settle
+            .requests
+            .into_inner()
+            .unwrap()
+            .iter()
+            .map(|request| request.2.len())
+            .collect();
+        let first_search = pins.iter().position(|&p| p > 0).unwrap();
+        let check = first_search + pins[first_search..].iter().position(|&p| p == 0).unwrap();
+        assert!(
+            pins[first_search..check].iter().all(|&p| p >= 1),
+            "{pins:?}"
+        );
+        assert!(pins[check..].iter().any(|&p| p == 1), "{pins:?}");
+        assert!(pins[check..].iter().all(|&p| p < 2), "{pins:?}");
+        let check = verify(&result.to_groom(&groom), &settle.inner, gravity(), 1e-5).unwrap();
         assert!(check.passed, "{check:?}");
     }
 }
