@@ -311,7 +311,7 @@ fn a_ramp_check_that_fails_searches_again_and_keeps_the_fewer_pins() {
             pins[first_search..check].iter().all(|&p| p >= 1),
             "{pins:?}"
         );
-        assert!(pins[check..].iter().any(|&p| p == 1), "{pins:?}");
+        assert!(pins[check..].contains(&1), "{pins:?}");
         assert!(pins[check..].iter().all(|&p| p < 2), "{pins:?}");
         let check = verify(&result.to_groom(&groom), &settle.inner, gravity(), 1e-5).unwrap();
         assert!(check.passed, "{check:?}");
