@@ -420,6 +420,83 @@ pub fn intrinsic_update(
     Some(out)
 }
 
+/// The largest turn (radians) that [`extend_preload`] gives a newly freed edge beyond the
+/// goal's.
+pub const EXTENDED_PRELOAD_LIMIT: f64 = 1.0;
+
+/// The rest shape `rest` with the preload of its free part extended onto the vertices
+/// `first..reference`, which were held at the goal and are about to be freed (a pin-search
+/// test with fewer pins than the state it starts from), `reference` being the first vertex
+/// that was free. The preloaded edge into `reference` shows the hinge's compliance the way
+/// [`intrinsic_update`]'s moment correction reads it off a settle: its turn beyond the goal's,
+/// projected on the `load`'s moment about its base at the goal, per unit of that moment. Each
+/// newly freed edge then turns from the goal's turn by that compliance, scaled by its hinge's
+/// Voronoi length over the reference hinge's (a discrete rod's bending compliance), times the
+/// load's moment about its own base at the goal, up to [`EXTENDED_PRELOAD_LIMIT`]; its length
+/// stays the rest edge's. Every edge from `reference` on keeps its intrinsic coordinates, so
+/// the free part rides on the new preload as it rode on the held one. Without it the freed
+/// edges start straight from the goal, and the load's moment on them, largest at the root
+/// side, bends the whole free part down at the first settle.
+///
+/// Returns `None` (keep `rest`) where there is nothing to extend (`first` is 0, or
+/// `reference` is not after `first` or is past the tip), where the reference edge shows no
+/// positive, finite compliance, or where the slices differ in length or `root_tangent` is
+/// zero or not finite.
+pub fn extend_preload(
+    rest: &[[f64; 3]],
+    goal: &[[f64; 3]],
+    first: usize,
+    reference: usize,
+    root_tangent: [f64; 3],
+    load: BodyLoad<'_>,
+) -> Option<Vec<[f64; 3]>> {
+    let n = rest.len();
+    if goal.len() != n
+        || load.weights.len() != n
+        || first == 0
+        || reference <= first
+        || reference >= n
+    {
+        return None;
+    }
+    let mut local = local_edges(rest, root_tangent)?;
+    let (l_goal, frames_goal) = local_edges_and_frames(goal, root_tangent)?;
+    let root = root_frame(root_tangent)?;
+    let parent = |e: usize| if e == 0 { root } else { frames_goal[e - 1] };
+    // The Voronoi length of the hinge at vertex `e` (edge `e`'s turn from its parent): half of
+    // each adjacent edge, and only half the first edge at the clamp, whose hinge counts over
+    // half a segment as a clamped discrete rod's does (its parent is a fixed ghost edge).
+    let voronoi = |e: usize| {
+        let edge = |k: usize| norm(sub(goal[k + 1], goal[k]));
+        0.5 * (if e == 0 { 0.0 } else { edge(e - 1) } + edge(e))
+    };
+    let e_ref = reference - 1;
+    let (_, turn_rest_ref) = length_and_turn(local[e_ref]);
+    let (_, turn_goal_ref) = length_and_turn(l_goal[e_ref]);
+    let m_ref = bending_moment(goal, parent(e_ref), e_ref, &load);
+    // At the preload the goal settles on, the goal's turn is the rest turn plus the compliance
+    // times the goal's moment.
+    let compliance =
+        dot(sub(turn_goal_ref, turn_rest_ref), m_ref) / dot(m_ref, m_ref) / voronoi(e_ref);
+    if !(compliance.is_finite() && compliance > 0.0) {
+        return None;
+    }
+    for e in first - 1..e_ref {
+        let (length, _) = length_and_turn(local[e]);
+        let (_, turn_goal) = length_and_turn(l_goal[e]);
+        let mut extra = scale(
+            bending_moment(goal, parent(e), e, &load),
+            -compliance * voronoi(e),
+        );
+        let angle = norm(extra);
+        if angle > EXTENDED_PRELOAD_LIMIT {
+            extra = scale(extra, EXTENDED_PRELOAD_LIMIT / angle);
+        }
+        local[e] = edge_of(length, add(turn_goal, extra));
+    }
+    curve_from_local_edges(rest[0], root_tangent, &local)
+}
+
 /// Carry the frame `(t, u)` of one edge onto the next edge `edge` by parallel transport; a
 /// zero-length or non-finite edge keeps the frame.
 fn advance_frame(t: &mut Vec3, u: &mut Vec3, edge: Vec3) {

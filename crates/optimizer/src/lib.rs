@@ -134,9 +134,9 @@ mod shard;
 mod summary;
 
 pub use deformation::{
-    BodyLoad, EdgeDeformation, Frame, IDENTITY, MIN_STRETCH, Mat3, StrandDeformation,
-    bishop_frames, curve_from_local_edges, intrinsic_update, local_edges,
-    vertex_deformation_gradients,
+    BodyLoad, EXTENDED_PRELOAD_LIMIT, EdgeDeformation, Frame, IDENTITY, MIN_STRETCH, Mat3,
+    StrandDeformation, bishop_frames, curve_from_local_edges, extend_preload, intrinsic_update,
+    local_edges, vertex_deformation_gradients,
 };
 pub use error::PreloadError;
 pub use report::{

@@ -24,6 +24,14 @@ use std::task::{Context as TaskContext, Poll};
 /// What a pin-search test starts from: rest shape, warm start, residual, last settle status.
 type SearchState = (Vec<[f64; 3]>, Option<StrandState>, f64, SettleStatus);
 
+/// A pin-search test's start: the state, and the pin count of the converged test that left it
+/// (`None`: the state the search began with).
+#[derive(Clone, Copy)]
+struct TestStart<'s> {
+    state: &'s SearchState,
+    pins: Option<usize>,
+}
+
 /// What every strand shares.
 pub(crate) struct Context<'a> {
     pub settle: &'a dyn Settle,
@@ -893,7 +901,17 @@ impl<'a> StrandRun<'a> {
         while lo < hi {
             let mid = lo + (hi - lo) / 2;
             if self
-                .pin_test(ctx, stop, tolerance, mid, PinTest::Quick, &from)
+                .pin_test(
+                    ctx,
+                    stop,
+                    tolerance,
+                    mid,
+                    PinTest::Quick,
+                    TestStart {
+                        state: &from,
+                        pins: hi_tested.then_some(hi),
+                    },
+                )
                 .await?
             {
                 hi = mid;
@@ -917,8 +935,18 @@ impl<'a> StrandRun<'a> {
                 } else {
                     PinTest::Polish
                 };
-                self.pin_test(ctx, stop, tolerance, pins, kind, &from)
-                    .await?
+                self.pin_test(
+                    ctx,
+                    stop,
+                    tolerance,
+                    pins,
+                    kind,
+                    TestStart {
+                        state: &from,
+                        pins: hi_tested.then_some(hi),
+                    },
+                )
+                .await?
             };
             if converged {
                 return Ok(());
@@ -931,8 +959,10 @@ impl<'a> StrandRun<'a> {
         }
     }
 
-    /// One test of the pin search at `stop` with `pins` fail-safe pins, from the state `from`
-    /// (see [`PinTest`]). `true` when it converges.
+    /// One test of the pin search at `stop` with `pins` fail-safe pins, from `start` (see
+    /// [`PinTest`]). `true` when it converges. Where it frees vertices that `start`'s count
+    /// held, their edges first get the preload of the free part extended onto them
+    /// (`fast.extend_preload`).
     async fn pin_test(
         &mut self,
         ctx: &Context<'_>,
@@ -940,12 +970,34 @@ impl<'a> StrandRun<'a> {
         tolerance: f64,
         pins: usize,
         test: PinTest,
-        from: &SearchState,
+        start: TestStart<'_>,
     ) -> Result<bool, PreloadError> {
         let s = ctx.settings;
+        let from = start.state;
         self.failsafe = pins;
         self.restore_state(from);
         self.search_tests += 1;
+        // Not where the artist map holds a vertex at the stop: the extension rebuilds the rest
+        // shape from the root, and a map-held vertex must keep its rest position.
+        if s.fast.extend_preload
+            && let Some(held) = start
+                .pins
+                .filter(|&held| pins < held && held + 1 < self.vertex_count())
+            && (pins + 1..self.vertex_count()).all(|j| !self.map_holds(j, stop))
+            && let Some(extended) = crate::deformation::extend_preload(
+                &self.rest,
+                self.goal,
+                pins + 1,
+                held + 1,
+                self.clamp.tangent,
+                BodyLoad {
+                    acceleration: ctx.full_load.gravity,
+                    weights: &self.mass_shares,
+                },
+            )
+        {
+            self.rest = extended;
+        }
         let (tol, kind) = if test == PinTest::Quick {
             (
                 s.fast.intermediate_tolerance.max(tolerance),

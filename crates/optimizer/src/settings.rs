@@ -289,6 +289,32 @@ pub struct FastSettings {
     /// | draped 0.3 m, 400 × 25 | 393,312; 90, 425 | 405,150; 90, 424 |
     /// | straight 0.25 m, 400 × 25 | 45,324; 400, 6,719 | 45,324; 400, 6,719 |
     pub moment_correction: bool,
+    /// With `pin_search`: a test with fewer pins than the count it starts from frees edges
+    /// that were held at the goal, whose rest shape was never preloaded; before its first
+    /// settle each of them gets the bend preload of the free part extended onto it
+    /// ([`crate::deformation::extend_preload`]): the compliance that the first free edge's
+    /// preload shows against the load's moment on it, applied to the load's moment on the
+    /// freed edge at the goal, which is largest at the root side. Without it the freed part
+    /// starts straight from the goal and the load's moment bends the whole free part down at
+    /// the first settle. Closed-box: the compliance is read off the rest shape the search's
+    /// own settles produced, with the same mass shares as `moment_correction`. Default true.
+    /// Measured with the other defaults (Newton iterations; strands pinned, vertices pinned):
+    ///
+    /// | groom | false | true |
+    /// |---|---|---|
+    /// | Ratboy | 230,888; 751, 11,778 | 198,517; 753, 11,930 |
+    /// | straight 0.25 m, 400 × 25 | 44,227; 400, 6,719 | 32,180; 400, 6,697 |
+    /// | draped 0.3 m, 400 × 25 | 406,183; 90, 416 | 348,344; 91, 436 |
+    /// | draped, strands 0..40 on the head sphere (qp) | 13,727; 17, 117 | 12,299; 11, 51 |
+    /// | Sintel (cm) | 12,347; 1, 2 | 12,138; 1, 2 |
+    /// | curly 0.2 m, 20 × 100 | 33,599; 20, 725 | 33,695; 20, 715 |
+    ///
+    /// The 10k wavy groom (11,094) and the wavy 100 × 100 groom (2,861), which pin nothing,
+    /// are the same. Scaled down, it gains less and pins about as many as it does unscaled
+    /// or none (Ratboy: 0.75 of it 222,688; 751, 11,809; half of it 232,661; 752, 11,792).
+    /// Where it pins more on Ratboy (152 strands one pin more, 27 one fewer), the test at the
+    /// smallest count that converged without it fails from the extended start.
+    pub extend_preload: bool,
 }
 
 impl Default for FastSettings {
@@ -309,6 +335,7 @@ impl Default for FastSettings {
             topple_limit: 0.7,
             intrinsic_above: 0.3,
             moment_correction: true,
+            extend_preload: true,
             ramp_check_fraction: 0.25,
             ramp_check_failures: 3,
         }

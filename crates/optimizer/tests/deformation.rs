@@ -5,7 +5,8 @@ mod common;
 use common::*;
 use preload_optimizer::{
     BodyLoad, IDENTITY, MIN_STRETCH, Mat3, StrandDeformation, bishop_frames,
-    curve_from_local_edges, intrinsic_update, local_edges, vertex_deformation_gradients,
+    curve_from_local_edges, extend_preload, intrinsic_update, local_edges,
+    vertex_deformation_gradients,
 };
 
 fn mat_vec(m: &Mat3, v: V3) -> V3 {
@@ -483,4 +484,76 @@ fn the_moment_correction_does_not_trust_a_hinge_whose_settled_moment_vanishes() 
         );
         assert!(corrected.iter().all(|p| p.iter().all(|c| c.is_finite())));
     }
+}
+
+#[test]
+fn the_extended_preload_is_exact_for_linear_hinges() {
+    // A horizontal cantilever of linear hinges whose free part beyond vertex 12 carries the
+    // exact preload (goal turn minus compliance times the goal's moment), the edges before it
+    // held at the goal. Extending the preload onto vertices 4..12 gives the exact preload of
+    // the strand free from vertex 4 on, which settles onto the goal; without it the freed
+    // part sags.
+    let goal: Vec<V3> = (0..25).map(|j| [0.04 * j as f64, 0.0, 0.0]).collect();
+    let t = tangent(&goal);
+    let clamp_angle = t[1].atan2(t[0]);
+    let length: f64 = goal.windows(2).map(|w| dist(w[0], w[1])).sum();
+    let mut w = vec![0.0; goal.len()];
+    for e in 0..goal.len() - 1 {
+        let half = 0.5 * dist(goal[e], goal[e + 1]);
+        w[e] += half;
+        w[e + 1] += half;
+    }
+    let g = [0.0, -9.81, 0.0];
+    let c = 0.012;
+    let load = BodyLoad {
+        acceleration: g,
+        weights: &w,
+    };
+    // The mock's hinge `e` turns by `c` times the z-moment about vertex `e` of the part beyond.
+    let moment = |e: usize| -> f64 {
+        (e + 1..goal.len())
+            .map(|j| {
+                let arm = sub(goal[j], goal[e]);
+                w[j] * (arm[0] * g[1] - arm[1] * g[0])
+            })
+            .sum()
+    };
+    let preloaded_from = |first_free_edge: usize| -> Vec<V3> {
+        let mut rest = vec![goal[0]; goal.len()];
+        let mut phi = clamp_angle;
+        for e in 0..goal.len() - 1 {
+            if e >= first_free_edge {
+                phi -= c * moment(e);
+            }
+            let l = dist(goal[e + 1], goal[e]);
+            rest[e + 1] = add(rest[e], [l * phi.cos(), l * phi.sin(), 0.0]);
+        }
+        rest
+    };
+    let held_to_12 = preloaded_from(12);
+    let exact = preloaded_from(3);
+    let extended = extend_preload(&held_to_12, &goal, 4, 13, t, load).unwrap();
+    assert!(
+        max_distance(&extended, &exact) < 1e-12 * length,
+        "{:e}",
+        max_distance(&extended, &exact) / length
+    );
+    // With vertices 1..=3 pinned at the goal, the part beyond is a cantilever clamped at
+    // vertex 3 along the goal's edge 2: the extended rest shape settles onto the goal, the
+    // one with the freed edges straight from the goal sags.
+    let edge_2 = sub(goal[3], goal[2]);
+    let settle_beyond_3 =
+        |rest: &[V3]| linear_hinge_settle(&rest[3..], edge_2[1].atan2(edge_2[0]), c, &w[3..], g);
+    assert!(max_distance(&settle_beyond_3(&extended), &goal[3..]) < 1e-10 * length);
+    assert!(max_distance(&settle_beyond_3(&held_to_12), &goal[3..]) > 1e-2 * length);
+    // Nothing to extend, or no compliance to read: the caller keeps its rest shape.
+    assert!(extend_preload(&held_to_12, &goal, 0, 13, t, load).is_none());
+    assert!(extend_preload(&held_to_12, &goal, 13, 13, t, load).is_none());
+    assert!(extend_preload(&held_to_12, &goal, 4, 25, t, load).is_none());
+    assert!(extend_preload(&goal, &goal, 4, 13, t, load).is_none());
+    let short = BodyLoad {
+        acceleration: g,
+        weights: &w[1..],
+    };
+    assert!(extend_preload(&held_to_12, &goal, 4, 13, t, short).is_none());
 }

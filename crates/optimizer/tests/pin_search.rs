@@ -89,13 +89,28 @@ fn search_first() -> PreloadSettings {
     settings
 }
 
+/// `settings` without `fast.extend_preload`. The bend box turns every edge by an angle that
+/// grows towards the root, not each hinge by the load's moment on it, so the compliance the
+/// extension reads off the first free edge mispredicts the freed ones there (the rods' models
+/// respond to the moment): tests of the search's mechanism on that box turn it off, and
+/// `the_extension_on_a_box_it_mispredicts_still_verifies` shows what it does there.
+fn without_extension(mut settings: PreloadSettings) -> PreloadSettings {
+    settings.fast.extend_preload = false;
+    settings
+}
+
 #[test]
 fn pin_search_finds_the_minimal_count_at_full_load_for_few_settles() {
     let groom = three_lengths();
     for status in [None, Some(SettleStatus::IterationCap)] {
         let settle = rising(9, status);
-        let searched = check_minimal_pins(&groom, &settle, &search_first(), 9);
-        let default = check_minimal_pins(&groom, &settle, &PreloadSettings::fast(), 9);
+        let searched = check_minimal_pins(&groom, &settle, &without_extension(search_first()), 9);
+        let default = check_minimal_pins(
+            &groom,
+            &settle,
+            &without_extension(PreloadSettings::fast()),
+            9,
+        );
         let stepwise = check_minimal_pins(&groom, &settle, &fast_without_pin_search(), 9);
         eprintln!(
             "status {status:?}: pin search {searched:?}, default {default:?}, step by step \
@@ -111,6 +126,32 @@ fn pin_search_finds_the_minimal_count_at_full_load_for_few_settles() {
         // The paper method ends with the same pins (it raises them to ceil(9 i / n) at step i).
         check_minimal_pins(&groom, &settle, &PreloadSettings::paper(), 9);
     }
+}
+
+#[test]
+fn the_extension_on_a_box_it_mispredicts_still_verifies() {
+    // The bend box's freed edges need less preload than the extension gives them, so tests
+    // at counts that converge without it fail with it: more pins, every strand still accepted
+    // only by a settle to the tolerance from the groom.
+    let groom = three_lengths();
+    let settle = rising(9, None);
+    let result = run(&groom, &settle, &PreloadSettings::fast());
+    for r in &result.report.strands {
+        assert_eq!(r.outcome, StrandOutcome::ConvergedWithPins, "{r:?}");
+        assert!(r.failsafe_pins.len() >= 9, "{r:?}");
+        assert!(r.residual <= PreloadSettings::fast().tolerance, "{r:?}");
+    }
+    assert!(
+        result
+            .report
+            .strands
+            .iter()
+            .any(|r| r.failsafe_pins.len() > 9),
+        "the extension no longer mispredicts the bend box: {:?}",
+        result.report.strands
+    );
+    let check = verify(&result.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
+    assert!(check.passed, "{check:?}");
 }
 
 #[test]
@@ -192,18 +233,22 @@ fn a_strand_that_needs_a_ramp_but_no_pins_is_not_pinned() {
     // The paper's ramp takes it without pins.
     let paper = run(&groom, &settle, &PreloadSettings::paper());
     assert_eq!(paper.report.strands[0].outcome, StrandOutcome::Converged);
-    // The fast method's full-load attempt fails, the pin search finds 1 pin (the continuation
-    // never preloads the pinned first edge), the ramp check carries it without.
-    let fast = run(&groom, &settle, &search_first());
-    let r = &fast.report.strands[0];
-    assert_eq!(r.outcome, StrandOutcome::Converged, "{r:?}");
-    assert!(r.failsafe_pins.is_empty());
-    assert_eq!((r.pin_searches, r.ramp_checks), (1, 1), "{r:?}");
-    assert!(r.residual <= search_first().tolerance);
-    let check = verify(&fast.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
-    assert!(check.passed, "{check:?}");
-    // Without the ramp check the search's pin stays.
-    let mut unchecked = search_first();
+    // The fast method's full-load attempt fails. Without `extend_preload` the pin search finds
+    // 1 pin (the continuation never preloads the pinned first edge) and the ramp check carries
+    // it without; with it (the default), the test without pins starts with the first edge
+    // preloaded, and the search itself finds none.
+    for (settings, checks) in [(without_extension(search_first()), 1), (search_first(), 0)] {
+        let fast = run(&groom, &settle, &settings);
+        let r = &fast.report.strands[0];
+        assert_eq!(r.outcome, StrandOutcome::Converged, "{r:?}");
+        assert!(r.failsafe_pins.is_empty());
+        assert_eq!((r.pin_searches, r.ramp_checks), (1, checks), "{r:?}");
+        assert!(r.residual <= settings.tolerance);
+        let check = verify(&fast.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
+        assert!(check.passed, "{check:?}");
+    }
+    // Without either the search's pin stays.
+    let mut unchecked = without_extension(search_first());
     unchecked.fast.ramp_check_failures = 0;
     let pinned = run(&groom, &settle, &unchecked);
     assert_eq!(pinned.report.strands[0].failsafe_pins, vec![1]);
@@ -285,7 +330,7 @@ fn a_ramp_check_that_fails_searches_again_and_keeps_the_fewer_pins() {
     // first search's, the only ones that could win: once the check has begun, no settle has
     // two pins or more.
     let groom = groom_of(&[horizontal([0.0; 3], 16, 0.1)]);
-    for settings in [search_first(), PreloadSettings::fast()] {
+    for settings in [search_first(), PreloadSettings::fast()].map(without_extension) {
         let settle = Recording {
             inner: rising(2, None),
             requests: std::sync::Mutex::new(Vec::new()),
