@@ -51,6 +51,10 @@
 //! where turns add), where the position update is off by the rotation the displacement went
 //! through, so only the change of the load's moment with the shape is left for the
 //! fixed-point iteration, and the moment correction takes most of that too.
+//!
+//! **The extended preload** ([`extend_preload`], for the fast method's pin search): where a
+//! test frees vertices that were held at the goal, the same intrinsic coordinates carry the
+//! free part's bend preload onto their edges, scaled by the load's moment on each.
 
 use preload_math::vec3::{Vec3, add, axpy, cross, dot, norm, normalized, scale, sub};
 

@@ -859,8 +859,9 @@ impl<'a> StrandRun<'a> {
     /// `fast.search_rejections` consecutive rejected iterates (the settle status not converged,
     /// or the residual not lowered); it starts from the rest shape (and warm start) of the
     /// smallest count that converged so far, so the part of the strand that count left free is
-    /// preloaded already and only the vertices it pinned are new: a continuation in the pin
-    /// count, which needs no load ramp. The count found is then polished to `tolerance` from its
+    /// preloaded already and only the vertices it pinned are new (their edges first get that
+    /// preload extended onto them, `fast.extend_preload`): a continuation in the pin count,
+    /// which needs no load ramp. The count found is then polished to `tolerance` from its
     /// rest shape; where that fails, counts above it are tried in turn (each a full-limit
     /// attempt at `tolerance`). Returns with `failsafe`, rest shape, warm start, residual and
     /// status of the accepted attempt, or `failed` when even the whole strand pinned does not

@@ -157,7 +157,8 @@ pub struct FastSettings {
     pub search_rejections: usize,
     /// With `pin_search`: when a search added at most this fraction of the strand's vertices
     /// (after the root) as pins, the strand stands nearly on its own, and the pin continuation
-    /// (which never preloads the part it had pinned) may have missed that a load ramp carries it
+    /// (which preloads the part it had pinned only by `extend_preload`'s linear estimate) may
+    /// have missed that a load ramp carries it
     /// with fewer: the ramp check goes on from where the failed step began with the pins from
     /// before the search, halving the step as after a rejection; where it reaches the stop,
     /// the search's pins are dropped; where it fails `ramp_check_failures` times in a row, it
