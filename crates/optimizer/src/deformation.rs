@@ -424,8 +424,10 @@ pub fn intrinsic_update(
     Some(out)
 }
 
-/// The largest turn (radians) that [`extend_preload`] gives a newly freed edge beyond the
-/// goal's.
+/// The largest turn (radians) that [`extend_preload`] gives the newly freed edges beyond the
+/// goal's, summed over them: where the reference hinge's moment is tiny (the part beyond it
+/// hangs nearly along the load), a small error in its turn gives a huge compliance, and the
+/// extension is scaled down to this total.
 pub const EXTENDED_PRELOAD_LIMIT: f64 = 1.0;
 
 /// The rest shape `rest` with the preload of its free part extended onto the vertices
@@ -434,21 +436,25 @@ pub const EXTENDED_PRELOAD_LIMIT: f64 = 1.0;
 /// that was free. The preloaded edge into `reference` shows the hinge's compliance the way
 /// [`intrinsic_update`]'s moment correction reads it off a settle: its turn beyond the goal's,
 /// projected on the `load`'s moment about its base at the goal, per unit of that moment. Each
-/// newly freed edge then turns from the goal's turn by that compliance, scaled by its hinge's
-/// Voronoi length over the reference hinge's (a discrete rod's bending compliance), times the
-/// load's moment about its own base at the goal, up to [`EXTENDED_PRELOAD_LIMIT`]; its length
-/// stays the rest edge's. Every edge from `reference` on keeps its intrinsic coordinates, so
-/// the free part rides on the new preload as it rode on the held one. Without it the freed
-/// edges start straight from the goal, and the load's moment on them, largest at the root
-/// side, bends the whole free part down at the first settle.
+/// newly freed edge then turns from the goal's turn by that compliance, scaled as a discrete
+/// rod's bending compliance (the hinge's Voronoi length over its radius to the fourth, where
+/// `radii` are given, relative to the reference hinge's), times the load's moment about its
+/// own base at the goal; their turns beyond the goal's add up to at most
+/// [`EXTENDED_PRELOAD_LIMIT`]. A freed edge keeps the rest edge's length, and its rest turn is
+/// replaced (a preload an earlier ramp step gave it was for a smaller load). Every edge from
+/// `reference` on keeps its intrinsic coordinates, so the free part rides on the new preload
+/// as it rode on the held one; the vertices before `first` keep their rest positions exactly.
+/// Without it the freed edges start straight from the goal, and the load's moment on them,
+/// largest at the root side, bends the whole free part down at the first settle.
 ///
 /// Returns `None` (keep `rest`) where there is nothing to extend (`first` is 0, or
 /// `reference` is not after `first` or is past the tip), where the reference edge shows no
-/// positive, finite compliance, or where the slices differ in length or `root_tangent` is
-/// zero or not finite.
+/// positive, finite compliance or a radius is not positive and finite, or where the slices
+/// differ in length or `root_tangent` is zero or not finite.
 pub fn extend_preload(
     rest: &[[f64; 3]],
     goal: &[[f64; 3]],
+    radii: Option<&[f64]>,
     first: usize,
     reference: usize,
     root_tangent: [f64; 3],
@@ -457,6 +463,7 @@ pub fn extend_preload(
     let n = rest.len();
     if goal.len() != n
         || load.weights.len() != n
+        || radii.is_some_and(|r| r.len() != n)
         || first == 0
         || reference <= first
         || reference >= n
@@ -467,12 +474,14 @@ pub fn extend_preload(
     let (l_goal, frames_goal) = local_edges_and_frames(goal, root_tangent)?;
     let root = root_frame(root_tangent)?;
     let parent = |e: usize| if e == 0 { root } else { frames_goal[e - 1] };
-    // The Voronoi length of the hinge at vertex `e` (edge `e`'s turn from its parent): half of
-    // each adjacent edge, and only half the first edge at the clamp, whose hinge counts over
-    // half a segment as a clamped discrete rod's does (its parent is a fixed ghost edge).
-    let voronoi = |e: usize| {
+    // The bending compliance of the hinge at vertex `e` (edge `e`'s turn from its parent) up to
+    // the material's modulus: its Voronoi length (half of each adjacent edge, and only half the
+    // first edge at the clamp, whose hinge counts over half a segment as a clamped discrete
+    // rod's does: its parent is a fixed ghost edge) over the second moment of its section.
+    let hinge_compliance = |e: usize| {
         let edge = |k: usize| norm(sub(goal[k + 1], goal[k]));
-        0.5 * (if e == 0 { 0.0 } else { edge(e - 1) } + edge(e))
+        let voronoi = 0.5 * (if e == 0 { 0.0 } else { edge(e - 1) } + edge(e));
+        voronoi / radii.map_or(1.0, |r| r[e].powi(4))
     };
     let e_ref = reference - 1;
     let (_, turn_rest_ref) = length_and_turn(local[e_ref]);
@@ -481,24 +490,35 @@ pub fn extend_preload(
     // At the preload the goal settles on, the goal's turn is the rest turn plus the compliance
     // times the goal's moment.
     let compliance =
-        dot(sub(turn_goal_ref, turn_rest_ref), m_ref) / dot(m_ref, m_ref) / voronoi(e_ref);
+        dot(sub(turn_goal_ref, turn_rest_ref), m_ref) / dot(m_ref, m_ref) / hinge_compliance(e_ref);
     if !(compliance.is_finite() && compliance > 0.0) {
         return None;
     }
+    let mut extra = Vec::with_capacity(e_ref + 1 - first);
     for e in first - 1..e_ref {
+        let h = hinge_compliance(e);
+        if !(h.is_finite() && h >= 0.0) {
+            return None;
+        }
+        extra.push(scale(
+            bending_moment(goal, parent(e), e, &load),
+            -compliance * h,
+        ));
+    }
+    let total: f64 = extra.iter().map(|x| norm(*x)).sum();
+    let shrink = if total > EXTENDED_PRELOAD_LIMIT {
+        EXTENDED_PRELOAD_LIMIT / total
+    } else {
+        1.0
+    };
+    for (e, x) in (first - 1..e_ref).zip(extra) {
         let (length, _) = length_and_turn(local[e]);
         let (_, turn_goal) = length_and_turn(l_goal[e]);
-        let mut extra = scale(
-            bending_moment(goal, parent(e), e, &load),
-            -compliance * voronoi(e),
-        );
-        let angle = norm(extra);
-        if angle > EXTENDED_PRELOAD_LIMIT {
-            extra = scale(extra, EXTENDED_PRELOAD_LIMIT / angle);
-        }
-        local[e] = edge_of(length, add(turn_goal, extra));
+        local[e] = edge_of(length, add(turn_goal, scale(x, shrink)));
     }
-    curve_from_local_edges(rest[0], root_tangent, &local)
+    let mut out = curve_from_local_edges(rest[0], root_tangent, &local)?;
+    out[..first].copy_from_slice(&rest[..first]);
+    Some(out)
 }
 
 /// Carry the frame `(t, u)` of one edge onto the next edge `edge` by parallel transport; a

@@ -988,6 +988,7 @@ impl<'a> StrandRun<'a> {
             && let Some(extended) = crate::deformation::extend_preload(
                 &self.rest,
                 self.goal,
+                self.radii.as_deref(),
                 pins + 1,
                 held + 1,
                 self.clamp.tangent,

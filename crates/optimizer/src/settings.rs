@@ -157,8 +157,8 @@ pub struct FastSettings {
     pub search_rejections: usize,
     /// With `pin_search`: when a search added at most this fraction of the strand's vertices
     /// (after the root) as pins, the strand stands nearly on its own, and the pin continuation
-    /// (which preloads the part it had pinned only by `extend_preload`'s linear estimate) may
-    /// have missed that a load ramp carries it
+    /// (which preloads the part it had pinned only by `extend_preload`'s linear estimate, and
+    /// not at all without it) may have missed that a load ramp carries it
     /// with fewer: the ramp check goes on from where the failed step began with the pins from
     /// before the search, halving the step as after a rejection; where it reaches the stop,
     /// the search's pins are dropped; where it fails `ramp_check_failures` times in a row, it
@@ -206,8 +206,9 @@ pub struct FastSettings {
     /// 0.90, the ones that converged at once up to 0.79; the straight 0.25 m groom 1.5 to
     /// 1.8, the draped groom 0.03 to 0.29, the 10k wavy groom up to 0.63. Where a strand that
     /// stands with a ramp falls this far, the search's few pins send it to the ramp check
-    /// (`ramp_check_fraction`), which frees it. Measured with the other defaults (Newton
-    /// iterations; strands pinned, vertices pinned):
+    /// (`ramp_check_fraction`), which frees it. Measured with the other defaults of the time,
+    /// before `extend_preload` and the ramp check's bounded search (Newton iterations; strands
+    /// pinned, vertices pinned):
     ///
     /// | groom | 1 | 0.85 | 0.8 | 0.75 |
     /// |---|---|---|---|---|
@@ -291,7 +292,7 @@ pub struct FastSettings {
     /// | straight 0.25 m, 400 × 25 | 45,324; 400, 6,719 | 45,324; 400, 6,719 |
     pub moment_correction: bool,
     /// With `pin_search`: a test with fewer pins than the count it starts from frees edges
-    /// that were held at the goal, whose rest shape was never preloaded; before its first
+    /// that were held at the goal, whose rest shape the search never preloaded; before its first
     /// settle each of them gets the bend preload of the free part extended onto it
     /// ([`crate::deformation::extend_preload`]): the compliance that the first free edge's
     /// preload shows against the load's moment on it, applied to the load's moment on the
@@ -303,16 +304,18 @@ pub struct FastSettings {
     ///
     /// | groom | false | true |
     /// |---|---|---|
-    /// | Ratboy | 230,888; 751, 11,778 | 198,517; 753, 11,930 |
-    /// | straight 0.25 m, 400 × 25 | 44,227; 400, 6,719 | 32,180; 400, 6,697 |
-    /// | draped 0.3 m, 400 × 25 | 406,183; 90, 416 | 348,344; 91, 436 |
-    /// | draped, strands 0..40 on the head sphere (qp) | 13,727; 17, 117 | 12,299; 11, 51 |
+    /// | Ratboy | 230,888; 751, 11,778 | 198,377; 753, 11,930 |
+    /// | straight 0.25 m, 400 × 25 | 44,227; 400, 6,719 | 32,178; 400, 6,697 |
+    /// | draped 0.3 m, 400 × 25 | 406,183; 90, 416 | 350,554; 91, 434 |
+    /// | draped, strands 0..40 on the head sphere (qp) | 13,727; 17, 117 | 12,900; 11, 51 |
     /// | Sintel (cm) | 12,347; 1, 2 | 12,138; 1, 2 |
-    /// | curly 0.2 m, 20 × 100 | 33,599; 20, 725 | 33,695; 20, 715 |
+    /// | curly 0.2 m, 20 × 100 | 33,599; 20, 725 | 33,524; 20, 718 |
     ///
     /// The 10k wavy groom (11,094) and the wavy 100 × 100 groom (2,861), which pin nothing,
-    /// are the same. Scaled down, it gains less and pins about as many as it does unscaled
-    /// or none (Ratboy: 0.75 of it 222,688; 751, 11,809; half of it 232,661; 752, 11,792).
+    /// are the same. The mass-spring model on 40 strands of the straight groom: 4,225 → 2,741;
+    /// 606 → 581 pinned vertices. Scaled down (measured before the cap on the total turn), it
+    /// gains less and pins about as many as it does unscaled or none (Ratboy: 0.75 of it
+    /// 222,688; 751, 11,809; half of it 232,661; 752, 11,792).
     /// Where it pins more on Ratboy (152 strands one pin more, 27 one fewer), the test at the
     /// smallest count that converged without it fails from the extended start.
     pub extend_preload: bool,

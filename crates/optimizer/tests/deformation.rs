@@ -4,8 +4,8 @@ mod common;
 
 use common::*;
 use preload_optimizer::{
-    BodyLoad, IDENTITY, MIN_STRETCH, Mat3, StrandDeformation, bishop_frames,
-    curve_from_local_edges, extend_preload, intrinsic_update, local_edges,
+    BodyLoad, EXTENDED_PRELOAD_LIMIT, IDENTITY, MIN_STRETCH, Mat3, StrandDeformation,
+    bishop_frames, curve_from_local_edges, extend_preload, intrinsic_update, local_edges,
     vertex_deformation_gradients,
 };
 
@@ -344,6 +344,11 @@ fn intrinsic_update_keeps_the_vertices_that_are_not_free() {
 /// plus `c` times the z-moment, about its base vertex, of the weights `w` beyond it. Solved by
 /// damped fixed-point iteration on the turns to 1e-13.
 fn linear_hinge_settle(rest: &[V3], clamp_angle: f64, c: f64, w: &[f64], g: V3) -> Vec<V3> {
+    linear_hinges_settle(rest, clamp_angle, &vec![c; rest.len() - 1], w, g)
+}
+
+/// [`linear_hinge_settle`] with a compliance per hinge: `c[e]` for edge `e`'s turn.
+fn linear_hinges_settle(rest: &[V3], clamp_angle: f64, c: &[f64], w: &[f64], g: V3) -> Vec<V3> {
     let n = rest.len();
     let angle = |e: usize| (rest[e + 1][1] - rest[e][1]).atan2(rest[e + 1][0] - rest[e][0]);
     let lengths: Vec<f64> = (0..n - 1).map(|e| dist(rest[e + 1], rest[e])).collect();
@@ -370,7 +375,7 @@ fn linear_hinge_settle(rest: &[V3], clamp_angle: f64, c: f64, w: &[f64], g: V3) 
                     w[j] * (arm[0] * g[1] - arm[1] * g[0])
                 })
                 .sum();
-            let target = rest_turns[e] + c * moment;
+            let target = rest_turns[e] + c[e] * moment;
             change = change.max((target - turns[e]).abs());
             turns[e] += 0.5 * (target - turns[e]);
         }
@@ -532,7 +537,7 @@ fn the_extended_preload_is_exact_for_linear_hinges() {
     };
     let held_to_12 = preloaded_from(12);
     let exact = preloaded_from(3);
-    let extended = extend_preload(&held_to_12, &goal, 4, 13, t, load).unwrap();
+    let extended = extend_preload(&held_to_12, &goal, None, 4, 13, t, load).unwrap();
     assert!(
         max_distance(&extended, &exact) < 1e-12 * length,
         "{:e}",
@@ -547,13 +552,120 @@ fn the_extended_preload_is_exact_for_linear_hinges() {
     assert!(max_distance(&settle_beyond_3(&extended), &goal[3..]) < 1e-10 * length);
     assert!(max_distance(&settle_beyond_3(&held_to_12), &goal[3..]) > 1e-2 * length);
     // Nothing to extend, or no compliance to read: the caller keeps its rest shape.
-    assert!(extend_preload(&held_to_12, &goal, 0, 13, t, load).is_none());
-    assert!(extend_preload(&held_to_12, &goal, 13, 13, t, load).is_none());
-    assert!(extend_preload(&held_to_12, &goal, 4, 25, t, load).is_none());
-    assert!(extend_preload(&goal, &goal, 4, 13, t, load).is_none());
+    assert!(extend_preload(&held_to_12, &goal, None, 0, 13, t, load).is_none());
+    assert!(extend_preload(&held_to_12, &goal, None, 13, 13, t, load).is_none());
+    assert!(extend_preload(&held_to_12, &goal, None, 4, 25, t, load).is_none());
+    assert!(extend_preload(&goal, &goal, None, 4, 13, t, load).is_none());
     let short = BodyLoad {
         acceleration: g,
         weights: &w[1..],
     };
-    assert!(extend_preload(&held_to_12, &goal, 4, 13, t, short).is_none());
+    assert!(extend_preload(&held_to_12, &goal, None, 4, 13, t, short).is_none());
+    assert!(extend_preload(&held_to_12, &goal, Some(&w[1..]), 4, 13, t, load).is_none());
+    let zero_radius = vec![0.0; goal.len()];
+    assert!(extend_preload(&held_to_12, &goal, Some(&zero_radius), 4, 13, t, load).is_none());
+}
+
+#[test]
+fn the_extended_preload_follows_edge_lengths_radii_and_the_clamp() {
+    // Uneven edges on a tilted strand of tapered linear hinges whose compliance is a discrete
+    // rod's (Voronoi length over radius⁴, half a segment at the clamp). Freed from vertex 1,
+    // the clamp's hinge included, the extension is again the exact preload.
+    let n = 20;
+    let mut goal = vec![[0.0; 3]];
+    for e in 0..n - 1 {
+        let l = 0.02 + 0.03 * ((e * 7) % 5) as f64 / 4.0;
+        let phi = 0.4 - 0.03 * e as f64;
+        let p = goal[e];
+        goal.push([p[0] + l * phi.cos(), p[1] + l * phi.sin(), 0.0]);
+    }
+    let t = tangent(&goal);
+    let clamp_angle = t[1].atan2(t[0]);
+    let length: f64 = goal.windows(2).map(|w| dist(w[0], w[1])).sum();
+    let radii: Vec<f64> = (0..n).map(|j| 1.0 - 0.4 * j as f64 / n as f64).collect();
+    let edge = |k: usize| dist(goal[k + 1], goal[k]);
+    let c: Vec<f64> = (0..n - 1)
+        .map(|e| {
+            let voronoi = 0.5 * (if e == 0 { 0.0 } else { edge(e - 1) } + edge(e));
+            0.02 * voronoi / radii[e].powi(4)
+        })
+        .collect();
+    let mut w = vec![0.0; n];
+    for e in 0..n - 1 {
+        w[e] += 0.5 * edge(e) * radii[e] * radii[e];
+        w[e + 1] += 0.5 * edge(e) * radii[e + 1] * radii[e + 1];
+    }
+    let g = [0.0, -9.81, 0.0];
+    let moment = |e: usize| -> f64 {
+        (e + 1..n)
+            .map(|j| {
+                let arm = sub(goal[j], goal[e]);
+                w[j] * (arm[0] * g[1] - arm[1] * g[0])
+            })
+            .sum()
+    };
+    let goal_angle = |e: usize| (goal[e + 1][1] - goal[e][1]).atan2(goal[e + 1][0] - goal[e][0]);
+    let preloaded_from = |first_free_edge: usize| -> Vec<V3> {
+        let mut rest = vec![goal[0]; n];
+        let mut shift = 0.0;
+        for e in 0..n - 1 {
+            if e >= first_free_edge {
+                shift -= c[e] * moment(e);
+            }
+            let phi = goal_angle(e) + shift;
+            rest[e + 1] = add(rest[e], [edge(e) * phi.cos(), edge(e) * phi.sin(), 0.0]);
+        }
+        rest
+    };
+    let load = BodyLoad {
+        acceleration: g,
+        weights: &w,
+    };
+    let held_to_9 = preloaded_from(9);
+    let exact = preloaded_from(0);
+    let extended = extend_preload(&held_to_9, &goal, Some(&radii), 1, 10, t, load).unwrap();
+    let error = max_distance(&extended, &exact) / length;
+    assert!(error < 1e-12, "{error:e}");
+    let x = linear_hinges_settle(&extended, clamp_angle, &c, &w, g);
+    assert!(max_distance(&x, &goal) < 1e-10 * length);
+    // Without the radii every hinge looks as stiff as the reference one: not the preload.
+    let uniform = extend_preload(&held_to_9, &goal, None, 1, 10, t, load).unwrap();
+    assert!(max_distance(&uniform, &exact) > 1e-3 * length);
+}
+
+#[test]
+fn the_extended_preload_is_capped_where_the_reference_moment_is_tiny() {
+    // Horizontal for 10 edges, then hanging straight down: the reference hinge at vertex 16
+    // carries almost no moment, so a 1e-4 rad error in its turn reads as a huge compliance.
+    // The freed edges' turns beyond the goal's add up to the cap, not to several radians.
+    let mut goal: Vec<V3> = (0..11).map(|j| [0.05 * j as f64, 0.0, 0.0]).collect();
+    for k in 1..15 {
+        goal.push([0.5 + 1e-6 * k as f64, -0.05 * k as f64, 0.0]);
+    }
+    let t = tangent(&goal);
+    let w = vec![0.05; goal.len()];
+    let load = BodyLoad {
+        acceleration: [0.0, -9.81, 0.0],
+        weights: &w,
+    };
+    let mut local = local_edges(&goal, t).unwrap();
+    let e = 15;
+    let (angle, l) = (1e-4_f64, local[e][0]);
+    local[e] = [l * angle.cos(), l * angle.sin(), 0.0];
+    let rest = curve_from_local_edges(goal[0], t, &local).unwrap();
+    let extended = extend_preload(&rest, &goal, None, 2, 16, t, load).unwrap();
+    let (before, after) = (
+        local_edges(&goal, t).unwrap(),
+        local_edges(&extended, t).unwrap(),
+    );
+    let total: f64 = (1..15)
+        .map(|e| {
+            let turn = |l: V3| l[1].atan2(l[0]);
+            (turn(after[e]) - turn(before[e])).abs()
+        })
+        .sum();
+    assert!(total <= EXTENDED_PRELOAD_LIMIT + 1e-9, "{total}");
+    assert!(total > 0.5 * EXTENDED_PRELOAD_LIMIT, "{total}");
+    // The vertices before `first` are kept exactly.
+    assert_eq!(&extended[..2], &rest[..2]);
 }
