@@ -386,9 +386,9 @@ fn linear_hinges_settle(rest: &[V3], clamp_angle: f64, c: &[f64], w: &[f64], g: 
     panic!("the mock rod did not settle");
 }
 
-#[test]
-fn the_moment_correction_makes_one_step_exact_for_linear_hinges() {
-    // A horizontal cantilever of 25 vertices, 0.96 m, sagging by a third of its length.
+/// A horizontal cantilever of 25 vertices, 0.96 m: the goal, its clamp tangent and angle, its
+/// length and its Voronoi-length weights.
+fn horizontal_cantilever() -> (Vec<V3>, V3, f64, f64, Vec<f64>) {
     let goal: Vec<V3> = (0..25).map(|j| [0.04 * j as f64, 0.0, 0.0]).collect();
     let t = tangent(&goal);
     let clamp_angle = t[1].atan2(t[0]);
@@ -399,6 +399,13 @@ fn the_moment_correction_makes_one_step_exact_for_linear_hinges() {
         w[e] += half;
         w[e + 1] += half;
     }
+    (goal, t, clamp_angle, length, w)
+}
+
+#[test]
+fn the_moment_correction_makes_one_step_exact_for_linear_hinges() {
+    // A horizontal cantilever of 25 vertices, 0.96 m, sagging by a third of its length.
+    let (goal, t, clamp_angle, length, w) = horizontal_cantilever();
     let g = [0.0, -9.81, 0.0];
     let c = 0.012;
     let settle = |rest: &[V3]| linear_hinge_settle(rest, clamp_angle, c, &w, g);
@@ -498,16 +505,7 @@ fn the_extended_preload_is_exact_for_linear_hinges() {
     // held at the goal. Extending the preload onto vertices 4..12 gives the exact preload of
     // the strand free from vertex 4 on, which settles onto the goal; without it the freed
     // part sags.
-    let goal: Vec<V3> = (0..25).map(|j| [0.04 * j as f64, 0.0, 0.0]).collect();
-    let t = tangent(&goal);
-    let clamp_angle = t[1].atan2(t[0]);
-    let length: f64 = goal.windows(2).map(|w| dist(w[0], w[1])).sum();
-    let mut w = vec![0.0; goal.len()];
-    for e in 0..goal.len() - 1 {
-        let half = 0.5 * dist(goal[e], goal[e + 1]);
-        w[e] += half;
-        w[e + 1] += half;
-    }
+    let (goal, t, clamp_angle, length, w) = horizontal_cantilever();
     let g = [0.0, -9.81, 0.0];
     let c = 0.012;
     let load = BodyLoad {
