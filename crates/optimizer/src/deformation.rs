@@ -402,9 +402,8 @@ pub fn intrinsic_update(
             if let Some((load, suffix)) = &moments
                 && e + 1 >= *suffix
             {
-                let parent = |frames: &[Frame]| if e == 0 { root } else { frames[e - 1] };
-                let m_x = bending_moment(deformed, parent(&frames_x), e, load);
-                let m_goal = bending_moment(goal, parent(&frames_goal), e, load);
+                let m_x = bending_moment(deformed, parent_frame(root, &frames_x, e), e, load);
+                let m_goal = bending_moment(goal, parent_frame(root, &frames_goal, e), e, load);
                 let compliance = dot(sub(turn_x, turn_rest), m_x) / dot(m_x, m_x);
                 // Where the goal's moment is many times the settled one's (near a zero of the
                 // moment along a wavy strand, or where a contact, not the load, turned the
@@ -449,7 +448,8 @@ pub const EXTENDED_PRELOAD_LIMIT: f64 = 1.0;
 ///
 /// Returns `None` (keep `rest`) where there is nothing to extend (`first` is 0, or
 /// `reference` is not after `first` or is past the tip), where the reference edge shows no
-/// positive, finite compliance or a radius is not positive and finite, or where the slices
+/// positive, finite compliance or a radius makes a hinge's compliance infinite or not a
+/// number (a zero radius), or where the slices
 /// differ in length or `root_tangent` is zero or not finite.
 pub fn extend_preload(
     rest: &[[f64; 3]],
@@ -473,16 +473,13 @@ pub fn extend_preload(
     let mut local = local_edges(rest, root_tangent)?;
     let (l_goal, frames_goal) = local_edges_and_frames(goal, root_tangent)?;
     let root = root_frame(root_tangent)?;
-    let parent = |e: usize| if e == 0 { root } else { frames_goal[e - 1] };
+    let parent = |e: usize| parent_frame(root, &frames_goal, e);
     // The bending compliance of the hinge at vertex `e` (edge `e`'s turn from its parent) up to
-    // the material's modulus: its Voronoi length (half of each adjacent edge, and only half the
-    // first edge at the clamp, whose hinge counts over half a segment as a clamped discrete
-    // rod's does: its parent is a fixed ghost edge) over the second moment of its section.
-    let hinge_compliance = |e: usize| {
-        let edge = |k: usize| norm(sub(goal[k + 1], goal[k]));
-        let voronoi = 0.5 * (if e == 0 { 0.0 } else { edge(e - 1) } + edge(e));
-        voronoi / radii.map_or(1.0, |r| r[e].powi(4))
-    };
+    // the material's modulus: its Voronoi length (only half the first edge at the clamp, whose
+    // hinge counts over half a segment as a clamped discrete rod's does: its parent is a fixed
+    // ghost edge) over the second moment of its section.
+    let voronoi = voronoi_lengths(goal);
+    let hinge_compliance = |e: usize| voronoi[e] / radii.map_or(1.0, |r| r[e].powi(4));
     let e_ref = reference - 1;
     let (_, turn_rest_ref) = length_and_turn(local[e_ref]);
     let (_, turn_goal_ref) = length_and_turn(l_goal[e_ref]);
@@ -528,6 +525,24 @@ fn advance_frame(t: &mut Vec3, u: &mut Vec3, edge: Vec3) {
         *u = transport(*u, *t, next);
         *t = next;
     }
+}
+
+/// The frame of edge `e`'s parent among a curve's Bishop `frames`: the root frame `root` for
+/// the first edge.
+fn parent_frame(root: Frame, frames: &[Frame], e: usize) -> Frame {
+    if e == 0 { root } else { frames[e - 1] }
+}
+
+/// Each vertex's Voronoi length along `points`: half of each adjacent edge (one edge at the
+/// ends).
+pub(crate) fn voronoi_lengths(points: &[[f64; 3]]) -> Vec<f64> {
+    let mut lengths = vec![0.0; points.len()];
+    for e in 0..points.len().saturating_sub(1) {
+        let half = 0.5 * norm(sub(points[e + 1], points[e]));
+        lengths[e] += half;
+        lengths[e + 1] += half;
+    }
+    lengths
 }
 
 /// The root frame on `root_tangent` that [`bishop_frames`] starts from.

@@ -878,20 +878,14 @@ impl<'a> StrandRun<'a> {
         below: Option<usize>,
     ) -> Result<(), PreloadError> {
         self.pin_searches += 1;
-        // The largest count searched: every vertex after the root pinned (which holds the whole
-        // strand), or one below `below`.
-        let last = match below {
-            Some(0) => {
-                self.failed = true;
-                return Ok(());
-            }
-            Some(b) => (self.vertex_count() - 1).min(b - 1),
-            None => self.vertex_count() - 1,
-        };
-        if self.failsafe > last {
+        // The counts searched are `failsafe..end`: up to every vertex after the root pinned
+        // (which holds the whole strand), or below `below`.
+        let end = below.map_or(self.vertex_count(), |b| b.min(self.vertex_count()));
+        if end <= self.failsafe {
             self.failed = true;
             return Ok(());
         }
+        let last = end - 1;
         // The state every test starts from: the smallest count that converged so far (its rest
         // shape, warm start, residual and status), else the state the search began with.
         let mut from = self.solve_state();
@@ -981,9 +975,7 @@ impl<'a> StrandRun<'a> {
         // Not where the artist map holds a vertex at the stop: the extension rebuilds the rest
         // shape from the root, and a map-held vertex must keep its rest position.
         if s.fast.extend_preload
-            && let Some(held) = start
-                .pins
-                .filter(|&held| pins < held && held + 1 < self.vertex_count())
+            && let Some(held) = start.pins
             && (pins + 1..self.vertex_count()).all(|j| !self.map_holds(j, stop))
             && let Some(extended) = crate::deformation::extend_preload(
                 &self.rest,
@@ -1192,7 +1184,8 @@ impl<'a> StrandRun<'a> {
                             // The ramp check's own search, from where its ramp got to, over the
                             // counts below the first search's: keep the first search's result
                             // unless it found one.
-                            if self.failed || self.failsafe >= first.failsafe {
+                            debug_assert!(self.failed || self.failsafe < first.failsafe);
+                            if self.failed {
                                 self.failed = false;
                                 self.failsafe = first.failsafe;
                                 self.restore_state(&first.state);
@@ -1304,12 +1297,7 @@ impl<'a> StrandRun<'a> {
 /// Each vertex's share of a strand's mass: its Voronoi length (half of each adjacent edge) in
 /// `points`, times its radius squared where `radii` are given.
 fn mass_shares(points: &[[f64; 3]], radii: Option<&[f64]>) -> Vec<f64> {
-    let mut shares = vec![0.0; points.len()];
-    for e in 0..points.len().saturating_sub(1) {
-        let half = 0.5 * distance(points[e], points[e + 1]);
-        shares[e] += half;
-        shares[e + 1] += half;
-    }
+    let mut shares = crate::deformation::voronoi_lengths(points);
     if let Some(radii) = radii.filter(|r| r.len() == points.len()) {
         for (share, r) in shares.iter_mut().zip(radii) {
             *share *= r * r;
