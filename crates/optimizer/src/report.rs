@@ -135,9 +135,9 @@ pub struct InnerFailureCounts {
     pub settle_status: u64,
     /// The settled positions were not finite.
     pub non_finite: u64,
-    /// The first settle of a ramp attempt (a pin-search test) left the free part of the strand
-    /// farther from the goal than `fast.fall_limit` (`fast.topple_limit`) times that part's
-    /// length: the load turned it over (fast method).
+    /// A settle of a ramp attempt (its first; any of a ramp check's) or of a pin-search test
+    /// left the free part of the strand farther from the goal than `fast.fall_limit`
+    /// (`fast.topple_limit`) times that part's length: the load turned it over (fast method).
     #[serde(default)]
     pub fell: u64,
 }

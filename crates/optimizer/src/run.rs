@@ -71,9 +71,19 @@ enum AttemptKind {
     /// Newton run to its cap settle after settle) or that the load turned over
     /// (`fast.fall_limit`): the pin search answers both, not a retry.
     Ramp,
+    /// A ramp step of a ramp check (`fast.ramp_check_fraction`): as `Ramp`, and the fall test
+    /// (`fast.fall_limit`) ends it at any settle, not only the first. The check ramps a strand
+    /// the search found pins for, near the load it stops standing at, and an iterate that
+    /// turned it over does not come back: measured on Ratboy against the first settle only,
+    /// 181,171 Newton iterations instead of 198,377, the same strands pinned (753). Ordinary
+    /// ramp steps keep the first-settle test: there the same rule pinned 8 more vertices on
+    /// the draped 0.3 m groom for 2.5 % more iterations.
+    Check,
     /// A test of the pin search: `fast.search_rejections` rejections end it, and so do a
-    /// settle that does not converge and a first settle that the load turned the free part
-    /// over in (`fast.topple_limit`: the new free vertices cannot stand). A test only has to
+    /// settle that does not converge and a settle that the load turned the free part over in
+    /// (`fast.topple_limit`: the new free vertices cannot stand; at any settle, not only the
+    /// first: measured on Ratboy with the checks' rule above, 171,318 Newton iterations
+    /// instead of 181,171, 11,935 pinned vertices instead of 11,931). A test only has to
     /// tell a pin count that converges from one that does not, so a rejection drops the
     /// history and halves the plain step, which ends a failing test sooner (keeping the
     /// secants in tests too cost the straight 0.25 m groom 75 % more Newton iterations).
@@ -592,7 +602,7 @@ impl<'a> StrandRun<'a> {
         let s = ctx.settings;
         let rejection_limit = match kind {
             AttemptKind::Test => s.fast.search_rejections.min(s.growth_limit),
-            AttemptKind::Full | AttemptKind::Ramp => s.growth_limit,
+            AttemptKind::Full | AttemptKind::Ramp | AttemptKind::Check => s.growth_limit,
         };
         let status_ends = kind != AttemptKind::Full;
         let beta = s.fast.mixing;
@@ -617,14 +627,18 @@ impl<'a> StrandRun<'a> {
             };
             if settle == 0 {
                 self.toppled = self.fell(ev.residual, s.fast.topple_limit);
-                let fell = match kind {
-                    AttemptKind::Ramp => self.fell(ev.residual, s.fast.fall_limit),
-                    AttemptKind::Test => self.toppled,
-                    AttemptKind::Full => false,
-                };
-                if fell {
-                    return Ok(Attempt::Failed(FailureReason::Fell));
-                }
+            }
+            let fell = match kind {
+                AttemptKind::Ramp if settle == 0 => self.fell(ev.residual, s.fast.fall_limit),
+                AttemptKind::Check => self.fell(ev.residual, s.fast.fall_limit),
+                AttemptKind::Test if settle == 0 => self.toppled,
+                AttemptKind::Test => self.fell(ev.residual, s.fast.topple_limit),
+                AttemptKind::Ramp | AttemptKind::Full => false,
+            };
+            if fell {
+                return Ok(Attempt::Failed(FailureReason::Fell));
+            }
+            if settle == 0 {
                 intrinsic = ev.residual > s.fast.intrinsic_above;
                 // Not in the pin search's tests, nor after a topple: there the settled shape's
                 // moment is that of a strand falling, not of one holding itself up.
@@ -1129,10 +1143,12 @@ impl<'a> StrandRun<'a> {
                     ctx,
                     target,
                     tolerance,
-                    if s.fast.pin_search {
-                        AttemptKind::Ramp
-                    } else {
+                    if !s.fast.pin_search {
                         AttemptKind::Full
+                    } else if check.is_some() {
+                        AttemptKind::Check
+                    } else {
+                        AttemptKind::Ramp
                     },
                     None,
                 )

@@ -191,10 +191,10 @@ pub struct FastSettings {
     /// The stepwise fail-safe (`pin_search` off) pins 120 draped strands (521 vertices): 1
     /// pins long hair less than it does, for 22 % more iterations on Ratboy than 0.
     pub search_after_rejections: usize,
-    /// With `pin_search`: a ramp attempt whose first settle left the free part of the strand
-    /// farther from the goal (at some free vertex) than this many times that part's length
-    /// (the part hanging from the last fail-safe pin: the whole strand without pins) ends
-    /// there (counted as `fell`), and the pin count is searched at once, without the halvings
+    /// With `pin_search`: a ramp attempt whose first settle (a ramp check's attempt: any
+    /// settle) left the free part of the strand farther from the goal (at some free vertex)
+    /// than this many times that part's length (the part hanging from the last fail-safe pin:
+    /// the whole strand without pins) ends there (counted as `fell`), and the pin count is searched at once, without the halvings
     /// of `search_after_rejections`. A vertex that far from its goal means the load turned
     /// the part over (0.8 is a straight part turned about its base by 47°): it toppled from
     /// an equilibrium its rest shape cannot hold, as an upright strand above its critical
@@ -224,11 +224,11 @@ pub struct FastSettings {
     /// With `pin_search`: where the first settle of an attempt leaves the free part farther
     /// from the goal than this many times its length (as `fall_limit` measures it), the part
     /// has toppled, though perhaps not far enough to stop the attempt at once: a test of the
-    /// pin search fails there (counted as `fell`), and a ramp attempt at a stop that goes on
-    /// to fail searches the pins at once instead of halving the load step first. Neither can
-    /// cost a
-    /// strand that converges at the load its attempt is at; only the test's pin count or the
-    /// ramp's halvings are at stake. 0.7 is a straight part turned about its base by 41°.
+    /// pin search fails there (counted as `fell`; a test also fails at a later settle that
+    /// leaves it that far), and a ramp attempt at a stop that goes on to fail searches the
+    /// pins at once instead of halving the load step first. Neither can cost a strand that
+    /// converges at the load its attempt is at; only the test's pin count or the ramp's
+    /// halvings are at stake. 0.7 is a straight part turned about its base by 41°.
     /// Positive; a value above 2 turns it off. Default 0.7. Of Ratboy's 4,085 tests, the 216
     /// whose first settle was above 0.7 of the free length all failed (9 of the 628 above 0.5
     /// converged). Measured against off (3), with the other defaults (Newton iterations;

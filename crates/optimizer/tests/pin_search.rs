@@ -567,3 +567,113 @@ fn the_polish_does_not_repeat_the_last_tests_settle() {
     let check = verify(&result.to_groom(&groom), &settle.inner, gravity(), 1e-5).unwrap();
     assert!(check.passed, "{check:?}");
 }
+
+/// A strand that needs the pins of [`RisingSupportBox`] (without status), but whose free part
+/// only droops at the first settle of a run of settles with one pin count and load (each free
+/// vertex 0.3 of its distance from the first free vertex below its goal: not toppled), and
+/// hangs straight down from the first free vertex from the second on (toppled).
+struct LateToppleBox {
+    support: RisingSupportBox,
+    /// Per strand: the pin count and load factor of the last settle, and how many settles in
+    /// a row had them.
+    runs: std::sync::Mutex<Vec<(usize, u64, u32)>>,
+}
+
+impl LateToppleBox {
+    fn new(full_support: usize, strands: usize) -> LateToppleBox {
+        LateToppleBox {
+            support: rising(full_support, None),
+            runs: std::sync::Mutex::new(vec![(usize::MAX, 0, 0); strands]),
+        }
+    }
+}
+
+impl Settle for LateToppleBox {
+    fn name(&self) -> String {
+        "mock/late-topple".into()
+    }
+
+    fn settle_strand(
+        &self,
+        problem: &preload_settle::StrandProblem<'_>,
+        warm: Option<&preload_settle::StrandState>,
+    ) -> Result<preload_settle::StrandSettled, preload_settle::SettleError> {
+        let p = pinned_prefix(problem);
+        if p >= self.support.support(problem.load.factor) {
+            return self.support.inner.settle_strand(problem, warm);
+        }
+        let in_run = {
+            let mut runs = self.runs.lock().unwrap();
+            let run = &mut runs[problem.strand];
+            let key = (p, problem.load.factor.to_bits());
+            *run = if (run.0, run.1) == key {
+                (key.0, key.1, run.2 + 1)
+            } else {
+                (key.0, key.1, 1)
+            };
+            run.2
+        };
+        if in_run >= 2 {
+            return self.support.settle_strand(problem, warm);
+        }
+        let mut out = self.support.inner.settle_strand(problem, warm)?;
+        let x = &mut out.state.positions;
+        let first_free = p + 1;
+        for j in first_free + 1..x.len() {
+            let along = dist(x[j], x[first_free]);
+            x[j][1] -= 0.3 * along;
+        }
+        Ok(out)
+    }
+}
+
+#[test]
+fn a_test_or_a_ramp_check_that_topples_at_a_later_settle_ends_there() {
+    let groom = groom_of(&[horizontal([0.0; 3], 16, 0.1)]);
+    let run_with = |support: usize, settings: &PreloadSettings| {
+        let settle = LateToppleBox::new(support, 1);
+        let result = run(&groom, &settle, settings);
+        let check = verify(&result.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
+        assert!(check.passed, "{check:?}");
+        result.report.strands[0].clone()
+    };
+    // Nine pins of 15 (no ramp check): the search's tests with fewer droop at their first
+    // settle and topple at their second, where they fail (`topple_limit`); without the limit
+    // each goes on to its second rejection.
+    // (Without the extension, which mispredicts the bend box: see
+    // `the_extension_on_a_box_it_mispredicts_still_verifies`.)
+    let fast = without_extension(PreloadSettings::fast());
+    let ending = run_with(9, &fast);
+    let mut untested = fast.clone();
+    untested.fast.topple_limit = 10.0;
+    let going_on = run_with(9, &untested);
+    for r in [&ending, &going_on] {
+        assert_eq!(r.failsafe_pins, (1..=9).collect::<Vec<_>>(), "{r:?}");
+        assert_eq!(r.ramp_checks, 0, "{r:?}");
+    }
+    assert!(ending.inner_failures.fell >= 2, "{ending:?}");
+    assert_eq!(going_on.inner_failures.fell, 0, "{going_on:?}");
+    assert!(
+        ending.settle_calls < going_on.settle_calls,
+        "{ending:?} against {going_on:?}"
+    );
+    // Two pins of 15: the search's two pins send the strand to the ramp check, whose unpinned
+    // attempts droop and then topple, and end there (`fall_limit`); without the limit each
+    // runs to its rejection limit. The check fails either way and the strand keeps its pins.
+    let ending = run_with(2, &fast);
+    let mut unlimited = fast.clone();
+    unlimited.fast.fall_limit = 10.0;
+    let going_on = run_with(2, &unlimited);
+    for r in [&ending, &going_on] {
+        assert_eq!(r.failsafe_pins, vec![1, 2], "{r:?}");
+        assert_eq!(r.ramp_checks, 1, "{r:?}");
+    }
+    assert!(
+        ending.inner_failures.fell > going_on.inner_failures.fell,
+        "{ending:?} against {going_on:?}"
+    );
+    assert!(
+        ending.settle_calls < going_on.settle_calls,
+        "{ending:?} against {going_on:?}"
+    );
+}
