@@ -1158,7 +1158,16 @@ impl<'a> StrandRun<'a> {
                     previous = Some((t, saved_rest));
                     t = target;
                     self.ramp_steps += 1;
-                    dt = (dt * 2.0).min(n);
+                    // A ramp check's step does not grow again: the check ramps a strand near
+                    // the load it stops standing at, where a step that had to be halved once
+                    // fails again when doubled. Measured against doubling (Newton iterations;
+                    // strands, vertices pinned): Ratboy 171,318 → 166,670 (753, 11,935 both),
+                    // draped on the head sphere, all 400 strands (qp) 120,769 → 119,183 (107,
+                    // 463 both), Sintel 12,240 → 11,699, draped without the sphere 343,971 →
+                    // 332,537 (91 strands both; 434 → 440 vertices).
+                    if check.is_none() {
+                        dt = (dt * 2.0).min(n);
+                    }
                     failed_in_a_row = 0;
                     if check.as_ref().is_some_and(|c| c.stop == t) {
                         // The ramp carried the strand to the stop without the search's pins.

@@ -160,7 +160,10 @@ pub struct FastSettings {
     /// (which preloads the part it had pinned only by `extend_preload`'s linear estimate, and
     /// not at all without it) may have missed that a load ramp carries it
     /// with fewer: the ramp check goes on from where the failed step began with the pins from
-    /// before the search, halving the step as after a rejection; where it reaches the stop,
+    /// before the search, halving the step as after a rejection (an accepted step does not
+    /// double it again, and an attempt ends at any settle beyond `fall_limit`, not only at its
+    /// first: near the load the strand stops standing at, neither comes back); where it
+    /// reaches the stop,
     /// the search's pins are dropped; where it fails `ramp_check_failures` times in a row, it
     /// searches the pin count at the stop from where its ramp got to, over the counts below
     /// the first search's (no other count could win: on Ratboy, bounding it so pins 11,778

@@ -677,3 +677,40 @@ fn a_test_or_a_ramp_check_that_topples_at_a_later_settle_ends_there() {
         "{ending:?} against {going_on:?}"
     );
 }
+
+#[test]
+fn a_ramp_checks_step_does_not_grow_again() {
+    // A strand that stands without pins once its rest shape was preloaded for loads at most
+    // 0.3 of the full load below the one it settles at: the full-load attempt fails, the
+    // search pins its first edge, and the ramp check from no load fails at half the load and
+    // halves its step to a quarter. It then climbs in quarters. (Doubled after each accepted
+    // step, it would go from 0.25 to 0.75, which the secant predictor makes this box take; on
+    // real strands near the load they stop standing at such a step fails again, see
+    // `run::StrandRun::fast_ramp`.)
+    let groom = groom_of(&[horizontal([0.0; 3], 10, 0.1)]);
+    let settle = Recording {
+        inner: RampNeedingBox {
+            inner: BendBox::new(0.004, 0.0),
+            max_jump: 0.3,
+        },
+        requests: std::sync::Mutex::new(Vec::new()),
+    };
+    let settings = without_extension(search_first());
+    let result = run(&groom, &settle, &settings);
+    let r = &result.report.strands[0];
+    assert_eq!(r.outcome, StrandOutcome::Converged, "{r:?}");
+    assert_eq!((r.pin_searches, r.ramp_checks), (1, 1), "{r:?}");
+    let requests = settle.requests.into_inner().unwrap();
+    // The load of each run of settles after the search's last pinned one (its polish): the
+    // check's attempts, in order.
+    let polish = requests.iter().rposition(|q| !q.2.is_empty()).unwrap();
+    let mut loads: Vec<f64> = Vec::new();
+    for q in &requests[polish + 1..] {
+        if loads.last() != Some(&q.3) {
+            loads.push(q.3);
+        }
+    }
+    assert_eq!(loads, vec![0.5, 0.25, 0.5, 0.75, 1.0], "{r:?}");
+    let check = verify(&result.to_groom(&groom), &settle.inner, gravity(), 1e-5).unwrap();
+    assert!(check.passed, "{check:?}");
+}
