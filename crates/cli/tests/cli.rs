@@ -1445,3 +1445,61 @@ fn run_writes_the_rest_shape_under_the_configured_names_and_verify_finds_it() {
         assert!(stderr(&o).contains("output."), "{set}: {}", stderr(&o));
     }
 }
+
+#[test]
+fn the_polish_goes_on_with_the_last_tests_history() {
+    // The upright straight groom: every strand needs fail-safe pins, and each pin
+    // search ends by polishing the count its last converged test was at. Going on with that
+    // test's Anderson history saves settles (measured: 90 instead of 93) for the same pins.
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let ok = |o: Output| {
+        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
+    };
+    let groom = p("up.json");
+    ok(run(&[
+        "generate",
+        "--style",
+        "straight",
+        "--strands",
+        "8",
+        "--points",
+        "25",
+        "--length",
+        "0.25",
+        "--seed",
+        "3",
+        "-o",
+        &groom,
+    ]));
+    let report = |name: &str, extra: &[&str]| {
+        let (out, report) = (
+            p(&format!("{name}.json")),
+            p(&format!("{name}.report.json")),
+        );
+        let mut args = vec!["run", "-q", &groom, "-o", &out, "--report", &report];
+        args.extend(extra);
+        ok(run(&args));
+        let text = std::fs::read_to_string(&report).unwrap();
+        serde_json::from_str::<serde_json::Value>(&text).unwrap()
+    };
+    let resumed = report("resumed", &[]);
+    let fresh = report("fresh", &["--set", "preload.fast.resume_polish=false"]);
+    let pins = |r: &serde_json::Value| -> Vec<serde_json::Value> {
+        r["strands"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|s| s["failsafe_pins"].clone())
+            .collect()
+    };
+    assert_eq!(pins(&resumed), pins(&fresh));
+    assert_eq!(resumed["totals"]["converged_with_pins"], 8, "{resumed}");
+    let settles = |r: &serde_json::Value| r["totals"]["settle_calls"].as_u64().unwrap();
+    assert!(
+        settles(&resumed) < settles(&fresh),
+        "{} against {}",
+        settles(&resumed),
+        settles(&fresh)
+    );
+}

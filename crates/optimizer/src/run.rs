@@ -246,6 +246,23 @@ struct Evaluation {
     residual: f64,
 }
 
+/// Where an accelerated attempt resumes another one's iteration: the settle of its last
+/// iterate (which the new attempt's first settle would repeat) and, where that attempt
+/// iterated the map the new one will (the position update), its Anderson history and the
+/// iterate before its last, so that the first step of the new attempt is already a
+/// secant step.
+struct Resume {
+    evaluation: Evaluation,
+    memory: Option<AndersonMemory>,
+}
+
+/// An accelerated attempt's Anderson history and its last accepted iterate before the one
+/// it ended at (`z`, `G(z) - z`).
+struct AndersonMemory {
+    history: AndersonHistory,
+    previous: (Vec<f64>, Vec<f64>),
+}
+
 /// One strand's state through the whole run.
 pub(crate) struct StrandRun<'a> {
     strand: usize,
@@ -288,6 +305,9 @@ pub(crate) struct StrandRun<'a> {
     /// Voronoi length, times the radius squared where the groom has radii (the settle's
     /// lumped masses follow the rest lengths, which the goal's approximate).
     mass_shares: Vec<f64>,
+    /// The Anderson memory of the last pin-search test that converged, where it iterated the
+    /// position update: the polish of its count resumes it ([`Resume`]).
+    test_memory: Option<AndersonMemory>,
 }
 
 impl<'a> StrandRun<'a> {
@@ -334,6 +354,7 @@ impl<'a> StrandRun<'a> {
             search_tests: 0,
             ramp_checks: 0,
             toppled: false,
+            test_memory: None,
             mass_shares,
         }
     }
@@ -587,17 +608,19 @@ impl<'a> StrandRun<'a> {
     /// that does not lower the best residual (or whose settle fails) is rejected and the next
     /// iterate starts from the best one; consecutive rejections (`growth_limit`, a test's
     /// `fast.search_rejections`) fail the attempt, and so does a best residual that has not
-    /// halved in `fast.stall_window` settles. With `reuse`, the first settle is that
+    /// halved in `fast.stall_window` settles. With `resume`, the first settle is its
     /// evaluation instead of a new one (it must be the settle the current rest shape would
-    /// get). What else ends it, and how a rejection is followed, depends on `kind` (see
-    /// [`AttemptKind`]).
+    /// get), and the Anderson history starts from its memory where the first settle picks the
+    /// map that memory was built on (the position update). What else ends it, and how a
+    /// rejection is followed, depends on `kind` (see [`AttemptKind`]). A test that converges
+    /// leaves its memory in `test_memory`.
     async fn anderson_attempt(
         &mut self,
         ctx: &Context<'_>,
         t: f64,
         tolerance: f64,
         kind: AttemptKind,
-        mut reuse: Option<Evaluation>,
+        resume: Option<Resume>,
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
         let rejection_limit = match kind {
@@ -610,6 +633,14 @@ impl<'a> StrandRun<'a> {
         let mut z = pack(free.iter().map(|&j| &self.rest[j]));
         let mut history = AndersonHistory::new(s.fast.memory);
         let mut previous: Option<(Vec<f64>, Vec<f64>)> = None;
+        let (mut reuse, memory) = match resume {
+            Some(r) => (Some(r.evaluation), r.memory),
+            None => (None, None),
+        };
+        if let Some(m) = memory {
+            history = m.history;
+            previous = Some(m.previous);
+        }
         let mut best: Option<(Vec<f64>, Vec<f64>, f64)> = None;
         let mut rejected = 0;
         // The best residual after each settle of this attempt (for `fast.stall_window`).
@@ -640,6 +671,11 @@ impl<'a> StrandRun<'a> {
             }
             if settle == 0 {
                 intrinsic = ev.residual > s.fast.intrinsic_above;
+                if intrinsic {
+                    // A resumed memory holds secants of the position update only.
+                    history.clear();
+                    previous = None;
+                }
                 // Not in the pin search's tests, nor after a topple: there the settled shape's
                 // moment is that of a strand falling, not of one holding itself up.
                 moment_corrected = intrinsic
@@ -653,6 +689,11 @@ impl<'a> StrandRun<'a> {
             if usable && ev.residual <= tolerance {
                 if !free.is_empty() {
                     self.residual = ev.residual;
+                }
+                if kind == AttemptKind::Test {
+                    self.test_memory = previous
+                        .filter(|_| !intrinsic)
+                        .map(|previous| AndersonMemory { history, previous });
                 }
                 self.warm = Some(ev.settled.state);
                 return Ok(Attempt::Converged);
@@ -1017,24 +1058,28 @@ impl<'a> StrandRun<'a> {
         // A polish of the count the last converged test was at, at a stop where every settle
         // starts from the groom, would repeat that test's last settle: the same rest shape,
         // pins, load and start. Its result is in `from` (the warm start is that settle's
-        // state), so the polish starts from it instead.
+        // state), so the polish starts from it instead, and goes on with that test's Anderson
+        // history (`fast.resume_polish`).
         let last = self.vertex_count() - 1;
-        let reuse = (test == PinTest::PolishOfTested
+        let resume = (test == PinTest::PolishOfTested
             && pins < last
             && stop >= self.final_position.min(ctx.steps()))
         .then(|| from.1.clone())
         .flatten()
-        .map(|state| Evaluation {
-            settled: StrandSettled {
-                state,
-                report: StrandReport {
-                    status: from.3,
-                    ..StrandReport::default()
+        .map(|state| Resume {
+            evaluation: Evaluation {
+                settled: StrandSettled {
+                    state,
+                    report: StrandReport {
+                        status: from.3,
+                        ..StrandReport::default()
+                    },
                 },
+                residual: from.2,
             },
-            residual: from.2,
+            memory: self.test_memory.take().filter(|_| s.fast.resume_polish),
         });
-        match self.anderson_attempt(ctx, stop, tol, kind, reuse).await? {
+        match self.anderson_attempt(ctx, stop, tol, kind, resume).await? {
             Attempt::Converged => Ok(true),
             Attempt::Failed(reason) => {
                 self.inner_failures.record(reason);

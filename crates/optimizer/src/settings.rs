@@ -322,6 +322,24 @@ pub struct FastSettings {
     /// Where it pins more on Ratboy (152 strands one pin more, 27 one fewer), the test at the
     /// smallest count that converged without it fails from the extended start.
     pub extend_preload: bool,
+    /// With `pin_search`: the polish of the count the search's last converged test was at
+    /// goes on with that test's Anderson history (where the test iterated the position
+    /// update, as the polish does), so that its first step is already a secant step, instead
+    /// of starting a fresh history. Default true. Measured with the other defaults (Newton
+    /// iterations; strands pinned, vertices pinned):
+    ///
+    /// | groom | false | true |
+    /// |---|---|---|
+    /// | Ratboy | 166,670; 753, 11,935 | 163,464; 753, 11,935 |
+    /// | draped 0.3 m, 400 × 25 | 332,537; 91, 440 | 331,429; 91, 439 |
+    /// | straight 0.25 m, 400 × 25 | 30,032; 400, 6,697 | 29,709; 400, 6,697 |
+    /// | draped, strands 0..40 on the head sphere (qp) | 12,593; 11, 51 | 12,431; 11, 51 |
+    /// | Sintel (cm) | 11,699; 1, 2 | 11,655; 1, 2 |
+    /// | curly 0.2 m, 20 × 100 | 33,524; 20, 718 | 33,058; 20, 718 |
+    ///
+    /// The 10k wavy groom (11,094) and the wavy 100 × 100 groom (2,861), which pin nothing,
+    /// are the same.
+    pub resume_polish: bool,
 }
 
 impl Default for FastSettings {
@@ -343,6 +361,7 @@ impl Default for FastSettings {
             intrinsic_above: 0.3,
             moment_correction: true,
             extend_preload: true,
+            resume_polish: true,
             ramp_check_fraction: 0.25,
             ramp_check_failures: 3,
         }
