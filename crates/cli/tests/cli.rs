@@ -1502,4 +1502,6 @@ fn the_polish_goes_on_with_the_last_tests_history() {
         settles(&resumed),
         settles(&fresh)
     );
+    let verified = run(&["verify", "-q", &p("resumed.json")]);
+    assert_eq!(verified.status.code(), Some(0), "{}", stderr(&verified));
 }

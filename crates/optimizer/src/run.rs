@@ -72,21 +72,27 @@ enum AttemptKind {
     /// (`fast.fall_limit`): the pin search answers both, not a retry.
     Ramp,
     /// A ramp step of a ramp check (`fast.ramp_check_fraction`): as `Ramp`, and the fall test
-    /// (`fast.fall_limit`) ends it at any settle, not only the first. The check ramps a strand
-    /// the search found pins for, near the load it stops standing at, and an iterate that
-    /// turned it over does not come back: measured on Ratboy against the first settle only,
-    /// 181,171 Newton iterations instead of 198,377, the same strands pinned (753). Ordinary
-    /// ramp steps keep the first-settle test: there the same rule pinned 8 more vertices on
-    /// the draped 0.3 m groom for 2.5 % more iterations.
+    /// (`fast.fall_limit`) ends it at any settle, not only the first; the check then halves
+    /// its step as after any failed attempt, and searches after `fast.ramp_check_failures` in
+    /// a row. The check ramps a strand the search found pins for, near the load it stops
+    /// standing at, and an iterate that turned it over does not come back: measured on Ratboy
+    /// against the first settle only, 181,171 Newton iterations instead of 198,377, the same
+    /// strands pinned (753). The test comes before the safeguard's rejection, so one
+    /// overshooting Anderson step ends the attempt where the safeguard might have recovered
+    /// from its best iterate: that is the trade measured. Ordinary ramp steps keep the
+    /// first-settle test: there the same rule pinned 8 more vertices on the draped 0.3 m
+    /// groom for 2.5 % more iterations.
     Check,
     /// A test of the pin search: `fast.search_rejections` rejections end it, and so do a
     /// settle that does not converge and a settle that the load turned the free part over in
     /// (`fast.topple_limit`: the new free vertices cannot stand; at any settle, not only the
     /// first: measured on Ratboy with the checks' rule above, 171,318 Newton iterations
-    /// instead of 181,171, 11,935 pinned vertices instead of 11,931). A test only has to
-    /// tell a pin count that converges from one that does not, so a rejection drops the
-    /// history and halves the plain step, which ends a failing test sooner (keeping the
-    /// secants in tests too cost the straight 0.25 m groom 75 % more Newton iterations).
+    /// instead of 181,171, 11,935 pinned vertices instead of 11,931; as for `Check`, before
+    /// the safeguard's rejection). A test only has to tell a pin count that converges from
+    /// one that does not, so a rejection drops the history and halves the plain step, which
+    /// ends a failing test sooner (keeping the secants in tests too: Ratboy 177,811 Newton
+    /// iterations instead of 163,464 for 11,599 pinned vertices instead of 11,935; the
+    /// straight 0.25 m groom 29,751 instead of 29,709 for 6,699 instead of 6,697).
     Test,
 }
 
@@ -94,7 +100,8 @@ enum AttemptKind {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum PinTest {
     /// An accelerated attempt to the loose intermediate tolerance that gives up after
-    /// `fast.search_rejections` rejections or a settle that does not converge.
+    /// `fast.search_rejections` rejections, a settle that does not converge or one that
+    /// toppled the free part (`fast.topple_limit`).
     Quick,
     /// A full attempt to the tolerance.
     Polish,
@@ -638,6 +645,8 @@ impl<'a> StrandRun<'a> {
             None => (None, None),
         };
         if let Some(m) = memory {
+            // The memory of the test at the same pin count and stop: the same free vertices.
+            debug_assert_eq!(m.previous.0.len(), z.len());
             history = m.history;
             previous = Some(m.previous);
         }
@@ -1250,6 +1259,9 @@ impl<'a> StrandRun<'a> {
                             check.as_ref().map(|c| c.failsafe),
                         )
                         .await?;
+                        // Only the search's own polish resumes a test's history (tests run
+                        // only in searches): drop what is left for the rest of the run.
+                        self.test_memory = None;
                         if let Some(first) = check.take() {
                             // The ramp check's own search, from where its ramp got to, over the
                             // counts below the first search's: keep the first search's result

@@ -108,7 +108,8 @@ pub struct FastSettings {
     /// in (0, 1]). Default 1.
     pub mixing: f64,
     /// First ramp step as a fraction of the full load, in (0, 1]; it doubles after every accepted
-    /// step and halves after a rejected one. Default 1: most strands converge at full load
+    /// step (except in a ramp check, see `ramp_check_fraction`) and halves after a rejected
+    /// one. Default 1: most strands converge at full load
     /// straight away, and a rejected step costs only its capped attempt (measured: a third
     /// fewer settles than 0.25 on Sintel and the 10k-vertex groom, the same on Ratboy's
     /// upright strands).
@@ -194,16 +195,20 @@ pub struct FastSettings {
     /// The stepwise fail-safe (`pin_search` off) pins 120 draped strands (521 vertices): 1
     /// pins long hair less than it does, for 22 % more iterations on Ratboy than 0.
     pub search_after_rejections: usize,
-    /// With `pin_search`: a ramp attempt whose first settle (a ramp check's attempt: any
-    /// settle) left the free part of the strand farther from the goal (at some free vertex)
-    /// than this many times that part's length (the part hanging from the last fail-safe pin:
-    /// the whole strand without pins) ends there (counted as `fell`), and the pin count is searched at once, without the halvings
-    /// of `search_after_rejections`. A vertex that far from its goal means the load turned
+    /// With `pin_search`: a ramp attempt whose first settle left the free part of the strand
+    /// farther from the goal (at some free vertex) than this many times that part's length
+    /// (the part hanging from the last fail-safe pin: the whole strand without pins) ends
+    /// there (counted as `fell`), and the pin count is searched at once, without the halvings
+    /// of `search_after_rejections`. A ramp check's attempt ends at any of its settles that
+    /// went that far; the check then halves its step as after any failed attempt (see
+    /// `ramp_check_failures`). A vertex that far from its goal means the load turned
     /// the part over (0.8 is a straight part turned about its base by 47°): it toppled from
     /// an equilibrium its rest shape cannot hold, as an upright strand above its critical
     /// load does, and a smaller load step does not change that; pins do. A strand that fails
     /// after sagging less is one the fixed-point iteration needs a load ramp for. Positive; a
-    /// value above 2 turns it off. Default 0.8. Measured first-settle distances (over `L`, at
+    /// value above 2 turns it off where the settled free part is about as long as the goal's
+    /// (a vertex is then at most twice that length from its goal; 10 always does). Default
+    /// 0.8. Measured first-settle distances (over `L`, at
     /// full load without pins, with the ramp check): Ratboy's strands that need more than 7
     /// pins 0.78 to 1.75 (a tenth of them below 0.91), the ones a ramp check freed 0.67 to
     /// 0.90, the ones that converged at once up to 0.79; the straight 0.25 m groom 1.5 to
@@ -232,7 +237,8 @@ pub struct FastSettings {
     /// pins at once instead of halving the load step first. Neither can cost a strand that
     /// converges at the load its attempt is at; only the test's pin count or the ramp's
     /// halvings are at stake. 0.7 is a straight part turned about its base by 41°.
-    /// Positive; a value above 2 turns it off. Default 0.7. Of Ratboy's 4,085 tests, the 216
+    /// Positive; a value above 2 turns it off (as for `fall_limit`). Default 0.7. Of Ratboy's
+    /// 4,085 tests, the 216
     /// whose first settle was above 0.7 of the free length all failed (9 of the 628 above 0.5
     /// converged). Measured against off (3), with the other defaults (Newton iterations;
     /// strands pinned, vertices pinned; off before `MOMENT_RATIO_LIMIT`):
