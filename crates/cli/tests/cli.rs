@@ -1473,14 +1473,14 @@ fn the_polish_goes_on_with_the_last_tests_history() {
         &groom,
     ]));
     let report = |name: &str, extra: &[&str]| {
-        let (out, report) = (
+        let (out, report_path) = (
             p(&format!("{name}.json")),
             p(&format!("{name}.report.json")),
         );
-        let mut args = vec!["run", "-q", &groom, "-o", &out, "--report", &report];
+        let mut args = vec!["run", "-q", &groom, "-o", &out, "--report", &report_path];
         args.extend(extra);
         ok(run(&args));
-        let text = std::fs::read_to_string(&report).unwrap();
+        let text = std::fs::read_to_string(&report_path).unwrap();
         serde_json::from_str::<serde_json::Value>(&text).unwrap()
     };
     let resumed = report("resumed", &[]);

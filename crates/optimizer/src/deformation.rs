@@ -449,8 +449,8 @@ pub const EXTENDED_PRELOAD_LIMIT: f64 = 1.0;
 /// Returns `None` (keep `rest`) where there is nothing to extend (`first` is 0, or
 /// `reference` is not after `first` or is past the tip), where the reference edge shows no
 /// positive, finite compliance or a radius makes a hinge's compliance infinite or not a
-/// number (a zero radius), or where the slices
-/// differ in length or `root_tangent` is zero or not finite.
+/// number (a zero radius), or where the slices differ in length or `root_tangent` is zero or
+/// not finite.
 pub fn extend_preload(
     rest: &[[f64; 3]],
     goal: &[[f64; 3]],

@@ -50,8 +50,9 @@
 //! **Fast** ([`Method::Fast`], still closed-box): the same inputs, fixed point and final
 //! tolerance, with far fewer settles. Per strand: an adaptive ramp (first step
 //! [`FastSettings::initial_step`] of the load, doubled after each accepted step except in a ramp
-//! check, halved after a rejected one, never finer than the paper's `1/n`), exact stops at full load and at the ramp
-//! fractions where the artist map freezes vertices (so map-held rest shapes match the paper's);
+//! check, halved after a rejected one, never finer than the paper's `1/n`), exact stops at full
+//! load and at the ramp fractions where the artist map freezes vertices (so map-held rest
+//! shapes match the paper's);
 //! a loose tolerance on the other steps; a secant predictor of the rest shape; type-II Anderson
 //! acceleration (small memory, least squares by QR, safeguarded by rejecting iterates that do
 //! not lower the best residual, which stay in the history as secants) of the fixed-point map

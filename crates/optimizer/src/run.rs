@@ -671,7 +671,6 @@ impl<'a> StrandRun<'a> {
             let fell = match kind {
                 AttemptKind::Ramp if settle == 0 => self.fell(ev.residual, s.fast.fall_limit),
                 AttemptKind::Check => self.fell(ev.residual, s.fast.fall_limit),
-                AttemptKind::Test if settle == 0 => self.toppled,
                 AttemptKind::Test => self.fell(ev.residual, s.fast.topple_limit),
                 AttemptKind::Ramp | AttemptKind::Full => false,
             };

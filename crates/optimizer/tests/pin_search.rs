@@ -351,13 +351,13 @@ fn a_ramp_check_that_fails_searches_again_and_keeps_the_fewer_pins() {
             .map(|request| request.2.len())
             .collect();
         let first_search = pins.iter().position(|&p| p > 0).unwrap();
-        let check = first_search + pins[first_search..].iter().position(|&p| p == 0).unwrap();
+        let check_start = first_search + pins[first_search..].iter().position(|&p| p == 0).unwrap();
         assert!(
-            pins[first_search..check].iter().all(|&p| p >= 1),
+            pins[first_search..check_start].iter().all(|&p| p >= 1),
             "{pins:?}"
         );
-        assert!(pins[check..].contains(&1), "{pins:?}");
-        assert!(pins[check..].iter().all(|&p| p < 2), "{pins:?}");
+        assert!(pins[check_start..].contains(&1), "{pins:?}");
+        assert!(pins[check_start..].iter().all(|&p| p < 2), "{pins:?}");
         let check = verify(&result.to_groom(&groom), &settle.inner, gravity(), 1e-5).unwrap();
         assert!(check.passed, "{check:?}");
     }
@@ -606,11 +606,8 @@ impl Settle for LateToppleBox {
             let mut runs = self.runs.lock().unwrap();
             let run = &mut runs[problem.strand];
             let key = (p, problem.load.factor.to_bits());
-            *run = if (run.0, run.1) == key {
-                (key.0, key.1, run.2 + 1)
-            } else {
-                (key.0, key.1, 1)
-            };
+            run.2 = if (run.0, run.1) == key { run.2 + 1 } else { 1 };
+            (run.0, run.1) = key;
             run.2
         };
         if in_run >= 2 {
