@@ -1,6 +1,7 @@
 //! The subcommands.
 
 use crate::SimArgs;
+use crate::files::{Files, Output, check_f32_output};
 use crate::output::{Outcome, Progress, Verbosity, errln, fmt_num, out, outln, write_json_atomic};
 use anyhow::{Context, Result, bail};
 use preload_groom::Groom;
@@ -47,172 +48,6 @@ fn warn_unstorable(groom: &Groom, output: &Path, verbosity: Verbosity) {
     }
 }
 
-/// What identifies the file `path` names, or would name once written: an existing file by
-/// its device and inode (so hard links, symlinks and the same folder reached through two
-/// mounts compare equal), a file not yet written by its folder's identity and its name, and
-/// elsewhere than Unix by the canonical path.
-#[derive(Debug, PartialEq, Eq)]
-enum FileKey {
-    /// An existing file: (device, inode).
-    Existing(u64, u64),
-    /// A file to be written: its folder's (device, inode) and its name.
-    New(u64, u64, std::ffi::OsString),
-    /// The canonical path, where the above cannot be had.
-    Path(PathBuf),
-}
-
-fn file_key(path: &Path) -> FileKey {
-    #[cfg(unix)]
-    {
-        use std::os::unix::fs::MetadataExt;
-        if let Ok(m) = std::fs::metadata(path) {
-            return FileKey::Existing(m.dev(), m.ino());
-        }
-        let folder = match path.parent() {
-            Some(f) if !f.as_os_str().is_empty() => f,
-            _ => Path::new("."),
-        };
-        if let (Ok(m), Some(name)) = (std::fs::metadata(folder), path.file_name()) {
-            return FileKey::New(m.dev(), m.ino(), name.to_os_string());
-        }
-    }
-    FileKey::Path(resolved(path))
-}
-
-/// Where `path` is or would be: its canonical form, or for a file that does not exist yet its
-/// folder's canonical form joined with its name (so `o.json` and `./o.json` compare equal).
-fn resolved(path: &Path) -> PathBuf {
-    if let Ok(p) = path.canonicalize() {
-        return p;
-    }
-    let folder = match path.parent() {
-        Some(f) if !f.as_os_str().is_empty() => f,
-        _ => Path::new("."),
-    };
-    match (folder.canonicalize(), path.file_name()) {
-        (Ok(f), Some(name)) => f.join(name),
-        _ => path.to_path_buf(),
-    }
-}
-
-/// Refuse a command whose paths (inputs — groom, configuration, collider scene and meshes —
-/// and outputs — groom, report, figure; `None` where not given) name the same file twice: an
-/// output would overwrite an input or another output.
-pub(crate) fn refuse_same_files(paths: &[(&str, Option<&Path>)]) -> Result<()> {
-    let given: Vec<(&str, &Path, FileKey)> = paths
-        .iter()
-        .filter_map(|&(role, p)| p.map(|p| (role, p, file_key(p))))
-        .collect();
-    for (i, (role_a, path_a, a)) in given.iter().enumerate() {
-        for (role_b, path_b, b) in &given[i + 1..] {
-            if a == b {
-                bail!(
-                    "the {role_a} {} and the {role_b} {} are the same file: refusing to overwrite it",
-                    path_a.display(),
-                    path_b.display()
-                );
-            }
-        }
-    }
-    Ok(())
-}
-
-/// [`refuse_same_files`] with the inputs a simulating command also reads: its configuration
-/// file and its collider scene (the scene's meshes are checked by [`sim_context`], once the
-/// scene is read).
-fn refuse_same_files_sim(paths: &[(&str, Option<&Path>)], sim: &SimArgs) -> Result<()> {
-    let mut all = paths.to_vec();
-    all.push(("configuration", sim.config.as_deref()));
-    all.push(("collider scene", sim.colliders.as_deref()));
-    refuse_same_files(&all)
-}
-
-/// What a command writes at an output path, so that the path is checked before any work.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Output {
-    /// A groom; `holds_preload`: the result has rest points, pins or compensation, so the
-    /// format must hold them.
-    Groom { holds_preload: bool },
-    /// A JSON report.
-    Report,
-    /// A PNG image.
-    Image,
-    /// A farm shard or merged verify report (JSON).
-    Json,
-}
-
-/// Check every output of a command before it computes anything: the extension names a format
-/// that can hold what will be written, and the folder exists and takes new files. A long run
-/// must not end in "cannot write" (or write one output and then fail on the next).
-pub(crate) fn check_outputs(outputs: &[(&str, Option<&Path>, Output)]) -> Result<()> {
-    for &(role, path, kind) in outputs {
-        let Some(path) = path else { continue };
-        match kind {
-            Output::Groom { holds_preload } => {
-                let format = preload_groom::Format::from_path(path)?;
-                if !format.can_write() {
-                    bail!(
-                        "{}: the {role} cannot be written as {format}; write {}",
-                        path.display(),
-                        if holds_preload {
-                            ".usdc, .usda, .usd, .usdz or .json"
-                        } else {
-                            ".usdc, .usda, .usd, .usdz, .json, .hair or .obj"
-                        }
-                    );
-                }
-                if holds_preload && !format.holds_preload() {
-                    bail!(
-                        "{}: .{} cannot hold the {role}'s rest points, fail-safe pins and \
-                         compensation; write .usdc, .usda, .usd, .usdz or .json (and `preload convert` it \
-                         later)",
-                        path.display(),
-                        format.extension()
-                    );
-                }
-            }
-            Output::Image => require_extension(role, path, "PNG", "png")?,
-            Output::Json => require_extension(role, path, "JSON", "json")?,
-            Output::Report => {}
-        }
-        preload_groom::check_output_path(path)
-            .with_context(|| format!("the {role} cannot be written"))?;
-    }
-    Ok(())
-}
-
-/// Refuse `path` unless its extension is `extension` (any case): the `role` is written as
-/// `format` whatever its name says.
-fn require_extension(role: &str, path: &Path, format: &str, extension: &str) -> Result<()> {
-    let matches = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case(extension));
-    if !matches {
-        bail!(
-            "{}: the {role} is written as {format}: name it .{extension}",
-            path.display()
-        );
-    }
-    Ok(())
-}
-
-/// Check the outputs of `preload merge` before any work: a groom that holds a preload result
-/// (`groom`, for `run` shards) or a JSON report (for `verify` shards), and the report.
-pub(crate) fn check_merge_outputs(output: &Path, report: Option<&Path>, groom: bool) -> Result<()> {
-    let kind = if groom {
-        Output::Groom {
-            holds_preload: true,
-        }
-    } else {
-        Output::Json
-    };
-    check_outputs(&[
-        ("output", Some(output), kind),
-        ("report", report, Output::Report),
-    ])
-}
-
 /// `preload info`: as the diagnostic command it describes a file with degenerate strands too
 /// (reading with the drop policy) and counts them, where every other command refuses the file
 /// unless `--drop-degenerate` is given.
@@ -257,14 +92,16 @@ pub fn convert(
     read: ReadArgs,
     verbosity: Verbosity,
 ) -> Result<Outcome> {
-    refuse_same_files(&[("input", Some(input)), ("output", Some(output))])?;
-    check_outputs(&[(
-        "output",
-        Some(output),
-        Output::Groom {
-            holds_preload: false,
-        },
-    )])?;
+    Files::new()
+        .read("input", Some(input))
+        .write(
+            "output",
+            Some(output),
+            Output::Groom {
+                holds_preload: false,
+            },
+        )
+        .check()?;
     let groom = load_groom(input, read, verbosity)?;
     warn_unstorable(&groom, output, verbosity);
     preload_groom::write(&groom, output)?;
@@ -314,13 +151,15 @@ pub fn generate(args: &GenerateArgs, verbosity: Verbosity) -> Result<Outcome> {
     if !(units.is_finite() && units > 0.0) {
         bail!("--units-per-meter must be finite and positive, got {units}");
     }
-    check_outputs(&[(
-        "output",
-        Some(&args.output),
-        Output::Groom {
-            holds_preload: false,
-        },
-    )])?;
+    Files::new()
+        .write(
+            "output",
+            Some(&args.output),
+            Output::Groom {
+                holds_preload: false,
+            },
+        )
+        .check()?;
     let defaults = preload_groom::GenerateParams::for_style(args.style);
     let params = preload_groom::GenerateParams {
         strands: args.strands.unwrap_or(defaults.strands),
@@ -391,21 +230,11 @@ pub(crate) fn sim_config(sim: &SimArgs) -> Result<Config> {
 
 /// The effective config (file, `--set`, then `--backend`; colliders select `qp` by default)
 /// and the simulation context for `groom` (whose units the config may override). The meshes the
-/// collider scene read must not be any of the command's `paths` (checked before any work).
-pub fn sim_context(
-    sim: &SimArgs,
-    groom: &mut Groom,
-    paths: &[(&str, Option<&Path>)],
-) -> Result<SimContext> {
+/// collider scene read join the command's `files` and are checked with them before any work.
+pub fn sim_context(sim: &SimArgs, groom: &mut Groom, files: &mut Files) -> Result<SimContext> {
     let config = sim_config(sim)?;
     let ctx = SimContext::new(config, sim.colliders.as_deref(), groom)?;
-    let mut all = paths.to_vec();
-    all.extend(
-        ctx.collider_meshes
-            .iter()
-            .map(|m| ("collider mesh", Some(m.as_path()))),
-    );
-    refuse_same_files(&all)?;
+    files.add_collider_meshes(&ctx.collider_meshes)?;
     for warning in &ctx.warnings {
         errln!("warning: {warning}");
     }
@@ -434,25 +263,22 @@ struct SettleReport<'a> {
 
 /// `preload settle`.
 pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) -> Result<Outcome> {
-    let paths: [(&str, Option<&Path>); 3] = [
-        ("input", Some(input)),
-        ("output", Some(output)),
-        ("report", sim.report.as_deref()),
-    ];
-    refuse_same_files_sim(&paths, sim)?;
     // The settled groom keeps its rest shape and pins beside the settled points.
-    check_outputs(&[
-        (
+    let mut files = Files::new();
+    files
+        .read("input", Some(input))
+        .write(
             "output",
             Some(output),
             Output::Groom {
                 holds_preload: true,
             },
-        ),
-        ("report", sim.report.as_deref(), Output::Report),
-    ])?;
+        )
+        .sim(sim)
+        .check()?;
     let mut groom = load_groom(input, sim.read, verbosity)?;
-    let ctx = sim_context(sim, &mut groom, &paths)?;
+    check_f32_output(&groom, "output", output)?;
+    let ctx = sim_context(sim, &mut groom, &mut files)?;
     let pins = Pins::from_groom_flags(&groom);
     let started = Instant::now();
     let settled = ctx
@@ -627,12 +453,6 @@ pub(crate) fn preload_settings(
 /// `preload run`.
 pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
     // Also: a run that fails can never replace its input with its failed result.
-    let paths: [(&str, Option<&Path>); 3] = [
-        ("input", Some(&args.input)),
-        ("output", Some(&args.output)),
-        ("report", args.sim.report.as_deref()),
-    ];
-    refuse_same_files_sim(&paths, &args.sim)?;
     // A result the output cannot hold would be computed and then lost: refuse up front.
     let output_kind = match args.strands {
         Some(_) => Output::Json,
@@ -640,12 +460,17 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
             holds_preload: true,
         },
     };
-    check_outputs(&[
-        ("output", Some(&args.output), output_kind),
-        ("report", args.sim.report.as_deref(), Output::Report),
-    ])?;
+    let mut files = Files::new();
+    files
+        .read("input", Some(&args.input))
+        .write("output", Some(&args.output), output_kind)
+        .sim(&args.sim)
+        .check()?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
-    let ctx = sim_context(&args.sim, &mut groom, &paths)?;
+    if args.strands.is_none() {
+        check_f32_output(&groom, "output", &args.output)?;
+    }
+    let ctx = sim_context(&args.sim, &mut groom, &mut files)?;
     if args.strands.is_none() {
         ctx.config
             .output
@@ -663,8 +488,15 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         result.offset_strands(range.start);
         let kind = crate::shard::ShardKind::Run;
         let total = groom.strand_count();
-        let mut shard =
-            crate::shard::Shard::new(kind, &args.input, &args.sim, &ctx.config, range, total)?;
+        let mut shard = crate::shard::Shard::new(
+            kind,
+            &args.input,
+            &args.sim,
+            &ctx.config,
+            &ctx.collider_meshes,
+            range,
+            total,
+        )?;
         shard.map = args.preload.map.clone();
         shard.preload = Some(result.clone());
         shard.write(&args.output)?;
@@ -739,18 +571,14 @@ pub struct VerifyArgs {
 
 /// `preload verify`.
 pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
-    let paths: [(&str, Option<&Path>); 3] = [
-        ("input", Some(&args.file)),
-        ("output", args.output.as_deref()),
-        ("report", args.sim.report.as_deref()),
-    ];
-    refuse_same_files_sim(&paths, &args.sim)?;
-    check_outputs(&[
-        ("report", args.sim.report.as_deref(), Output::Report),
-        ("output", args.output.as_deref(), Output::Json),
-    ])?;
+    let mut files = Files::new();
+    files
+        .read("input", Some(&args.file))
+        .write("output", args.output.as_deref(), Output::Json)
+        .sim(&args.sim)
+        .check()?;
     let mut groom = load_groom(&args.file, args.sim.read, verbosity)?;
-    let ctx = sim_context(&args.sim, &mut groom, &paths)?;
+    let ctx = sim_context(&args.sim, &mut groom, &mut files)?;
     if groom.rest_points.is_none() && verbosity.normal() {
         errln!(
             "warning: {} has no rest points: verifying the groom itself as rest shape",
@@ -780,8 +608,15 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
         report.offset_strands(range.start);
         let kind = crate::shard::ShardKind::Verify;
         let total = groom.strand_count();
-        let mut shard =
-            crate::shard::Shard::new(kind, &args.file, &args.sim, &ctx.config, range, total)?;
+        let mut shard = crate::shard::Shard::new(
+            kind,
+            &args.file,
+            &args.sim,
+            &ctx.config,
+            &ctx.collider_meshes,
+            range,
+            total,
+        )?;
         shard.verify = Some(crate::shard::VerifyOptions {
             tolerance: args.tolerance,
             from_rest: args.from_rest,
@@ -831,6 +666,19 @@ pub struct ImageArgs {
     pub size: Option<String>,
 }
 
+impl ImageArgs {
+    /// The whole image size for `panels` panels in one row (`--size`, else the default),
+    /// checked that the panels fit, so that a bad size is refused before any work.
+    pub(crate) fn checked_size(&self, panels: usize) -> Result<(u32, u32)> {
+        let (w, h) = match self.size.as_deref() {
+            Some(s) => preload_render::parse_size(s)?,
+            None => preload_render::default_size(panels),
+        };
+        preload_render::Layout::new(w, h, panels)?;
+        Ok((w, h))
+    }
+}
+
 /// Arguments of `preload render`.
 #[derive(Debug, clap::Args)]
 pub struct RenderArgs {
@@ -863,10 +711,7 @@ fn draw(
     image: &ImageArgs,
     colliders: Option<&Path>,
 ) -> Result<(u32, u32)> {
-    let (w, h) = match image.size.as_deref() {
-        Some(s) => preload_render::parse_size(s)?,
-        None => preload_render::default_size(panels.len()),
-    };
+    let (w, h) = image.checked_size(panels.len())?;
     let mut figure = preload_render::Figure::new(panels, w, h);
     figure.view = image.view;
     if let Some(path) = colliders {
@@ -878,14 +723,16 @@ fn draw(
 
 /// `preload render`.
 pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
-    for file in args.files.iter().chain(&args.reference) {
-        refuse_same_files(&[
-            ("input", Some(file)),
-            ("output", Some(&args.image.output)),
-            ("collider scene", args.colliders.as_deref()),
-        ])?;
+    let mut files = Files::new();
+    for file in &args.files {
+        files.read("input", Some(file));
     }
-    check_outputs(&[("image", Some(&args.image.output), Output::Image)])?;
+    files
+        .read("reference", args.reference.as_deref())
+        .read("collider scene", args.colliders.as_deref())
+        .write("image", Some(&args.image.output), Output::Image)
+        .check()?;
+    args.image.checked_size(args.files.len())?;
     let grooms: Vec<Groom> = args
         .files
         .iter()
@@ -1026,18 +873,16 @@ pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
     if let Some(motion) = &args.motion {
         return crate::simulate::figure_motion(args, motion, verbosity);
     }
-    let paths: [(&str, Option<&Path>); 3] = [
-        ("input", Some(&args.input)),
-        ("figure", Some(&args.image.output)),
-        ("report", args.sim.report.as_deref()),
-    ];
-    refuse_same_files_sim(&paths, &args.sim)?;
-    check_outputs(&[
-        ("figure", Some(&args.image.output), Output::Image),
-        ("report", args.sim.report.as_deref(), Output::Report),
-    ])?;
+    let mut files = Files::new();
+    files
+        .read("input", Some(&args.input))
+        .write("figure", Some(&args.image.output), Output::Image)
+        .sim(&args.sim)
+        .check()?;
+    // The triptych: groom, settled with preload, settled without.
+    args.image.checked_size(3)?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
-    let ctx = sim_context(&args.sim, &mut groom, &paths)?;
+    let ctx = sim_context(&args.sim, &mut groom, &mut files)?;
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), None)?;
     let preload = with_progress(&settings, groom.strand_count(), verbosity, |progress| {
         ctx.preload(&groom, &settings, args.preload.map.as_deref(), progress)

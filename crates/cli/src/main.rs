@@ -3,11 +3,12 @@
 //!
 //! Exit codes: 0 success; 1 a numerical outcome failed (a strand did not converge, a residual is
 //! above tolerance); 2 bad input or usage (message on stderr). Outputs are written to a temporary
-//! file and renamed, so a failure never leaves a partial output. Ctrl-C (SIGINT) and SIGTERM
-//! print one line, remove the temporary files of writes in progress, end any settle server and
-//! exit 130 and 143. A settle server that fails during a job (`--backend external`) exits 1.
+//! file and renamed, so a failure never leaves a partial output. Ctrl-C (SIGINT), SIGTERM and
+//! SIGHUP (the terminal closed) print one line, remove the temporary files of writes in
+//! progress, end any settle server and exit 130, 143 and 129. A settle server that fails during a job (`--backend external`) exits 1.
 
 mod commands;
+mod files;
 mod output;
 mod serve;
 mod shard;
@@ -24,9 +25,9 @@ struct Cli {
     /// Print only errors.
     #[arg(short, long, global = true, conflicts_with = "verbose")]
     quiet: bool,
-    /// Print more detail (per-strand lines, settings).
-    #[arg(short, long, global = true)]
-    verbose: bool,
+    /// Print more detail (per-strand lines, settings); repeating it (`-vv`) prints the same.
+    #[arg(short, long, global = true, action = clap::ArgAction::Count)]
+    verbose: u8,
     #[command(subcommand)]
     command: Command,
 }
@@ -141,14 +142,14 @@ impl Command {
     }
 }
 
-/// On SIGINT or SIGTERM: say what was interrupted, delete the temporary files of the writes in
+/// On SIGINT, SIGTERM or SIGHUP: say what was interrupted, delete the temporary files of the writes in
 /// progress (the process ends without running destructors, which would otherwise leave them),
 /// and exit 128 + the signal number, as shells report it. Outputs already renamed into place
 /// are complete; no partial file is left.
 #[cfg(unix)]
 fn end_cleanly_on_interrupt(what: String) {
-    use signal_hook::consts::{SIGINT, SIGTERM};
-    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM]) else {
+    use signal_hook::consts::{SIGHUP, SIGINT, SIGTERM};
+    let Ok(mut signals) = signal_hook::iterator::Signals::new([SIGINT, SIGTERM, SIGHUP]) else {
         // Without the handler the default action (end at once) still applies; the next write
         // of the same output removes what it left (see `preload_groom::write_atomically`).
         return;
@@ -158,10 +159,10 @@ fn end_cleanly_on_interrupt(what: String) {
             // Settle servers run in their own process groups: end them with us.
             preload_external::end_all_servers();
             let removed = preload_groom::remove_temporary_files();
-            let name = if signal == SIGINT {
-                "SIGINT"
-            } else {
-                "SIGTERM"
+            let name = match signal {
+                SIGINT => "SIGINT",
+                SIGHUP => "SIGHUP",
+                _ => "SIGTERM",
             };
             let cleaned = match removed {
                 0 => String::new(),
@@ -184,7 +185,7 @@ fn end_cleanly_on_interrupt(what: String) {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let verbosity = output::Verbosity::from_flags(cli.quiet, cli.verbose);
+    let verbosity = output::Verbosity::from_flags(cli.quiet, cli.verbose > 0);
     #[cfg(unix)]
     end_cleanly_on_interrupt(cli.command.describe());
     let result = match cli.command {

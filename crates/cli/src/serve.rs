@@ -6,6 +6,7 @@ use crate::output::{Outcome, Verbosity, errln};
 use anyhow::{Result, bail};
 use clap::Args;
 use preload_pipeline::{BackendKind, BackendSpec, Config};
+use preload_settle::Settle;
 use std::path::PathBuf;
 
 /// Options of `preload serve`.
@@ -41,8 +42,11 @@ pub fn serve(args: &ServeArgs, verbosity: Verbosity) -> Result<Outcome> {
              starts itself would never end)"
         );
     }
+    config.validate()?;
     let scene = preload_pipeline::collider_scene(config.settle.backend, args.colliders.as_deref())?;
-    let backend = BackendSpec::from_config(&config, scene).build()?;
+    let inner = BackendSpec::from_config(&config, scene.clone()).build()?;
+    // Each strand is checked as the in-process commands check a groom before any work.
+    let backend = preload_pipeline::Served::new(inner, config, scene);
     let name = backend.name();
     if verbosity.verbose() {
         errln!(
@@ -53,7 +57,7 @@ pub fn serve(args: &ServeArgs, verbosity: Verbosity) -> Result<Outcome> {
     let mut counts = preload_external::SessionCounts::default();
     let stdin = std::io::stdin().lock();
     let stdout = std::io::BufWriter::new(std::io::stdout().lock());
-    let end = preload_external::serve(backend.as_ref(), &name, stdin, stdout, &mut counts);
+    let end = preload_external::serve(&backend, &name, stdin, stdout, &mut counts);
     if verbosity.verbose() {
         errln!(
             "preload serve: {} requests, {} strands settled",

@@ -4,10 +4,13 @@
 //!
 //! A shard is a JSON document (`"format": "preload-shard"`) holding what the merge needs to
 //! check that its parts belong together — a digest of the input file's bytes, the effective
-//! configuration, the map or verify options, the collider scene's digest, the strand range and
-//! the groom's strand count — and the part's result (the preload result or the verify report,
-//! strands numbered in the whole groom).
+//! configuration, the map or verify options, the digests of the collider scene and of every
+//! mesh it read, the strand range and the groom's strand count — and the part's result (the
+//! preload result or the verify report, strands numbered in the whole groom). A digest of the
+//! whole document is its last field: a shard edited by hand (or cut short) is refused, and
+//! its result is validated as any input is.
 
+use crate::files::{Files, Output};
 use crate::output::{Outcome, Verbosity};
 use crate::output::{fmt_num, out, outln, write_json_atomic};
 use anyhow::{Context, Result, bail};
@@ -20,7 +23,7 @@ use std::path::{Path, PathBuf};
 /// The value of a shard's `format` key.
 const SHARD_FORMAT: &str = "preload-shard";
 /// The shard schema version this build reads and writes.
-const SHARD_VERSION: u32 = 1;
+const SHARD_VERSION: u32 = 2;
 
 /// A range of strand indices, `A..B`: from strand A (0-based) up to, not including, B.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
@@ -101,7 +104,7 @@ pub struct VerifyOptions {
 /// shards read the same file, not a security measure.
 #[derive(Debug, Clone, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct FileDigest {
-    /// The path as given on the command line.
+    /// The path, absolute (so that a merge run from another folder finds it).
     pub path: String,
     /// `fnv1a64:<hex>:<bytes>`.
     pub digest: String,
@@ -110,10 +113,11 @@ pub struct FileDigest {
 impl FileDigest {
     /// Read `path` and digest it.
     pub fn of(path: &Path) -> Result<FileDigest> {
-        let bytes =
-            std::fs::read(path).with_context(|| format!("{}: cannot read", path.display()))?;
+        let bytes = preload_groom::read_regular_file(path)
+            .with_context(|| format!("{}: cannot read", path.display()))?;
+        let absolute = std::path::absolute(path).unwrap_or_else(|_| path.to_path_buf());
         Ok(FileDigest {
-            path: path.display().to_string(),
+            path: absolute.display().to_string(),
             digest: digest(&bytes),
         })
     }
@@ -143,6 +147,8 @@ pub struct Shard {
     pub config: Config,
     /// The collider scene, if any.
     pub colliders: Option<FileDigest>,
+    /// The mesh files the collider scene read, in its order.
+    pub collider_meshes: Vec<FileDigest>,
     /// `run`: the artist map primvar.
     pub map: Option<String>,
     /// `verify`: its options.
@@ -155,17 +161,20 @@ pub struct Shard {
     pub preload: Option<preload_optimizer::PreloadResult>,
     /// `verify`: the report of the part's strands (numbered in the whole groom).
     pub verify_report: Option<preload_optimizer::VerifyReport>,
+    /// The digest of this document with this field empty (see [`Shard::document_digest`]).
+    pub digest: String,
 }
 
 impl Shard {
     /// A shard of `kind` for `input`, read and simulated with `sim` (its degenerate-strand
-    /// policy and collider scene) and `config`, holding `strands` of a groom of
-    /// `total_strands`; the caller sets the result.
+    /// policy and collider scene, whose scene read `meshes`) and `config`, holding `strands` of
+    /// a groom of `total_strands`; the caller sets the result.
     pub fn new(
         kind: ShardKind,
         input: &Path,
         sim: &crate::SimArgs,
         config: &Config,
+        meshes: &[PathBuf],
         strands: StrandRange,
         total_strands: usize,
     ) -> Result<Shard> {
@@ -177,23 +186,38 @@ impl Shard {
             drop_degenerate: sim.read.drop_degenerate,
             config: config.clone(),
             colliders: sim.colliders.as_deref().map(FileDigest::of).transpose()?,
+            collider_meshes: meshes
+                .iter()
+                .map(|m| FileDigest::of(m))
+                .collect::<Result<_>>()?,
             map: None,
             verify: None,
             strands,
             total_strands,
             preload: None,
             verify_report: None,
+            digest: String::new(),
         })
     }
 
-    /// Write the shard (JSON, atomically).
-    pub fn write(&self, path: &Path) -> Result<()> {
+    /// The digest of the document with its `digest` field empty: what [`Shard::write`] records
+    /// and [`Shard::read`] checks (JSON numbers round-trip exactly, so a shard read back
+    /// serialises to the same bytes).
+    fn document_digest(&self) -> Result<String> {
+        let mut unsigned = self.clone();
+        unsigned.digest.clear();
+        Ok(digest(serde_json::to_string(&unsigned)?.as_bytes()))
+    }
+
+    /// Write the shard (JSON, atomically), its digest set.
+    pub fn write(&mut self, path: &Path) -> Result<()> {
+        self.digest = self.document_digest()?;
         write_json_atomic(self, path)
     }
 
     fn read(path: &Path) -> Result<Shard> {
-        let text = std::fs::read_to_string(path)
-            .with_context(|| format!("{}: cannot read", path.display()))?;
+        let text = preload_groom::read_regular_text(path)
+            .with_context(|| format!("{}: cannot read the shard", path.display()))?;
         let value: serde_json::Value =
             serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
         if value.get("format").and_then(|f| f.as_str()) != Some(SHARD_FORMAT) {
@@ -219,7 +243,127 @@ impl Shard {
         if !has_result {
             bail!("{}: the shard holds no result", path.display());
         }
+        if shard.document_digest()? != shard.digest {
+            bail!(
+                "{}: the shard's contents do not match its digest (it was edited or damaged \
+                 after it was written): compute the part again",
+                path.display()
+            );
+        }
+        shard
+            .validate()
+            .with_context(|| format!("{}: invalid shard", path.display()))?;
         Ok(shard)
+    }
+
+    /// Check the result as any input is checked: one entry per strand of the range and per
+    /// vertex, finite positions, compensations in [0, 1], residuals finite and non-negative,
+    /// and a strand reported converged within the tolerance it was held to.
+    fn validate(&self) -> Result<()> {
+        let count = self.strands.end - self.strands.start;
+        if self.strands.start >= self.strands.end || self.strands.end > self.total_strands {
+            bail!(
+                "strands {} do not lie in the groom's {} strands",
+                self.strands,
+                self.total_strands
+            );
+        }
+        let check_strand_numbers = |numbers: Vec<usize>| -> Result<()> {
+            if numbers.len() != count {
+                bail!(
+                    "it reports {} strands for the range {}",
+                    numbers.len(),
+                    self.strands
+                );
+            }
+            for (i, n) in numbers.into_iter().enumerate() {
+                if n != self.strands.start + i {
+                    bail!(
+                        "its strand report {i} is of strand {n}, not {}",
+                        self.strands.start + i
+                    );
+                }
+            }
+            Ok(())
+        };
+        let residual_ok = |r: f64| r.is_finite() && r >= 0.0;
+        if let Some(result) = &self.preload {
+            let report = &result.report;
+            check_strand_numbers(report.strands.iter().map(|s| s.strand).collect())?;
+            let vertices = result.rest_points.len();
+            if result.pinned.len() != vertices
+                || result.pin_kinds.len() != vertices
+                || result.compensation.len() != vertices
+            {
+                bail!(
+                    "its per-vertex arrays differ in length ({vertices} rest points, {} pinned \
+                     flags, {} pin kinds, {} compensations)",
+                    result.pinned.len(),
+                    result.pin_kinds.len(),
+                    result.compensation.len()
+                );
+            }
+            if let Some(i) = result
+                .rest_points
+                .iter()
+                .position(|p| !p.iter().all(|x| x.is_finite() && x.abs() <= 1e30))
+            {
+                bail!(
+                    "rest point {i} {:?} is not a finite position",
+                    result.rest_points[i]
+                );
+            }
+            if let Some(i) = result
+                .compensation
+                .iter()
+                .position(|c| !(0.0..=1.0).contains(c))
+            {
+                bail!(
+                    "compensation {i} is {}, outside [0, 1]",
+                    result.compensation[i]
+                );
+            }
+            let tolerance = self.config.preload.tolerance;
+            for s in &report.strands {
+                if !residual_ok(s.residual) {
+                    bail!(
+                        "strand {}: residual {} is not a residual",
+                        s.strand,
+                        s.residual
+                    );
+                }
+                if s.converged && s.residual > tolerance {
+                    bail!(
+                        "strand {}: reported converged with residual {} above the tolerance {}",
+                        s.strand,
+                        s.residual,
+                        tolerance
+                    );
+                }
+            }
+        }
+        if let Some(report) = &self.verify_report {
+            check_strand_numbers(report.strands.iter().map(|s| s.strand).collect())?;
+            let tolerance = self.verify.as_ref().map_or(0.0, |v| v.tolerance);
+            for s in &report.strands {
+                if !residual_ok(s.residual) {
+                    bail!(
+                        "strand {}: residual {} is not a residual",
+                        s.strand,
+                        s.residual
+                    );
+                }
+                if s.passed && s.residual > tolerance && s.free_residual.is_none() {
+                    bail!(
+                        "strand {}: reported passed with residual {} above the tolerance {}",
+                        s.strand,
+                        s.residual,
+                        tolerance
+                    );
+                }
+            }
+        }
+        Ok(())
     }
 
     /// What must agree between the parts of one result, with a name for the message.
@@ -236,6 +380,13 @@ impl Shard {
             != other.colliders.as_ref().map(|c| &c.digest)
         {
             Some("collider scene")
+        } else if self
+            .collider_meshes
+            .iter()
+            .map(|c| &c.digest)
+            .ne(other.collider_meshes.iter().map(|c| &c.digest))
+        {
+            Some("collider meshes")
         } else if self.map != other.map {
             Some("--map")
         } else if self.verify != other.verify {
@@ -315,6 +466,15 @@ pub fn merge(args: &MergeArgs, verbosity: Verbosity) -> Result<Outcome> {
     }
 }
 
+/// The registry of a merge's parts (every output is checked against them).
+fn merge_files(shards: &[(PathBuf, Shard)]) -> Files {
+    let mut files = Files::new();
+    for (path, _) in shards {
+        files.read("part", Some(path));
+    }
+    files
+}
+
 /// Join `run` shards into the groom `run` would have written.
 fn merge_runs(
     args: &MergeArgs,
@@ -326,13 +486,25 @@ fn merge_runs(
         .input
         .clone()
         .unwrap_or_else(|| PathBuf::from(&first.input.path));
-    crate::commands::refuse_same_files(&[
-        ("input", Some(&input)),
-        ("output", Some(&args.output)),
-        ("report", args.report.as_deref()),
-    ])?;
-    crate::commands::check_merge_outputs(&args.output, args.report.as_deref(), true)?;
-    let found = FileDigest::of(&input)?;
+    let mut files = merge_files(&shards);
+    files
+        .read("input", Some(&input))
+        .write(
+            "output",
+            Some(&args.output),
+            Output::Groom {
+                holds_preload: true,
+            },
+        )
+        .write("report", args.report.as_deref(), Output::Report)
+        .check()?;
+    let found = FileDigest::of(&input).with_context(|| {
+        if args.input.is_some() {
+            "the input groom cannot be read".to_string()
+        } else {
+            "the groom the shards recorded cannot be read: give it with --input".to_string()
+        }
+    })?;
     if found.digest != first.input.digest {
         bail!(
             "{}: its bytes are not those of the groom the shards read (recorded as {}); give \
@@ -346,10 +518,16 @@ fn merge_runs(
         ..Default::default()
     };
     let (mut groom, _) = preload_groom::read_with(&input, &options)?;
+    crate::files::check_f32_output(&groom, "output", &args.output)?;
     first.config.apply_units(&mut groom);
     let parts = shards
         .into_iter()
-        .map(|(_, s)| s.preload.expect("checked on reading"))
+        .map(|(path, s)| {
+            (
+                path.display().to_string(),
+                s.preload.expect("checked on reading"),
+            )
+        })
         .collect();
     let result = preload_optimizer::join_preload_results(parts)?;
     if result.rest_points.len() != groom.vertex_count() {
@@ -387,16 +565,24 @@ fn merge_verifies(
     shards: Vec<(PathBuf, Shard)>,
     verbosity: Verbosity,
 ) -> Result<Outcome> {
-    crate::commands::check_merge_outputs(&args.output, None, false)?;
-    for (path, _) in &shards {
-        crate::commands::refuse_same_files(&[
-            ("part", Some(path)),
-            ("output", Some(&args.output)),
-        ])?;
+    if let Some(report) = &args.report {
+        bail!(
+            "{}: --report is for `run` shards; the merged verify report is the output ({})",
+            report.display(),
+            args.output.display()
+        );
     }
+    merge_files(&shards)
+        .write("output", Some(&args.output), Output::Json)
+        .check()?;
     let parts = shards
         .into_iter()
-        .map(|(_, s)| s.verify_report.expect("checked on reading"))
+        .map(|(path, s)| {
+            (
+                path.display().to_string(),
+                s.verify_report.expect("checked on reading"),
+            )
+        })
         .collect();
     let report = preload_optimizer::join_verify_reports(parts)?;
     write_json_atomic(&report, &args.output)?;

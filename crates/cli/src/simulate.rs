@@ -2,14 +2,15 @@
 //! as `.usda` with time-sampled points or `.json` with `frames`, with a per-frame report.
 
 use crate::SimArgs;
-use crate::commands::{Output, check_outputs, load_groom, refuse_same_files};
+use crate::commands::load_groom;
+use crate::files::{Files, Output};
 use crate::output::{
     Outcome, Progress, Verbosity, errln, fmt_num, outln, write_bytes_atomic, write_json_atomic,
 };
 use anyhow::{Result, bail};
 use preload_groom::Groom;
 use preload_pipeline::{Config, DynamicsContext, FrameReport, Motion, Simulation, StrandSummary};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 /// Arguments of `preload simulate`.
@@ -60,23 +61,16 @@ pub(crate) fn dynamics_config(
     Ok(config)
 }
 
-/// The dynamics context for `groom`, refusing a collider mesh among `paths`.
+/// The dynamics context for `groom`; the meshes its collider scene read join the command's
+/// `files` and are checked with them.
 pub(crate) fn dynamics_context(
     config: Config,
     sim: &SimArgs,
     groom: &mut Groom,
-    paths: &[(&str, Option<&Path>)],
+    files: &mut Files,
 ) -> Result<DynamicsContext> {
     let ctx = DynamicsContext::new(config, sim.colliders.as_deref(), groom)?;
-    let mut all = paths.to_vec();
-    all.push(("configuration", sim.config.as_deref()));
-    all.push(("collider scene", sim.colliders.as_deref()));
-    all.extend(
-        ctx.collider_meshes
-            .iter()
-            .map(|m| ("collider mesh", Some(m.as_path()))),
-    );
-    refuse_same_files(&all)?;
+    files.add_collider_meshes(&ctx.collider_meshes)?;
     for warning in &ctx.warnings {
         errln!("warning: {warning}");
     }
@@ -206,17 +200,45 @@ struct SimulateReport<'a> {
     strands: &'a [StrandSummary],
 }
 
+/// The most points (frames × vertices) a simulation holds: its frames stay in memory until
+/// they are written, 24 bytes a point (about 3 GiB at the limit).
+pub(crate) const MAX_ANIMATION_POINTS: usize = 1 << 27;
+
+/// Refuse, before any work, `simulations` of `frames` each of a groom of `vertices` points
+/// that do not fit in [`MAX_ANIMATION_POINTS`].
+fn check_animation_fits(simulations: usize, frames: usize, vertices: usize) -> Result<()> {
+    let per_frame = vertices.max(1).saturating_mul(simulations);
+    let points = frames.saturating_mul(per_frame);
+    if points > MAX_ANIMATION_POINTS {
+        bail!(
+            "{frames} frames of {vertices} vertices{} are {points} points, more than the \
+             {MAX_ANIMATION_POINTS} held in memory: simulate at most {} frames, or a smaller \
+             groom",
+            if simulations > 1 {
+                format!(" in {simulations} simulations")
+            } else {
+                String::new()
+            },
+            MAX_ANIMATION_POINTS / per_frame
+        );
+    }
+    Ok(())
+}
+
 /// `preload simulate`.
 pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
-    let paths: [(&str, Option<&Path>); 3] = [
-        ("input", Some(&args.input)),
-        ("output", Some(&args.output)),
-        ("report", args.sim.report.as_deref()),
-    ];
-    let mut with_sim = paths.to_vec();
-    with_sim.push(("configuration", args.sim.config.as_deref()));
-    with_sim.push(("collider scene", args.sim.colliders.as_deref()));
-    refuse_same_files(&with_sim)?;
+    let mut files = Files::new();
+    files
+        .read("input", Some(&args.input))
+        .motion(&args.motion)
+        .write(
+            "output",
+            Some(&args.output),
+            Output::Groom {
+                holds_preload: true,
+            },
+        )
+        .sim(&args.sim);
     let extension = args
         .output
         .extension()
@@ -229,16 +251,7 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
             args.output.display()
         );
     }
-    check_outputs(&[
-        (
-            "output",
-            Some(&args.output),
-            Output::Groom {
-                holds_preload: true,
-            },
-        ),
-        ("report", args.sim.report.as_deref(), Output::Report),
-    ])?;
+    files.check()?;
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }
@@ -250,8 +263,10 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
     }
     let config = dynamics_config(&args.sim, args.fps, args.substeps)?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
+    crate::files::check_f32_output(&groom, "output", &args.output)?;
+    check_animation_fits(1, args.frames, groom.vertex_count())?;
     let motion = preload_pipeline::load_motion(&args.motion, &groom)?;
-    let ctx = dynamics_context(config, &args.sim, &mut groom, &paths)?;
+    let ctx = dynamics_context(config, &args.sim, &mut groom, &mut files)?;
     let started = Instant::now();
     let sim = simulate_with_progress(&ctx, &groom, &motion, args.frames, "simulate", verbosity)?;
     let wall = started.elapsed().as_secs_f64();
@@ -353,14 +368,50 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
     if failed > 0 {
         for s in sim.strands.iter().filter(|s| s.failed_steps > 0).take(10) {
             errln!(
-                "strand {}: {} step(s) did not converge (first: {})",
+                "strand {}: {} step(s) failed (first: {}; largest stretch {} of a segment's \
+                 length)",
                 s.strand,
                 s.failed_steps,
-                s.first_failure.map_or("?", |f| f.label())
+                s.first_failure.as_deref().unwrap_or("?"),
+                fmt_num(s.max_stretch)
+            );
+        }
+        if sim
+            .strands
+            .iter()
+            .any(|s| s.first_failure.as_deref() == Some("overstretched"))
+        {
+            errln!(
+                "overstretched: a step stretched a segment by more than {} of its length, which \
+                 no head motion does to hair; check the motion's translations and key times",
+                fmt_num(preload_pipeline::MAX_STEP_STRETCH)
             );
         }
     }
     Ok(Outcome::from_ok(failed == 0))
+}
+
+/// The whole size of the motion figure of `columns` frames in two rows (`--size`, else 450
+/// pixels a frame by 1120), checked before any work. The rows are drawn as one row of twice
+/// the width and half the height, cut in two, so that row must fit the renderer's limits.
+fn motion_figure_size(image: &crate::commands::ImageArgs, columns: usize) -> Result<(u32, u32)> {
+    let (w, h) = match image.size.as_deref() {
+        Some(s) => preload_render::parse_size(s)?,
+        None => (
+            450 * u32::try_from(columns).unwrap_or(u32::MAX / 450).min(32),
+            2 * 560,
+        ),
+    };
+    if preload_render::Layout::new(w * 2, h / 2, 2 * columns).is_err() {
+        bail!(
+            "image size {w}x{h}: {columns} frames in two rows need a width of at most {} and at \
+             least {} pixels a frame, and a height of at least {}",
+            preload_render::MAX_IMAGE_SIDE / 2,
+            preload_render::MIN_PANEL_WIDTH,
+            2 * preload_render::MIN_IMAGE_SIDE
+        );
+    }
+    Ok((w, h))
 }
 
 /// `preload figure IN --motion M --frames 1,24,48,96`: the talk's Figure 2. The groom is
@@ -374,33 +425,30 @@ pub fn figure_motion(
     motion_spec: &str,
     verbosity: Verbosity,
 ) -> Result<Outcome> {
-    let paths: [(&str, Option<&Path>); 3] = [
-        ("input", Some(&args.input)),
-        ("figure", Some(&args.image.output)),
-        ("report", args.sim.report.as_deref()),
-    ];
-    let mut with_sim = paths.to_vec();
-    with_sim.push(("configuration", args.sim.config.as_deref()));
-    with_sim.push(("collider scene", args.sim.colliders.as_deref()));
-    refuse_same_files(&with_sim)?;
-    check_outputs(&[
-        ("figure", Some(&args.image.output), Output::Image),
-        ("report", args.sim.report.as_deref(), Output::Report),
-    ])?;
+    let mut files = Files::new();
+    files
+        .read("input", Some(&args.input))
+        .motion(motion_spec)
+        .write("figure", Some(&args.image.output), Output::Image)
+        .sim(&args.sim)
+        .check()?;
     let selected = &args.frames;
     if selected.is_empty() || selected.contains(&0) {
         bail!("--frames lists frames from 1 (the start), e.g. 1,24,48,96");
     }
     let last = selected.iter().copied().max().unwrap_or(1);
+    motion_figure_size(&args.image, selected.len())?;
     let config = dynamics_config(&args.sim, None, None)?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
+    // Both simulations are held until the figure is drawn.
+    check_animation_fits(2, last, groom.vertex_count())?;
     let motion = preload_pipeline::load_motion(motion_spec, &groom)?;
-    let ctx = dynamics_context(config, &args.sim, &mut groom, &paths)?;
+    let ctx = dynamics_context(config, &args.sim, &mut groom, &mut files)?;
     // The preloaded groom: IN as it is when it has a rest shape, else its preload.
     let preloaded = if groom.rest_points.is_some() {
         groom.clone()
     } else {
-        let settle = crate::commands::sim_context(&args.sim, &mut groom.clone(), &paths)?;
+        let settle = crate::commands::sim_context(&args.sim, &mut groom.clone(), &mut files)?;
         let settings = crate::commands::preload_settings(
             &settle.config,
             args.preload.method.as_deref(),
@@ -471,11 +519,7 @@ pub fn figure_motion(
             panels.push(panel);
         }
     }
-    let columns = selected.len() as u32;
-    let (w, h) = match args.image.size.as_deref() {
-        Some(s) => preload_render::parse_size(s)?,
-        None => (450 * columns, 2 * 560),
-    };
+    let (w, h) = motion_figure_size(&args.image, selected.len())?;
     let mut figure = preload_render::Figure::new(panels, w * 2, h / 2);
     figure.view = args.image.view;
     if let Some(path) = &args.sim.colliders {

@@ -234,6 +234,109 @@ fn the_numpy_server_preloads_and_verifies_a_generated_groom() {
     assert_eq!(o.status.code(), Some(1), "{}", stderr(&o));
 }
 
+/// A server that settles inexactly (the example server stopping after a fixed number of
+/// Newton iterations and calling it converged, or at a loose force tolerance) is caught: the
+/// run through it fails strands as inconsistent (exit 1), and verify through it of the rest
+/// shapes the exact example server found fails them too, saying what was seen and what to do.
+#[test]
+fn inexact_servers_are_caught_by_run_and_verify() {
+    let Some(python) = numpy_python() else { return };
+    let dir = tempfile::tempdir().unwrap();
+    let groom = dir.path().join("g.json");
+    let o = run(&[
+        "generate",
+        "--style",
+        "wavy",
+        "--strands",
+        "6",
+        "--points",
+        "12",
+        "--length",
+        "0.1",
+        "--seed",
+        "5",
+        "-o",
+        groom.to_str().unwrap(),
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let exact = format!(
+        "'{}' '{}'",
+        python.display(),
+        workspace()
+            .join("examples/python-settle/server.py")
+            .display()
+    );
+    let pre = dir.path().join("pre.json");
+    let o = run(&[
+        "run",
+        groom.to_str().unwrap(),
+        "-o",
+        pre.to_str().unwrap(),
+        "--settle-cmd",
+        &exact,
+        "-q",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let inexact_server = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/inexact_server.py");
+    for shortcut in [
+        ["iterations", "1"],
+        ["iterations", "2"],
+        ["tolerance", "1e-2"],
+    ] {
+        let command = format!(
+            "'{}' '{}' {} {}",
+            python.display(),
+            inexact_server.display(),
+            shortcut[0],
+            shortcut[1]
+        );
+        let (out, rep) = (dir.path().join("inexact.json"), dir.path().join("rep.json"));
+        let o = run(&[
+            "run",
+            groom.to_str().unwrap(),
+            "-o",
+            out.to_str().unwrap(),
+            "--report",
+            rep.to_str().unwrap(),
+            "--settle-cmd",
+            &command,
+        ]);
+        assert_eq!(o.status.code(), Some(1), "{shortcut:?}: {}", stderr(&o));
+        let r = report(&rep);
+        assert!(
+            r["totals"]["inconsistent"].as_u64().unwrap() > 0,
+            "{shortcut:?}: {}",
+            r["totals"]
+        );
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            stdout.contains("inconsistent: the box answered differently"),
+            "{stdout}"
+        );
+        let verified = dir.path().join("verify.json");
+        let o = run(&[
+            "verify",
+            pre.to_str().unwrap(),
+            "--report",
+            verified.to_str().unwrap(),
+            "--settle-cmd",
+            &command,
+        ]);
+        assert_eq!(o.status.code(), Some(1), "{shortcut:?}: {}", stderr(&o));
+        let v = report(&verified);
+        assert!(
+            v["inconsistent_strands"].as_u64().unwrap() > 0,
+            "{shortcut:?}"
+        );
+        let stdout = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            stdout.contains("more iterations or a tighter force tolerance"),
+            "{stdout}"
+        );
+    }
+}
+
 /// Whether process `pid` is gone (or a zombie nobody reaped yet: it runs no more).
 fn gone(pid: u32) -> bool {
     match std::fs::read_to_string(format!("/proc/{pid}/stat")) {

@@ -8,8 +8,8 @@
 //! [`end_all_servers`]) when the CLI is interrupted.
 
 use crate::protocol::{
-    ErrorReply, HelloReply, PROTOCOL, Request, SettleReply, WireProblem, WireSettled, cut, encode,
-    sanitize,
+    ErrorReply, HelloReply, PROTOCOL, Request, STATE_PER_VERTEX, SettleReply, WireProblem,
+    WireSettled, cut, encode, sanitize,
 };
 use preload_settle::{
     BatchEntry, Drive, Settle, SettleError, StrandProblem, StrandSettled, StrandState,
@@ -137,9 +137,6 @@ pub struct ExternalSettle {
     stderr_done: Arc<AtomicUsize>,
     session: Mutex<Session>,
 }
-
-/// The opaque state a reply may carry, numbers per vertex of the strand (the protocol's bound).
-pub const STATE_PER_VERTEX: usize = 64;
 
 /// What the handshake needs room for: a hello reply is short.
 const HELLO_LINE_LIMIT: usize = 1 << 20;
@@ -499,7 +496,15 @@ impl Settle for ExternalSettle {
         let mut out = Vec::with_capacity(batch.len());
         for chunk in batch.chunks(size.max(1)) {
             match self.settle_request(&mut session, chunk) {
-                Ok(results) => out.extend(results),
+                Ok(results) => {
+                    // A strand the server refused as bad input ends the job at once, every
+                    // strand it refused in this reply named: the first in the error's place,
+                    // the others in its message.
+                    if let Some(refused) = refusals(&results) {
+                        return vec![Err(refused); batch.len()];
+                    }
+                    out.extend(results)
+                }
                 Err(e) => return vec![Err(e); batch.len()],
             }
         }
@@ -510,6 +515,35 @@ impl Settle for ExternalSettle {
     fn drive(&self) -> Drive {
         Drive::LockStep
     }
+}
+
+/// The strands of one reply the server refused as bad input, as one error: the first refusal
+/// (its strand and vertex), the others listed in its message; `None` when it refused none.
+fn refusals(results: &[Result<StrandSettled, SettleError>]) -> Option<SettleError> {
+    let refused: Vec<&SettleError> = results.iter().filter_map(|r| r.as_ref().err()).collect();
+    let (first, others) = refused.split_first()?;
+    let SettleError::InvalidInput {
+        strand,
+        vertex,
+        message,
+    } = first
+    else {
+        return Some((*first).clone());
+    };
+    let mut message = message.clone();
+    if !others.is_empty() {
+        let listed: Vec<String> = others.iter().map(|e| e.to_string()).collect();
+        message = format!(
+            "{message} (the server refused {} strands of the request; also {})",
+            refused.len(),
+            listed.join("; ")
+        );
+    }
+    Some(SettleError::InvalidInput {
+        strand: *strand,
+        vertex: *vertex,
+        message,
+    })
 }
 
 impl Drop for ExternalSettle {

@@ -11,8 +11,6 @@ mod client;
 pub mod protocol;
 mod server;
 
-pub use client::{
-    ExternalSettings, ExternalSettle, MAX_TIMEOUT, STATE_PER_VERTEX, end_all_servers,
-};
-pub use protocol::PROTOCOL;
+pub use client::{ExternalSettings, ExternalSettle, MAX_TIMEOUT, end_all_servers};
+pub use protocol::{PROTOCOL, STATE_PER_VERTEX};
 pub use server::{ServeError, SessionCounts, SessionEnd, serve};

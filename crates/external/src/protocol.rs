@@ -10,6 +10,9 @@ use preload_settle::{
 /// The protocol version this build speaks.
 pub const PROTOCOL: u32 = 1;
 
+/// The most numbers of opaque `state` a reply may carry per vertex of its strand.
+pub const STATE_PER_VERTEX: usize = 64;
+
 /// A message from the client (preload) to the server.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(tag = "op", rename_all = "snake_case")]
@@ -321,6 +324,14 @@ impl WireSettled {
                 q[k] = number(v, &|| format!("position {j}, coordinate {k}"))?;
             }
             points.push(q);
+        }
+        let most = STATE_PER_VERTEX * vertices;
+        if self.state.len() > most {
+            return Err(format!(
+                "strand {id}: a state of {} numbers, more than {STATE_PER_VERTEX} per vertex \
+                 ({most} for {vertices} vertices)",
+                self.state.len()
+            ));
         }
         let internal = self
             .state

@@ -78,6 +78,34 @@ pub(crate) fn byte_count(factors: &[usize], what: &str) -> Result<usize> {
         .ok_or_else(|| malformed(format!("{what}: size overflows")))
 }
 
+/// The largest move of a point of `groom` by rounding to f32, over its strand's length, with
+/// the strand and vertex (0-based within the strand) where it is largest; `None` for a groom
+/// without strands of positive length. A format that stores points as f32 moves the goal by
+/// this much, which a verify of the written file sees as residual.
+pub fn f32_rounding(groom: &crate::Groom) -> Option<(usize, usize, f64)> {
+    let mut worst: Option<(usize, usize, f64)> = None;
+    for (strand, range) in groom.strand_ranges().into_iter().enumerate() {
+        let points = &groom.points[range];
+        let length = crate::polyline_length(points);
+        if !(length > 0.0 && length.is_finite()) {
+            continue;
+        }
+        for (vertex, p) in points.iter().enumerate() {
+            let moved = preload_math::vec3::distance(*p, p.map(|x| f64::from(x as f32))) / length;
+            if worst.is_none_or(|w| moved > w.2) {
+                worst = Some((strand, vertex, moved));
+            }
+        }
+    }
+    worst
+}
+
+/// Public form of the f32 checks a writer of `.usda`, `.usdc` and `.hair` makes (see
+/// [`check_f32_range`]), so that a command can make them on its input before any work.
+pub fn check_f32_writable(groom: &crate::Groom) -> Result<()> {
+    check_f32_range(groom, false)
+}
+
 /// Fail if a point, width or primvar of `groom` lies outside the finite f32 range, which a
 /// format storing f32 would turn into infinity, or if two consecutive points of a strand (rest
 /// points too, with `rest`) round to the same f32 point: the file would hold a zero-length

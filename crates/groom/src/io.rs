@@ -108,6 +108,15 @@ impl Format {
         true
     }
 
+    /// Whether the format stores points as f32 (`.usda`, `.usdc`, `.usd`, `.usdz`, `.hair`;
+    /// rest points stay f64 in the USD formats).
+    pub fn points_are_f32(self) -> bool {
+        matches!(
+            self,
+            Format::Usda | Format::Usdc | Format::Usd | Format::Usdz | Format::Hair
+        )
+    }
+
     /// Whether this crate writes the format (all but TressFX and Alembic).
     pub fn can_write(self) -> bool {
         !matches!(self, Format::Tfx | Format::Abc)

@@ -43,6 +43,7 @@ pub mod usda;
 pub mod usdc;
 pub mod usdz;
 
+pub use binary::{check_f32_writable, f32_rounding};
 pub use error::{GroomError, Result};
 pub use generate::{GenerateParams, Style, generate};
 pub use io::{

@@ -164,7 +164,7 @@ fn check_primvar_names(groom: &Groom, names: &UsdNames) -> Result<()> {
                 format!("primvar '{name}' collides with a name this writer uses itself"),
             ));
         }
-        if !Path::is_valid_namespace_identifier(name) || name.contains('.') {
+        if !is_namespaced_identifier(name) {
             return Err(GroomError::invalid(
                 None,
                 None,
@@ -668,6 +668,21 @@ const RESERVED_PROPERTIES: [&str; 12] = [
     "primvars:normals",
 ];
 
+/// Whether `text` is a USD identifier: a letter (Unicode XID_Start) or `_`, then letters,
+/// digits or `_` (XID_Continue), as usd-core accepts and writes them.
+pub fn is_identifier(text: &str) -> bool {
+    let mut chars = text.chars();
+    chars
+        .next()
+        .is_some_and(|c| c == '_' || unicode_ident::is_xid_start(c))
+        && chars.all(unicode_ident::is_xid_continue)
+}
+
+/// Whether `text` is a namespaced USD property name: identifiers joined by `:`.
+pub fn is_namespaced_identifier(text: &str) -> bool {
+    text.split(':').all(is_identifier)
+}
+
 impl UsdNames {
     /// Check the names: valid USD property names (identifiers joined by `:`), different from
     /// each other, from the properties a curves prim already has (`points`, `widths`, ...)
@@ -677,7 +692,7 @@ impl UsdNames {
             ("rest_name", &self.rest_points),
             ("pinned_name", &self.pinned),
         ] {
-            if !Path::is_valid_namespace_identifier(name)
+            if !is_namespaced_identifier(name)
                 || name.ends_with(":indices")
                 || RESERVED_PROPERTIES.contains(&name.as_str())
             {
@@ -685,7 +700,9 @@ impl UsdNames {
                     None,
                     None,
                     format!(
-                        "{what} '{name}' is not a usable USD property name (identifiers joined by                          ':', e.g. primvars:rest; not one of {})",
+                        "{what} '{name}' is not a usable USD property name (identifiers, \
+                         each a letter or '_' then letters, digits or '_', joined by ':', e.g. \
+                         primvars:rest; not one of {})",
                         RESERVED_PROPERTIES.join(", ")
                     ),
                 ));
@@ -959,7 +976,7 @@ fn prim_elements(name: &str) -> Option<Vec<&str>> {
     let elements: Vec<&str> = rest.split('/').collect();
     elements
         .iter()
-        .all(|e| Path::is_valid_identifier(e))
+        .all(|e| is_identifier(e))
         .then_some(elements)
 }
 

@@ -124,6 +124,7 @@
 //! # }
 //! ```
 
+pub mod certificate;
 pub mod deformation;
 mod drive;
 mod error;
@@ -142,7 +143,8 @@ pub use deformation::{
 pub use error::PreloadError;
 pub use report::{
     COMPENSATION_PRIMVAR, InnerFailureCounts, PinKind, PreloadReport, PreloadResult, PreloadTotals,
-    Progress, SettleFailureCounts, StrandOutcome, StrandPreloadReport, StrandVerify, VerifyReport,
+    Progress, SettleFailureCounts, StrandFailure, StrandOutcome, StrandPreloadReport, StrandVerify,
+    VerifyFailure, VerifyReport,
 };
 pub use settings::{FastSettings, Method, PreloadSettings};
 pub use shard::{join_preload_results, join_verify_reports};
@@ -324,6 +326,9 @@ async fn paper_run(run: &mut StrandRun<'_>, ctx: &Context<'_>) {
         if run.error.is_some() {
             return;
         }
+        if i == ctx.settings.steps {
+            run.certify(ctx).await;
+        }
         ctx.progress.completed_one();
     }
 }
@@ -331,6 +336,7 @@ async fn paper_run(run: &mut StrandRun<'_>, ctx: &Context<'_>) {
 /// One strand's fast method, the progress told at its end.
 async fn fast_run(run: &mut StrandRun<'_>, ctx: &Context<'_>) {
     run.fast(ctx).await;
+    run.certify(ctx).await;
     ctx.progress.completed_one();
 }
 
@@ -587,6 +593,29 @@ pub fn verify_with(
         None
     };
     let judged_settle = in_optimizer_configuration.as_ref().unwrap_or(&settled);
+    // The certificate's second settle: the same rest shape and pins from the second start
+    // (see `certificate`), whose answer must agree with the main settle's.
+    let rest = groom.rest_or_points();
+    let second_start = preload_settle::Settled {
+        strands: ranges
+            .iter()
+            .enumerate()
+            .map(|(s, r)| {
+                let goal = &groom.points[r.clone()];
+                let held = pins.per_strand[s].last().map_or(0, |p| p.vertex);
+                let tangent =
+                    preload_settle::Clamp::of_polyline(goal).map_or([1.0, 0.0, 0.0], |c| c.tangent);
+                preload_settle::StrandSettled {
+                    state: preload_settle::StrandState {
+                        positions: certificate::second_start(goal, &rest[r.clone()], held, tangent),
+                        internal: Vec::new(),
+                    },
+                    report: Default::default(),
+                }
+            })
+            .collect(),
+    };
+    let from_second_start = checked_settle(settle, groom, &load, pins, Some(&second_start))?;
     let mut strands = Vec::with_capacity(ranges.len());
     let mut solver_iterations = 0;
     for (s, (range, result)) in ranges.iter().zip(&settled.strands).enumerate() {
@@ -596,6 +625,11 @@ pub fn verify_with(
         let residual = largest(strand_residuals(goal, x));
         let status = result.report.status;
         solver_iterations += u64::from(result.report.solver_iterations);
+        let second = &from_second_start.strands[s];
+        solver_iterations += u64::from(second.report.solver_iterations);
+        let fully_pinned = pins.per_strand[s].len() + 1 >= range.len();
+        let consistency = (!fully_pinned)
+            .then(|| certificate::largest_difference(x, &second.state.positions, length));
         // The map's frozen vertices sag by design (the main settle's residual is their sag):
         // such a strand is judged on its fully compensated part, root to the last fully
         // compensated vertex, in the optimizer's configuration.
@@ -609,6 +643,19 @@ pub fn verify_with(
             (None, true)
         };
         let judged = free_residual.unwrap_or(residual);
+        let failure = if !(status.is_converged() && judged_converged) {
+            Some(VerifyFailure::NotConverged)
+        } else if fully_pinned {
+            Some(VerifyFailure::FullyPinned)
+        } else if !(second.report.status.is_converged()
+            && consistency.is_some_and(|c| certificate::consistent(c, tolerance)))
+        {
+            Some(VerifyFailure::Inconsistent)
+        } else if !(judged <= tolerance) {
+            Some(VerifyFailure::Residual)
+        } else {
+            None
+        };
         strands.push(StrandVerify {
             strand: s,
             residual,
@@ -617,7 +664,10 @@ pub fn verify_with(
             status,
             partial,
             free_residual,
-            passed: status.is_converged() && judged_converged && judged <= tolerance,
+            passed: failure.is_none(),
+            failure,
+            consistency,
+            box_residual: result.report.residual,
         });
     }
     if let Some(second) = &in_optimizer_configuration {
@@ -640,6 +690,11 @@ pub fn verify_with(
         partial_strands: 0,
         max_partial_sag: 0.0,
         hold_map: settings.hold_map && compensation.is_some(),
+        inconsistent_strands: 0,
+        fully_pinned_strands: 0,
+        max_consistency: 0.0,
+        max_box_residual: 0.0,
+        settles: 2 + u64::from(in_optimizer_configuration.is_some()),
         max_residual: 0.0,
         worst_strand: None,
         solver_iterations,

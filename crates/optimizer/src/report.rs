@@ -12,9 +12,39 @@ pub enum StrandOutcome {
     Converged,
     /// Reached the tolerance at full load, but only after the fail-safe pinned vertices.
     ConvergedWithPins,
-    /// Failed even with the fail-safe: the settle did not converge with every free vertex
-    /// pinned. The strand's rest shape is the last one tried; do not trust it.
+    /// Not preloaded: see [`StrandPreloadReport::failure`] for why (the settle failed even
+    /// with every free vertex pinned, it converged only with every vertex pinned, or the box
+    /// answered differently from a second start). The strand's rest shape is the last one
+    /// tried; do not trust it.
     Failed,
+}
+
+/// Why a strand failed ([`StrandOutcome::Failed`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum StrandFailure {
+    /// A settle did not converge even with every free vertex pinned.
+    Unsettled,
+    /// The fail-safe pinned every vertex: the box did not converge even with one free segment,
+    /// so nothing of the strand was preloaded. A box that fails most of its settles (see the
+    /// report's non-converged settles) ends here.
+    FullyPinned,
+    /// The box answered differently from a second start (see [`crate::certificate`]): its
+    /// answers depend on where it starts, so the rest shape is only as good as its inexact
+    /// settle. More iterations or a tighter force tolerance in the box, or a looser
+    /// `preload.tolerance`, answer it.
+    Inconsistent,
+}
+
+impl StrandFailure {
+    /// A short snake_case label for tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            StrandFailure::Unsettled => "unsettled",
+            StrandFailure::FullyPinned => "fully_pinned",
+            StrandFailure::Inconsistent => "inconsistent",
+        }
+    }
 }
 
 impl StrandOutcome {
@@ -215,6 +245,16 @@ pub struct StrandPreloadReport {
     pub ramp_checks: u64,
     /// Status of the last settle.
     pub final_status: SettleStatus,
+    /// Why the strand failed (`None` unless the outcome is `Failed`).
+    #[serde(default)]
+    pub failure: Option<StrandFailure>,
+    /// The certificate's consistency: the largest distance, over `length`, between the final
+    /// settle at full load (from the groom) and a settle of the same rest shape from a second
+    /// start (see [`crate::certificate`]); at most the tolerance for a strand that did not fail.
+    /// `None` where no such settle ran (a strand that failed before it, or held at every
+    /// vertex). Its settle is counted in `settle_calls`.
+    #[serde(default)]
+    pub consistency: Option<f64>,
 }
 
 /// Totals over all strands of a preload run.
@@ -226,8 +266,17 @@ pub struct PreloadTotals {
     pub converged: usize,
     /// Strands converged with fail-safe pins.
     pub converged_with_pins: usize,
-    /// Strands that failed even with the fail-safe.
+    /// Strands that failed (every reason, see [`StrandFailure`]).
     pub failed: usize,
+    /// Of the failed strands, those the fail-safe pinned at every vertex.
+    #[serde(default)]
+    pub fully_pinned: usize,
+    /// Of the failed strands, those the box answered differently for from a second start.
+    #[serde(default)]
+    pub inconsistent: usize,
+    /// Largest certificate consistency over strand length (0 when none ran).
+    #[serde(default)]
+    pub max_consistency: f64,
     /// Fail-safe pinned vertices, all strands.
     pub failsafe_pins: usize,
     /// Map-held vertices at full load, all strands.
@@ -262,6 +311,16 @@ impl PreloadTotals {
                 StrandOutcome::Converged => t.converged += 1,
                 StrandOutcome::ConvergedWithPins => t.converged_with_pins += 1,
                 StrandOutcome::Failed => t.failed += 1,
+            }
+            match s.failure {
+                Some(StrandFailure::FullyPinned) => t.fully_pinned += 1,
+                Some(StrandFailure::Inconsistent) => t.inconsistent += 1,
+                Some(StrandFailure::Unsettled) | None => {}
+            }
+            if let Some(c) = s.consistency
+                && worse(c, t.max_consistency)
+            {
+                t.max_consistency = c;
             }
             t.failsafe_pins += s.failsafe_pins.len();
             t.map_held += s.map_held.len();
@@ -415,9 +474,49 @@ pub struct StrandVerify {
     /// (root to the last fully compensated vertex), settled in the configuration the optimizer
     /// converged in (see [`crate::VerifySettings::hold_map`]). `None` for other strands.
     pub free_residual: Option<f64>,
-    /// Every settle of the strand converged and its judged residual (`free_residual` for a
-    /// partial strand, else `residual`) is within the tolerance.
+    /// Every settle of the strand converged, its judged residual (`free_residual` for a
+    /// partial strand, else `residual`) is within the tolerance, the box answered the same
+    /// from a second start (`consistency`), and some vertex after the root is free.
     pub passed: bool,
+    /// Why the strand did not pass (`None` when it passed).
+    #[serde(default)]
+    pub failure: Option<VerifyFailure>,
+    /// The largest distance over `length` between the settle from the verify's start and a
+    /// settle of the same rest shape and pins from the second start of [`crate::certificate`]:
+    /// what an inexact box shows. `None` where no second settle ran (every vertex pinned).
+    #[serde(default)]
+    pub consistency: Option<f64>,
+    /// The force residual the box reported for the settle, over the strand's weight (what the
+    /// box says of its own answer; the verdict rests on positions).
+    #[serde(default)]
+    pub box_residual: f64,
+}
+
+/// Why a strand did not pass [`crate::verify`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum VerifyFailure {
+    /// A settle did not converge (its status says how).
+    NotConverged,
+    /// The settled shape is farther from the groom than the tolerance.
+    Residual,
+    /// The box answered differently from a second start: it settles inexactly (a fixed
+    /// iteration count, a loose force tolerance), so its answer from the groom proves nothing.
+    Inconsistent,
+    /// Every vertex after the root is pinned: the strand was not preloaded.
+    FullyPinned,
+}
+
+impl VerifyFailure {
+    /// A short snake_case label for tables.
+    pub fn label(self) -> &'static str {
+        match self {
+            VerifyFailure::NotConverged => "not_converged",
+            VerifyFailure::Residual => "residual",
+            VerifyFailure::Inconsistent => "inconsistent",
+            VerifyFailure::FullyPinned => "fully_pinned",
+        }
+    }
 }
 
 /// The report of [`crate::verify`].
@@ -450,6 +549,22 @@ pub struct VerifyReport {
     /// Whether map vertices were held at the goal ([`crate::VerifySettings::hold_map`] on a
     /// groom with a compensation primvar).
     pub hold_map: bool,
+    /// Strands the box answered differently for from a second start.
+    #[serde(default)]
+    pub inconsistent_strands: usize,
+    /// Strands pinned at every vertex after the root.
+    #[serde(default)]
+    pub fully_pinned_strands: usize,
+    /// Largest consistency difference over strand length (see [`StrandVerify::consistency`]).
+    #[serde(default)]
+    pub max_consistency: f64,
+    /// Largest force residual the box reported, over strand weight.
+    #[serde(default)]
+    pub max_box_residual: f64,
+    /// Whole-groom settles the verify ran: the main one, the second start's, and the one in
+    /// the optimizer's configuration where the artist map held vertices.
+    #[serde(default)]
+    pub settles: u64,
     /// Largest judged residual over strand length (a partial strand's `free_residual`).
     pub max_residual: f64,
     /// The strand with the largest judged residual (`None` without strands).

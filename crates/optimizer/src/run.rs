@@ -7,7 +7,7 @@
 
 use crate::deformation::{BodyLoad, StrandDeformation};
 use crate::report::{
-    FailureReason, InnerFailureCounts, PinKind, SettleFailureCounts, StrandOutcome,
+    FailureReason, InnerFailureCounts, PinKind, SettleFailureCounts, StrandFailure, StrandOutcome,
     StrandPreloadReport,
 };
 use crate::{Method, PreloadError, PreloadSettings, Progress};
@@ -291,6 +291,10 @@ pub(crate) struct StrandRun<'a> {
     /// Fail-safe pins: vertices `1..=failsafe` are pinned at the goal.
     failsafe: usize,
     failed: bool,
+    /// Why the strand failed, once it has.
+    failure: Option<StrandFailure>,
+    /// The certificate's consistency (see [`StrandRun::certify`]).
+    consistency: Option<f64>,
     pub error: Option<PreloadError>,
     residual: f64,
     final_status: SettleStatus,
@@ -346,6 +350,8 @@ impl<'a> StrandRun<'a> {
             warm: None,
             failsafe: 0,
             failed: false,
+            failure: None,
+            consistency: None,
             error: None,
             residual: 0.0,
             final_status: SettleStatus::Converged,
@@ -412,6 +418,18 @@ impl<'a> StrandRun<'a> {
         t: f64,
         free: &[usize],
     ) -> Result<Evaluation, PreloadError> {
+        self.evaluate_from(ctx, t, free, None).await
+    }
+
+    /// [`StrandRun::evaluate`] from `start` when given, instead of the start the ramp position
+    /// chooses (the groom at full load, else the last settled state).
+    async fn evaluate_from(
+        &mut self,
+        ctx: &Context<'_>,
+        t: f64,
+        free: &[usize],
+        start: Option<&StrandState>,
+    ) -> Result<Evaluation, PreloadError> {
         let held_up_to = free.last().copied().unwrap_or(0).max(self.failsafe);
         let mut free_iter = free.iter().peekable();
         let pins: Vec<Pin> = (1..=held_up_to.min(self.vertex_count() - 1))
@@ -440,7 +458,9 @@ impl<'a> StrandRun<'a> {
         // before full load, its last free step is the one that fixes the rest shape, so it is
         // certified the same way (a map constant at c then is the preload at c times gravity,
         // settle for settle).
-        let warm = if t >= self.final_position.min(ctx.steps()) {
+        let warm = if start.is_some() {
+            start
+        } else if t >= self.final_position.min(ctx.steps()) {
             Some(&self.goal_start)
         } else {
             self.warm.as_ref()
@@ -809,7 +829,7 @@ impl<'a> StrandRun<'a> {
             }
             let Some(next_pin) = self.next_failsafe_pin(t) else {
                 // Every vertex is held and the settle still fails.
-                self.failed = true;
+                self.fail(StrandFailure::Unsettled);
                 return Ok(());
             };
             if accelerated
@@ -945,7 +965,7 @@ impl<'a> StrandRun<'a> {
         // (which holds the whole strand), or below `below`.
         let end = below.map_or(self.vertex_count(), |b| b.min(self.vertex_count()));
         if end <= self.failsafe {
-            self.failed = true;
+            self.fail(StrandFailure::Unsettled);
             return Ok(());
         }
         let last = end - 1;
@@ -1010,7 +1030,7 @@ impl<'a> StrandRun<'a> {
                 return Ok(());
             }
             if pins == last {
-                self.failed = true;
+                self.fail(StrandFailure::Unsettled);
                 return Ok(());
             }
             pins += 1;
@@ -1330,6 +1350,61 @@ impl<'a> StrandRun<'a> {
         Ok(())
     }
 
+    /// The strand's certificate, at the end of its run: a strand the fail-safe pinned at every
+    /// vertex fails (the box did not converge even with one free segment); any other strand
+    /// that converged is settled once more at full load, in the configuration of its last
+    /// settle, from the second start of [`crate::certificate`], and fails unless that answer
+    /// converged and lies within the tolerance of the last settle's (from the groom). The rest
+    /// shape is not changed.
+    pub async fn certify(&mut self, ctx: &Context<'_>) {
+        if !self.active() {
+            return;
+        }
+        if self.failsafe + 1 >= self.vertex_count() {
+            self.fail(StrandFailure::FullyPinned);
+            return;
+        }
+        // The last accepted settle, at full load from the groom.
+        let Some(first) = self.warm.as_ref().map(|w| w.positions.clone()) else {
+            return;
+        };
+        let t = ctx.steps();
+        let free = self.free_vertices(t);
+        let start = StrandState {
+            positions: crate::certificate::second_start(
+                self.goal,
+                &self.rest,
+                self.failsafe,
+                self.clamp.tangent,
+            ),
+            internal: Vec::new(),
+        };
+        let ev = match self.evaluate_from(ctx, t, &free, Some(&start)).await {
+            Ok(ev) => ev,
+            Err(e) => {
+                self.error = Some(e);
+                return;
+            }
+        };
+        let difference = crate::certificate::largest_difference(
+            &first,
+            &ev.settled.state.positions,
+            self.length,
+        );
+        self.consistency = Some(difference);
+        if !(ev.settled.report.status.is_converged()
+            && crate::certificate::consistent(difference, ctx.settings.tolerance))
+        {
+            self.fail(StrandFailure::Inconsistent);
+        }
+    }
+
+    /// Mark the strand failed for `why` (the first reason stands).
+    fn fail(&mut self, why: StrandFailure) {
+        self.failed = true;
+        self.failure.get_or_insert(why);
+    }
+
     /// This strand's report, rest shape and pin flags at the end of the run.
     pub fn finish(self, steps: usize) -> (StrandPreloadReport, Vec<[f64; 3]>, Vec<PinKind>) {
         let t = steps as f64;
@@ -1370,6 +1445,8 @@ impl<'a> StrandRun<'a> {
             search_tests: self.search_tests,
             ramp_checks: self.ramp_checks,
             final_status: self.final_status,
+            failure: self.failure,
+            consistency: self.consistency,
         };
         (report, self.rest, kinds)
     }

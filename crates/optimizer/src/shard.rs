@@ -2,12 +2,13 @@
 //! strands `a..b` are the same, strand for strand, as those strands' part of a whole run
 //! (strands are independent), so joining the parts in strand order gives the whole result.
 
-use crate::report::{self, PreloadTotals};
+use crate::report::{self, PreloadTotals, VerifyFailure};
 use crate::{PreloadError, PreloadResult, VerifyReport};
 
 impl VerifyReport {
     /// Recompute the fields derived from `strands` (pass counts, pinned counts, partial
-    /// strands, worst residuals); `solver_iterations` and `wall_seconds` are left as they are.
+    /// strands, failure counts, worst residuals); `solver_iterations`, `settles` and
+    /// `wall_seconds` are left as they are.
     pub fn recount(&mut self) {
         let strands = &self.strands;
         self.failed_strands = strands.iter().filter(|s| !s.passed).count();
@@ -20,7 +21,20 @@ impl VerifyReport {
         self.worst_strand = None;
         self.max_partial_sag = 0.0;
         self.partial_strands = 0;
+        let failed_for = |why| strands.iter().filter(|s| s.failure == Some(why)).count();
+        self.inconsistent_strands = failed_for(VerifyFailure::Inconsistent);
+        self.fully_pinned_strands = failed_for(VerifyFailure::FullyPinned);
+        self.max_consistency = 0.0;
+        self.max_box_residual = 0.0;
         for s in strands {
+            if let Some(c) = s.consistency
+                && report::worse(c, self.max_consistency)
+            {
+                self.max_consistency = c;
+            }
+            if report::worse(s.box_residual, self.max_box_residual) {
+                self.max_box_residual = s.box_residual;
+            }
             if s.partial {
                 self.partial_strands += 1;
                 if report::worse(s.residual, self.max_partial_sag) {
@@ -64,35 +78,32 @@ fn incompatible(message: String) -> PreloadError {
 /// whole groom, see [`PreloadResult::offset_strands`]) into the result of the whole range: the
 /// per-vertex arrays and strand reports are concatenated and the totals recounted; the wall
 /// time is the sum. Parts must come from the same method, backend, settings and load, and
-/// their strands must follow each other; otherwise the error says which part differs.
-pub fn join_preload_results(parts: Vec<PreloadResult>) -> Result<PreloadResult, PreloadError> {
+/// their strands must follow each other; otherwise the error names the part that differs
+/// (each part comes with its name for messages, e.g. its file).
+pub fn join_preload_results(
+    parts: Vec<(String, PreloadResult)>,
+) -> Result<PreloadResult, PreloadError> {
     let mut parts = parts.into_iter();
-    let Some(mut whole) = parts.next() else {
+    let Some((first, mut whole)) = parts.next() else {
         return Err(incompatible("no parts to join".into()));
     };
-    for (i, part) in parts.enumerate() {
+    for (name, part) in parts {
         let (a, b) = (&whole.report, &part.report);
         if a.method != b.method || a.backend != b.backend {
             return Err(incompatible(format!(
-                "part {} ran {:?} on {}, the first {:?} on {}",
-                i + 1,
-                b.method,
-                b.backend,
-                a.method,
-                a.backend
+                "{name} ran {:?} on {}, {first} {:?} on {}",
+                b.method, b.backend, a.method, a.backend
             )));
         }
         if a.settings != b.settings || a.load != b.load {
             return Err(incompatible(format!(
-                "part {} ran with other settings or another load than the first",
-                i + 1
+                "{name} ran with other settings or another load than {first}"
             )));
         }
         let next = a.strands.last().map_or(0, |s| s.strand + 1);
         if b.strands.first().map(|s| s.strand) != Some(next) {
             return Err(incompatible(format!(
-                "part {} does not start at strand {next}, where the parts before it end",
-                i + 1
+                "{name} does not start at strand {next}, where the parts before it end"
             )));
         }
         whole.rest_points.extend(part.rest_points);
@@ -111,13 +122,16 @@ pub fn join_preload_results(parts: Vec<PreloadResult>) -> Result<PreloadResult, 
 /// Join verify reports of consecutive strand ranges, in strand order (each numbered in the
 /// whole groom, see [`VerifyReport::offset_strands`]), into the report of the whole range:
 /// strands concatenated, counts recounted, solver iterations and wall time summed. Parts must
-/// share backend, start, load, tolerance and map handling, and follow each other.
-pub fn join_verify_reports(parts: Vec<VerifyReport>) -> Result<VerifyReport, PreloadError> {
+/// share backend, start, load, tolerance and map handling, and follow each other (each part
+/// comes with its name for messages).
+pub fn join_verify_reports(
+    parts: Vec<(String, VerifyReport)>,
+) -> Result<VerifyReport, PreloadError> {
     let mut parts = parts.into_iter();
-    let Some(mut whole) = parts.next() else {
+    let Some((first, mut whole)) = parts.next() else {
         return Err(incompatible("no parts to join".into()));
     };
-    for (i, part) in parts.enumerate() {
+    for (name, part) in parts {
         let same = whole.backend == part.backend
             && whole.start == part.start
             && whole.load == part.load
@@ -126,19 +140,19 @@ pub fn join_verify_reports(parts: Vec<VerifyReport>) -> Result<VerifyReport, Pre
             && whole.rest_points_present == part.rest_points_present;
         if !same {
             return Err(incompatible(format!(
-                "part {} was verified differently (backend, start, load, tolerance or map \
-                 handling) than the first",
-                i + 1
+                "{name} was verified differently (backend, start, load, tolerance or map \
+                 handling) than {first}"
             )));
         }
         let next = whole.strands.last().map_or(0, |s| s.strand + 1);
         if part.strands.first().map(|s| s.strand) != Some(next) {
             return Err(incompatible(format!(
-                "part {} does not start at strand {next}, where the parts before it end",
-                i + 1
+                "{name} does not start at strand {next}, where the parts before it end"
             )));
         }
         whole.solver_iterations += part.solver_iterations;
+        // Every part ran the same whole-range settles.
+        whole.settles = whole.settles.max(part.settles);
         whole.wall_seconds += part.wall_seconds;
         whole.strands.extend(part.strands);
     }

@@ -5,7 +5,7 @@
 //! then the largest residual).
 
 use crate::Method;
-use crate::report::{PreloadReport, StrandOutcome, VerifyReport};
+use crate::report::{PreloadReport, StrandOutcome, VerifyFailure, VerifyReport};
 use std::fmt::Write;
 
 /// `x` with two significant digits, `0` for zero, `nan`/`inf` spelled out.
@@ -88,6 +88,33 @@ fn residual_key(r: f64) -> f64 {
     if r.is_nan() { f64::INFINITY } else { r }
 }
 
+/// The share of a run's settles above which failing settles are called out in its summary.
+pub const FAILING_SHARE: f64 = 0.5;
+
+/// `n what` for each non-zero count, comma separated.
+fn counted(parts: &[(usize, &str)]) -> String {
+    parts
+        .iter()
+        .filter(|(n, _)| *n > 0)
+        .map(|(n, what)| format!("{n} {what}"))
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// What an inconsistent box showed and what to do about it (indented lines).
+fn inconsistency_advice(difference: f64, tolerance: f64, tolerance_key: &str) -> String {
+    format!(
+        "  inconsistent: the box answered differently from a second start (the groom turned \
+         halfway back to its rest shape): up to {} L apart, tolerance {}. It settles inexactly \
+         (it stops on an iteration count or a loose force tolerance), so its answer from the \
+         groom proves nothing. Give the box more iterations or a tighter force tolerance \
+         (settle.tolerance, or the server's own), or loosen {tolerance_key} above {}.\n",
+        round_sci(difference),
+        round_sci(tolerance),
+        round_sci(difference),
+    )
+}
+
 /// The summary of a preload report: settings line, totals, and a per-strand table of at most
 /// `max_rows` rows.
 pub fn format_summary(report: &PreloadReport, max_rows: usize) -> String {
@@ -121,10 +148,45 @@ pub fn format_summary(report: &PreloadReport, max_rows: usize) -> String {
         "strands {}: converged {}, converged with fail-safe pins {}, failed {}",
         t.strands, t.converged, t.converged_with_pins, t.failed
     );
+    if t.failed > 0 {
+        let unsettled = t.failed - t.fully_pinned - t.inconsistent;
+        let _ = writeln!(
+            out,
+            "FAILED strands {}: {}",
+            t.failed,
+            counted(&[
+                (
+                    unsettled,
+                    "unsettled (a settle failed with every free vertex pinned)"
+                ),
+                (t.fully_pinned, "pinned at every vertex"),
+                (t.inconsistent, "inconsistent"),
+            ])
+        );
+        if t.fully_pinned > 0 {
+            let _ = writeln!(
+                out,
+                "  pinned at every vertex: the box did not converge even with one free segment, so \
+                 nothing of these strands was preloaded; see the non-converged settles below"
+            );
+        }
+        if t.inconsistent > 0 {
+            out.push_str(&inconsistency_advice(
+                t.max_consistency,
+                s.tolerance,
+                "preload.tolerance",
+            ));
+        }
+    }
     let _ = writeln!(
         out,
         "pinned vertices: fail-safe {}, map-held {}",
         t.failsafe_pins, t.map_held
+    );
+    let _ = writeln!(
+        out,
+        "certificate: settled again from a second start, largest difference/L {}",
+        round_sci(t.max_consistency)
     );
     let _ = writeln!(
         out,
@@ -134,6 +196,18 @@ pub fn format_summary(report: &PreloadReport, max_rows: usize) -> String {
         t.factorizations,
         t.settle_failures.describe()
     );
+    let failed_settles = t.settle_failures.total();
+    if t.settle_calls > 0 && failed_settles as f64 > FAILING_SHARE * t.settle_calls as f64 {
+        let _ = writeln!(
+            out,
+            "WARNING: {failed_settles} of {} settles ({:.0} %) did not converge ({}): the settle \
+             box fails on most of what it is asked, and the fail-safe pins what it cannot \
+             settle; check the box's iteration cap, tolerance and material",
+            t.settle_calls,
+            100.0 * failed_settles as f64 / t.settle_calls as f64,
+            t.settle_failures.describe()
+        );
+    }
     let worst = t
         .worst_strand
         .map(|w| format!(" (strand {w})"))
@@ -151,7 +225,7 @@ pub fn format_summary(report: &PreloadReport, max_rows: usize) -> String {
     );
     let _ = writeln!(
         out,
-        "{:>6}  {:<9}  {:>10}  {:>8}  {:>8}  {:>5}  {:>15}  {:<14}  {:<9}  non-converged settles",
+        "{:>6}  {:<12}  {:>10}  {:>8}  {:>8}  {:>5}  {:>15}  {:<14}  {:<9}  non-converged settles",
         "strand",
         "outcome",
         "residual/L",
@@ -166,9 +240,9 @@ pub fn format_summary(report: &PreloadReport, max_rows: usize) -> String {
         let r = &report.strands[i];
         let _ = writeln!(
             out,
-            "{:>6}  {:<9}  {:>10}  {:>8}  {:>8}  {:>5}  {:>15}  {:<14}  {:<9}  {}",
+            "{:>6}  {:<12}  {:>10}  {:>8}  {:>8}  {:>5}  {:>15}  {:<14}  {:<9}  {}",
             r.strand,
-            r.outcome.label(),
+            r.failure.map_or(r.outcome.label(), |f| f.label()),
             round_sci(r.residual),
             r.settle_calls,
             r.solver_iterations,
@@ -217,6 +291,50 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
         report.pinned_strands,
         report.pinned_vertices
     );
+    if !report.passed {
+        let not_converged = report
+            .strands
+            .iter()
+            .filter(|s| s.failure == Some(VerifyFailure::NotConverged))
+            .count();
+        let residual = report.failed_strands
+            - not_converged
+            - report.inconsistent_strands
+            - report.fully_pinned_strands;
+        let _ = writeln!(
+            out,
+            "FAILED strands {}: {}",
+            report.failed_strands,
+            counted(&[
+                (not_converged, "did not converge"),
+                (report.fully_pinned_strands, "pinned at every vertex"),
+                (report.inconsistent_strands, "inconsistent"),
+                (residual, "beyond the tolerance"),
+            ])
+        );
+        if report.fully_pinned_strands > 0 {
+            let _ = writeln!(
+                out,
+                "  pinned at every vertex: nothing of these strands was preloaded (the box did not \
+                 converge for them even with one free segment)"
+            );
+        }
+        if report.inconsistent_strands > 0 {
+            out.push_str(&inconsistency_advice(
+                report.max_consistency,
+                report.tolerance,
+                "the tolerance (--tolerance, preload.tolerance)",
+            ));
+        }
+    }
+    let _ = writeln!(
+        out,
+        "second start: largest difference/L {}; largest force residual the box reported {} of \
+         the strand weight; {} settles",
+        round_sci(report.max_consistency),
+        round_sci(report.max_box_residual),
+        report.settles
+    );
     if report.partial_strands > 0 {
         let _ = writeln!(
             out,
@@ -261,11 +379,21 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
             r.status.label(),
             round_sci(r.residual),
             r.pinned,
-            match (r.passed, r.free_residual) {
-                (true, Some(judged)) => format!("partial, judged {}", round_sci(judged)),
-                (true, None) => "yes".to_string(),
-                (false, Some(judged)) => format!("NO (partial, judged {})", round_sci(judged)),
-                (false, None) => "NO".to_string(),
+            match (r.failure, r.free_residual) {
+                (None, Some(judged)) => format!("partial, judged {}", round_sci(judged)),
+                (None, None) => "yes".to_string(),
+                (Some(VerifyFailure::Inconsistent), _) => format!(
+                    "NO (inconsistent: {} from a second start)",
+                    r.consistency.map_or_else(|| "-".into(), round_sci)
+                ),
+                (Some(why), Some(judged)) => {
+                    format!(
+                        "NO ({}, partial, judged {})",
+                        why.label(),
+                        round_sci(judged)
+                    )
+                }
+                (Some(why), None) => format!("NO ({})", why.label()),
             }
         );
     }

@@ -91,13 +91,19 @@ pub struct SceneConfig {
     pub units_per_meter: Option<f64>,
 }
 
+/// The loosest `settle.tolerance` accepted: a settle stopped at a force residual above this
+/// share of the strand's weight leaves a long strand off its equilibrium by more than any
+/// preload tolerance can absorb.
+pub const MAX_SETTLE_TOLERANCE: f64 = 1e-4;
+
 /// `[settle]`: the forward settle.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SettleConfig {
     /// Backend: `newton` (default), `qp`, or `external` (a settle server: `settle.command`).
     pub backend: BackendKind,
-    /// Converged when the force residual (inf-norm over strand weight) is below this (default 1e-9).
+    /// Converged when the force residual (inf-norm over strand weight) is below this (default
+    /// 1e-9; at most 1e-4).
     pub tolerance: f64,
     /// Newton (or SQP) iteration cap per strand and settle (default 100; a settle that needs more
     /// is reported `iteration_cap`, and the optimizer treats it as a failed inner iteration).
@@ -272,10 +278,15 @@ impl Config {
                 format!("must be finite and positive, got {u}"),
             ));
         }
-        if !(self.settle.tolerance.is_finite() && self.settle.tolerance > 0.0) {
+        if !(self.settle.tolerance > 0.0 && self.settle.tolerance <= MAX_SETTLE_TOLERANCE) {
             return Err(ConfigError::value(
                 "settle.tolerance",
-                format!("must be finite and positive, got {}", self.settle.tolerance),
+                format!(
+                    "must be in (0, {MAX_SETTLE_TOLERANCE:e}] (a force residual over strand \
+                     weight; a looser settle leaves rest shapes off by more than the preload \
+                     tolerance), got {}",
+                    self.settle.tolerance
+                ),
             ));
         }
         if self.settle.max_iterations == 0 {
@@ -602,6 +613,20 @@ mod tests {
         assert!(Config::load(None, &["preload.method=magic".into()]).is_err());
         assert!(Config::load(None, &["preload.step_size=0".into()]).is_err());
         assert!(Config::load(None, &["nokey".into()]).is_err());
+    }
+
+    #[test]
+    fn a_settle_tolerance_that_cannot_settle_to_the_preload_tolerance_is_refused() {
+        for bad in ["1e300", "1.5", "1e-3", "0", "-1e-9", "nan", "inf"] {
+            let err = Config::load(None, &[format!("settle.tolerance={bad}")])
+                .expect_err(bad)
+                .to_string();
+            assert!(err.contains("settle.tolerance"), "{bad}: {err}");
+            assert!(err.contains("(0, 1e-4]"), "{bad}: {err}");
+        }
+        for good in ["1e-4", "1e-9", "1e-14"] {
+            Config::load(None, &[format!("settle.tolerance={good}")]).expect(good);
+        }
     }
 
     #[test]

@@ -10,7 +10,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use preload_groom::Groom;
-use preload_settle::{Clamp, Load, Pins, SettleError, SettleStatus, StrandProblem, StrandState};
+use preload_settle::{Clamp, Load, Pins, SettleError, StrandProblem, StrandState};
 use preload_sim::dynamics::{Dynamics, Keyframe, Motion, PRESETS, StrandDynamics};
 use rayon::prelude::*;
 
@@ -240,8 +240,12 @@ pub struct StrandSummary {
     pub failed_steps: usize,
     /// Step splits (see [`FrameReport::splits`]).
     pub splits: usize,
-    /// The status of its first failed step, if any.
-    pub first_failure: Option<SettleStatus>,
+    /// Why its first failed step failed, if one did: the solver's status label
+    /// (`iteration_cap`, ...) or `overstretched` (see [`StrandSummary::max_stretch`]).
+    pub first_failure: Option<String>,
+    /// The largest stretch of a segment over the simulation, over its length at the start
+    /// (a step that ends above `preload_sim::dynamics::MAX_STEP_STRETCH` fails).
+    pub max_stretch: f64,
 }
 
 /// The result of [`DynamicsContext::simulate`].
@@ -451,6 +455,7 @@ impl DynamicsContext {
                     failed_steps: 0,
                     splits: 0,
                     first_failure: None,
+                    max_stretch: 0.0,
                 })
                 .collect(),
             steppers,
@@ -504,10 +509,17 @@ impl Run<'_> {
                     iterations += r.solver_iterations;
                     splits += r.splits as usize;
                     summary.splits += r.splits as usize;
-                    if !r.status.is_converged() {
+                    summary.max_stretch = summary.max_stretch.max(r.stretch);
+                    if !r.is_converged() {
                         failed += 1;
                         summary.failed_steps += 1;
-                        summary.first_failure.get_or_insert(r.status);
+                        summary.first_failure.get_or_insert_with(|| {
+                            if r.status.is_converged() {
+                                "overstretched".to_string()
+                            } else {
+                                r.status.label().to_string()
+                            }
+                        });
                     }
                 }
             }

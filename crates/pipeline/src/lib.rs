@@ -17,6 +17,7 @@ mod config;
 mod dynamics;
 mod error;
 mod figure;
+mod served;
 mod settings;
 
 pub use backend::{
@@ -30,5 +31,6 @@ pub use dynamics::{
 pub use error::{ConfigError, PipelineError, error_text};
 pub use figure::{SettledView, Triptych, collider_shapes, fmt_num, max_residual, residuals};
 /// The scalp motion of `preload simulate` (see [`load_motion`]).
-pub use preload_sim::dynamics::Motion;
+pub use preload_sim::dynamics::{MAX_STEP_STRETCH, Motion, PRESETS as MOTION_PRESETS};
+pub use served::Served;
 pub use settings::PreloadOverrides;

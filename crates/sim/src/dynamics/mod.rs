@@ -15,7 +15,9 @@ pub mod motion;
 pub mod stepper;
 
 pub use motion::{Keyframe, Motion, MotionError, PRESETS, RigidTransform};
-pub use stepper::{Energies, NewtonStep, StepReport, StepSettings, StepSolver, StrandStepper};
+pub use stepper::{
+    Energies, MAX_STEP_STRETCH, NewtonStep, StepReport, StepSettings, StepSolver, StrandStepper,
+};
 
 use preload_settle::{SettleError, StrandProblem, StrandState};
 

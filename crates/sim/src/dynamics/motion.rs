@@ -136,10 +136,15 @@ impl Motion {
                     format!("must be finite, got {:?}", k.translation),
                 );
             }
-            if !k.angle.is_finite() {
+            if !(k.angle.abs() <= 360.0) {
                 return err(
                     format!("key[{i}].angle"),
-                    format!("must be finite degrees, got {}", k.angle),
+                    format!(
+                        "must be between -360 and 360 degrees (a key's orientation; between keys \
+                         the scalp turns the shortest way, so a longer turn needs keys in \
+                         between), got {}",
+                        k.angle
+                    ),
                 );
             }
             if let Some(a) = k.axis {

@@ -170,6 +170,12 @@ impl Energies {
     }
 }
 
+/// The largest stretch of a segment a step may end with, over the segment's length at the
+/// start of the simulation: hair stretches by far less than this under any motion a head makes
+/// (its stretch stiffness is thousands of times its weight), so a step beyond it was driven by
+/// a motion no strand could follow (a translation of kilometres in a frame), and it fails.
+pub const MAX_STEP_STRETCH: f64 = 0.1;
+
 /// One step of one strand, possibly split into shorter ones (see [`StepSettings::max_splits`]).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct StepReport {
@@ -182,12 +188,16 @@ pub struct StepReport {
     pub splits: u32,
     /// The largest force residual of the solves that made the step (relative to the weight).
     pub residual: f64,
+    /// The largest stretch of a segment at the end of the step, over its length at the start
+    /// of the simulation (0 unstretched; see [`MAX_STEP_STRETCH`]).
+    pub stretch: f64,
 }
 
 impl StepReport {
-    /// Whether every solve that made the step converged.
+    /// Whether every solve that made the step converged and the strand is stretched by at most
+    /// [`MAX_STEP_STRETCH`].
     pub fn is_converged(&self) -> bool {
-        self.status.is_converged()
+        self.status.is_converged() && self.stretch <= MAX_STEP_STRETCH
     }
 }
 
@@ -199,6 +209,8 @@ pub struct StrandStepper<'a, M: RodModel, S: StepSolver<'a, M>> {
     velocity: Vec<[f64; 3]>,
     gravity: [f64; 3],
     settings: StepSettings,
+    /// Segment lengths at the start, groom units (what [`StepReport::stretch`] is relative to).
+    start_lengths: Vec<f64>,
     _model: std::marker::PhantomData<&'a M>,
 }
 
@@ -232,6 +244,7 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandStepper<'a, M, S> {
             .map(|i| pose.apply(&sys.groom_position(&q, i)))
             .collect();
         let velocity = vec![[0.0; 3]; sys.n_vertices];
+        let start_lengths = segment_lengths(&start.positions);
         let sys = solver.system_mut();
         sys.set_acceleration(pose.rotate_inverse(&gravity));
         let it = sys.iterate_at(q);
@@ -242,6 +255,7 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandStepper<'a, M, S> {
             velocity,
             gravity,
             settings,
+            start_lengths,
             _model: std::marker::PhantomData,
         })
     }
@@ -268,8 +282,9 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandStepper<'a, M, S> {
             solver_iterations: u64::from(r.solver_iterations),
             splits: 0,
             residual: r.residual,
+            stretch: self.stretch(),
         };
-        let Some((it, world, velocity)) = saved.filter(|_| !r.status.is_converged()) else {
+        let Some((it, world, velocity)) = saved.filter(|_| !first.is_converged()) else {
             return first;
         };
         self.it = it;
@@ -278,11 +293,29 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandStepper<'a, M, S> {
         let a = self.advance_within(motion, t0, 0.5 * h, splits - 1);
         let b = self.advance_within(motion, t0 + 0.5 * h, 0.5 * h, splits - 1);
         StepReport {
-            status: if a.is_converged() { b.status } else { a.status },
+            status: if a.status.is_converged() {
+                b.status
+            } else {
+                a.status
+            },
             solver_iterations: first.solver_iterations + a.solver_iterations + b.solver_iterations,
             splits: 1 + a.splits + b.splits,
             residual: a.residual.max(b.residual),
+            stretch: a.stretch.max(b.stretch),
         }
+    }
+
+    /// The largest stretch of a segment now, over its length at the start (see
+    /// [`StepReport::stretch`]); infinite for a non-finite state.
+    fn stretch(&self) -> f64 {
+        let now = segment_lengths(&self.local_positions());
+        now.iter()
+            .zip(&self.start_lengths)
+            .map(|(l, l0)| {
+                let s = l / l0 - 1.0;
+                if s.is_finite() { s } else { f64::INFINITY }
+            })
+            .fold(0.0, f64::max)
     }
 
     /// One backward-Euler step of `h` seconds to the scalp pose `pose` (at the step's end).
@@ -383,4 +416,15 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandStepper<'a, M, S> {
             gravity: potential,
         }
     }
+}
+
+/// The lengths of the segments of a polyline.
+fn segment_lengths(points: &[[f64; 3]]) -> Vec<f64> {
+    points
+        .windows(2)
+        .map(|w| {
+            let d = [w[1][0] - w[0][0], w[1][1] - w[0][1], w[1][2] - w[0][2]];
+            (d[0] * d[0] + d[1] * d[1] + d[2] * d[2]).sqrt()
+        })
+        .collect()
 }

@@ -1,0 +1,128 @@
+//! The backend `preload serve` puts behind the settle protocol: the in-process backend with
+//! the checks the in-process commands make before any work, made per strand on what a client
+//! sends (a strand of another groom, in its own units, under its own gravity), so that a job
+//! refused in-process is refused through a server too, each bad strand answered `error`.
+
+use crate::config::{BackendKind, Config};
+use crate::error::{ConfigError, PipelineError};
+use preload_groom::Groom;
+use preload_qp::Scene;
+use preload_settle::{
+    BatchEntry, Drive, Settle, SettleError, StrandProblem, StrandSettled, StrandState,
+};
+
+/// An in-process backend that refuses, strand by strand, what the commands refuse up front:
+/// a load factor outside [0, 1], a physical quantity outside [`crate::PHYSICAL_RANGE`] (see
+/// [`Config::check_physical`]), a root inside a collider (see [`crate::check_roots_outside`]).
+pub struct Served {
+    inner: crate::Backend,
+    config: Config,
+    scene: Scene,
+}
+
+impl Served {
+    /// `inner` (built from `config` and `scene`), checked as in-process commands check.
+    pub fn new(inner: crate::Backend, config: Config, scene: Scene) -> Served {
+        Served {
+            inner,
+            config,
+            scene,
+        }
+    }
+
+    /// The in-process checks of one strand's problem.
+    pub fn check(&self, problem: &StrandProblem<'_>) -> Result<(), SettleError> {
+        let invalid = |message: String| SettleError::InvalidInput {
+            strand: problem.strand,
+            vertex: None,
+            message,
+        };
+        let factor = problem.load.factor;
+        if !(0.0..=1.0).contains(&factor) {
+            return Err(invalid(format!(
+                "the load factor {factor} is outside [0, 1] (the share of gravity applied)"
+            )));
+        }
+        // The strand as a one-strand groom of the client's units, under the client's gravity.
+        let mut groom = Groom::from_curves(vec![problem.rest.len()], problem.rest.to_vec());
+        groom.units_per_meter = problem.units_per_meter;
+        groom.widths = problem
+            .radii
+            .map(|radii| radii.iter().map(|r| 2.0 * r).collect());
+        let mut config = self.config.clone();
+        config.scene.gravity = Some(problem.load.gravity);
+        config.scene.units_per_meter = None;
+        config.material.use_widths = problem.radii.is_some();
+        if config.settle.backend == BackendKind::External {
+            config.settle.backend = BackendKind::Newton;
+        }
+        match config.check_physical(&groom) {
+            Ok(_) => {}
+            Err(ConfigError::Physical { message, .. }) => return Err(invalid(message)),
+            Err(e) => return Err(invalid(e.to_string())),
+        }
+        match crate::check_roots_outside(&self.scene, &groom) {
+            Ok(()) => Ok(()),
+            Err(PipelineError::RootInsideCollider {
+                depth,
+                length,
+                collider,
+                kind,
+                ..
+            }) => Err(invalid(format!(
+                "its root is {depth:.3e} inside collider {collider} ({kind}), {:.2} % of the \
+                 strand's length {length:.3e} (groom units; at most {:.0} % is accepted)",
+                100.0 * depth / length,
+                100.0 * crate::ROOT_DEPTH_TOLERANCE
+            ))),
+            Err(e) => Err(invalid(e.to_string())),
+        }
+    }
+}
+
+impl Settle for Served {
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+
+    fn settle_strand(
+        &self,
+        problem: &StrandProblem<'_>,
+        warm: Option<&StrandState>,
+    ) -> Result<StrandSettled, SettleError> {
+        self.check(problem)?;
+        self.inner.settle_strand(problem, warm)
+    }
+
+    fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
+        // The strands that pass go to the inner backend as one batch, as they would unchecked.
+        let checks: Vec<Result<(), SettleError>> =
+            batch.iter().map(|e| self.check(&e.problem)).collect();
+        let passed: Vec<BatchEntry<'_>> = batch
+            .iter()
+            .zip(&checks)
+            .filter(|(_, c)| c.is_ok())
+            .map(|(e, _)| *e)
+            .collect();
+        let mut settled = self.inner.settle_batch(&passed).into_iter();
+        checks
+            .into_iter()
+            .map(|c| match c {
+                Ok(()) => settled.next().unwrap_or_else(|| {
+                    Err(SettleError::Backend(
+                        "the backend gave too few results".into(),
+                    ))
+                }),
+                Err(e) => Err(e),
+            })
+            .collect()
+    }
+
+    fn drive(&self) -> Drive {
+        self.inner.drive()
+    }
+
+    fn vertex_masses(&self, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
+        self.inner.vertex_masses(problem)
+    }
+}
