@@ -105,6 +105,13 @@ fn certified_only_if_true(inexact: &dyn Settle, model: ModelKind) -> (usize, usi
         .filter(|s| s.failure == Some(VerifyFailure::Inconsistent))
         .count();
     assert_eq!(verify_inconsistent, own.inconsistent_strands);
+    eprintln!(
+        "{}: run inconsistent {run_inconsistent}, verify inconsistent {verify_inconsistent}, \
+         certified {certified} of {}, largest run difference {:e}",
+        inexact.name(),
+        result.report.strands.len(),
+        result.report.totals.max_consistency
+    );
     (run_inconsistent, verify_inconsistent, certified)
 }
 
@@ -161,7 +168,22 @@ fn exact_boxes_pass_their_certificate_at_one_settle_per_strand() {
             &|_| {},
         )
         .unwrap();
-        assert_eq!(result.report.totals.failed, 0, "{model:?}");
+        let failed: Vec<_> = result
+            .report
+            .strands
+            .iter()
+            .filter(|s| s.outcome == StrandOutcome::Failed)
+            .map(|s| {
+                (
+                    s.strand,
+                    s.failure,
+                    s.consistency,
+                    s.failsafe_pins.len(),
+                    s.residual,
+                )
+            })
+            .collect();
+        assert!(failed.is_empty(), "{model:?}: failed strands {failed:?}");
         for s in &result.report.strands {
             let difference = s.consistency.expect("every strand certified");
             assert!(

@@ -2,7 +2,9 @@
 
 use crate::SimArgs;
 use crate::files::{Files, Output, check_f32_output};
-use crate::output::{Outcome, Progress, Verbosity, errln, fmt_num, out, outln, write_json_atomic};
+use crate::output::{
+    Outcome, Progress, Verbosity, errln, fmt_num, out, outln, write_json_atomic, write_with_report,
+};
 use anyhow::{Context, Result, bail};
 use preload_groom::Groom;
 use preload_pipeline::{BackendKind, Config, PreloadOverrides, SimContext, max_residual};
@@ -233,7 +235,11 @@ pub(crate) fn sim_config(sim: &SimArgs) -> Result<Config> {
 /// collider scene read join the command's `files` and are checked with them before any work.
 pub fn sim_context(sim: &SimArgs, groom: &mut Groom, files: &mut Files) -> Result<SimContext> {
     let config = sim_config(sim)?;
-    let ctx = SimContext::new(config, sim.colliders.as_deref(), groom)?;
+    let ctx = SimContext::new(config, sim.colliders.as_deref(), groom).with_context(|| {
+        files
+            .path_of("input")
+            .map_or_else(String::new, |p| p.display().to_string())
+    })?;
     files.add_collider_meshes(&ctx.collider_meshes)?;
     for warning in &ctx.warnings {
         errln!("warning: {warning}");
@@ -289,9 +295,9 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
     let mut out = groom.clone();
     out.rest_points = Some(groom.rest_or_points().to_vec());
     out.points = settled.positions();
-    preload_groom::write_with_names(&out, output, &ctx.config.output.usd_names())?;
+    let bytes = preload_groom::encode_for_path(&out, output, &ctx.config.output.usd_names())?;
     let totals = settled.totals();
-    if let Some(path) = &sim.report {
+    {
         let report = SettleReport {
             command: "settle",
             input: input.display().to_string(),
@@ -309,7 +315,7 @@ pub fn settle(input: &Path, output: &Path, sim: &SimArgs, verbosity: Verbosity) 
                 })
                 .collect(),
         };
-        write_json_atomic(&report, path)?;
+        write_with_report(&bytes, output, sim.report.as_deref().map(|p| (p, &report)))?;
     }
     let failed: Vec<(usize, &'static str)> = settled
         .strands
@@ -484,7 +490,7 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         ctx.preload(&goal, &settings, args.preload.map.as_deref(), progress)
     })
     .with_context(|| format!("{}: preload failed", args.input.display()))?;
-    if let Some(range) = args.strands {
+    let bytes = if let Some(range) = args.strands {
         result.offset_strands(range.start);
         let kind = crate::shard::ShardKind::Run;
         let total = groom.strand_count();
@@ -499,22 +505,24 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         )?;
         shard.map = args.preload.map.clone();
         shard.preload = Some(result.clone());
-        shard.write(&args.output)?;
+        shard.encode()?
     } else {
         let names = ctx.config.output.usd_names();
-        preload_groom::write_with_names(&result.to_groom(&groom), &args.output, &names)?;
-    }
-    if let Some(path) = &args.sim.report {
-        let report = RunReport {
-            command: "run",
-            input: args.input.display().to_string(),
-            output: args.output.display().to_string(),
-            map: args.preload.map.as_deref(),
-            config: &ctx.config,
-            preload: &result.report,
-        };
-        write_json_atomic(&report, path)?;
-    }
+        preload_groom::encode_for_path(&result.to_groom(&groom), &args.output, &names)?
+    };
+    let report = RunReport {
+        command: "run",
+        input: args.input.display().to_string(),
+        output: args.output.display().to_string(),
+        map: args.preload.map.as_deref(),
+        config: &ctx.config,
+        preload: &result.report,
+    };
+    write_with_report(
+        &bytes,
+        &args.output,
+        args.sim.report.as_deref().map(|p| (p, &report)),
+    )?;
     let title = format!(
         "run  {}  ->  {}",
         args.input.display(),
@@ -571,6 +579,12 @@ pub struct VerifyArgs {
 
 /// `preload verify`.
 pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
+    if !(args.tolerance > 0.0 && args.tolerance < 1.0) {
+        bail!(
+            "--tolerance {}: must be in (0, 1) (a residual relative to the strand length)",
+            args.tolerance
+        );
+    }
     let mut files = Files::new();
     files
         .read("input", Some(&args.file))
@@ -583,12 +597,6 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
         errln!(
             "warning: {} has no rest points: verifying the groom itself as rest shape",
             args.file.display()
-        );
-    }
-    if !(args.tolerance > 0.0 && args.tolerance < 1.0) {
-        bail!(
-            "--tolerance {}: must be in (0, 1) (a residual relative to the strand length)",
-            args.tolerance
         );
     }
     let settings = preload_optimizer::VerifySettings {
@@ -623,9 +631,13 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
             hold_map: args.hold_map,
         });
         shard.verify_report = Some(report.clone());
-        shard.write(output)?;
-    }
-    if let Some(path) = &args.sim.report {
+        let bytes = shard.encode()?;
+        write_with_report(
+            &bytes,
+            output,
+            args.sim.report.as_deref().map(|p| (p, &report)),
+        )?;
+    } else if let Some(path) = &args.sim.report {
         write_json_atomic(&report, path)?;
     }
     if verbosity.normal() {

@@ -62,6 +62,14 @@ impl Files {
         self
     }
 
+    /// The first path registered in `role` ("input", ...), for messages.
+    pub fn path_of(&self, role: &str) -> Option<&Path> {
+        self.entries
+            .iter()
+            .find(|e| e.role == role)
+            .map(|e| e.path.as_path())
+    }
+
     /// Register what every simulating command's shared arguments name: the configuration
     /// file and the collider scene (read) and the JSON report (written).
     pub fn sim(&mut self, sim: &SimArgs) -> &mut Files {

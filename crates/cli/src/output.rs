@@ -136,6 +136,28 @@ pub fn write_json_atomic<T: serde::Serialize>(value: &T, path: &Path) -> Result<
     write_bytes_atomic(text.as_bytes(), path)
 }
 
+/// Write an output's `bytes` to `path` and, when given, a JSON report beside it, together: both
+/// temporary files are complete before either is renamed into place, so a full disk leaves
+/// neither rather than an output without its report.
+pub fn write_with_report<T: serde::Serialize>(
+    bytes: &[u8],
+    path: &Path,
+    report: Option<(&Path, &T)>,
+) -> Result<()> {
+    let report = report
+        .map(|(p, r)| {
+            serde_json::to_string_pretty(r)
+                .context("cannot serialise report")
+                .map(|text| (p, text))
+        })
+        .transpose()?;
+    let mut files: Vec<(&Path, &[u8])> = vec![(path, bytes)];
+    if let Some((p, text)) = &report {
+        files.push((p, text.as_bytes()));
+    }
+    Ok(preload_groom::write_all_atomically(&files)?)
+}
+
 /// Write bytes to `path` atomically (temporary file in the same directory, then rename).
 pub fn write_bytes_atomic(bytes: &[u8], path: &Path) -> Result<()> {
     Ok(preload_groom::write_atomically(path, bytes)?)

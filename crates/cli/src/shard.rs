@@ -209,17 +209,18 @@ impl Shard {
         Ok(digest(serde_json::to_string(&unsigned)?.as_bytes()))
     }
 
-    /// Write the shard (JSON, atomically), its digest set.
-    pub fn write(&mut self, path: &Path) -> Result<()> {
+    /// The shard's JSON bytes, its digest set.
+    pub fn encode(&mut self) -> Result<Vec<u8>> {
         self.digest = self.document_digest()?;
-        write_json_atomic(self, path)
+        Ok(serde_json::to_string_pretty(self)?.into_bytes())
     }
 
     fn read(path: &Path) -> Result<Shard> {
         let text = preload_groom::read_regular_text(path)
             .with_context(|| format!("{}: cannot read the shard", path.display()))?;
+        let text = text.strip_prefix('\u{feff}').unwrap_or(&text);
         let value: serde_json::Value =
-            serde_json::from_str(&text).with_context(|| format!("{}: not JSON", path.display()))?;
+            serde_json::from_str(text).with_context(|| format!("{}: not JSON", path.display()))?;
         if value.get("format").and_then(|f| f.as_str()) != Some(SHARD_FORMAT) {
             bail!(
                 "{}: not a shard (write shards with `run --strands A..B -o PART.json` or \
@@ -405,8 +406,8 @@ pub struct MergeArgs {
     /// The shards, in any order (from `run --strands` or `verify --strands`).
     #[arg(required = true)]
     pub parts: Vec<PathBuf>,
-    /// The merged result: for `run` shards a groom (`.usda` or `.json`, as `run` writes it),
-    /// for `verify` shards the verify report (`.json`).
+    /// The merged result: for `run` shards a groom (`.usdc`, `.usda`, `.usd`, `.usdz` or
+    /// `.json`, as `run` writes it), for `verify` shards the verify report (`.json`).
     #[arg(short, long)]
     pub output: PathBuf,
     /// The input groom, where it is not at the path the shards recorded (a farm that moved
@@ -538,18 +539,20 @@ fn merge_runs(
         );
     }
     let names = first.config.output.usd_names();
-    preload_groom::write_with_names(&result.to_groom(&groom), &args.output, &names)?;
-    if let Some(path) = &args.report {
-        let report = crate::commands::RunReport {
-            command: "merge",
-            input: input.display().to_string(),
-            output: args.output.display().to_string(),
-            map: first.map.as_deref(),
-            config: &first.config,
-            preload: &result.report,
-        };
-        write_json_atomic(&report, path)?;
-    }
+    let bytes = preload_groom::encode_for_path(&result.to_groom(&groom), &args.output, &names)?;
+    let report = crate::commands::RunReport {
+        command: "merge",
+        input: input.display().to_string(),
+        output: args.output.display().to_string(),
+        map: first.map.as_deref(),
+        config: &first.config,
+        preload: &result.report,
+    };
+    crate::output::write_with_report(
+        &bytes,
+        &args.output,
+        args.report.as_deref().map(|p| (p, &report)),
+    )?;
     let title = format!(
         "merge  {} parts  ->  {}",
         args.parts.len(),

@@ -7,7 +7,7 @@ use crate::files::{Files, Output};
 use crate::output::{
     Outcome, Progress, Verbosity, errln, fmt_num, outln, write_bytes_atomic, write_json_atomic,
 };
-use anyhow::{Result, bail};
+use anyhow::{Context, Result, bail};
 use preload_groom::Groom;
 use preload_pipeline::{Config, DynamicsContext, FrameReport, Motion, Simulation, StrandSummary};
 use std::path::PathBuf;
@@ -69,7 +69,11 @@ pub(crate) fn dynamics_context(
     groom: &mut Groom,
     files: &mut Files,
 ) -> Result<DynamicsContext> {
-    let ctx = DynamicsContext::new(config, sim.colliders.as_deref(), groom)?;
+    let ctx = DynamicsContext::new(config, sim.colliders.as_deref(), groom).with_context(|| {
+        files
+            .path_of("input")
+            .map_or_else(String::new, |p| p.display().to_string())
+    })?;
     files.add_collider_meshes(&ctx.collider_meshes)?;
     for warning in &ctx.warnings {
         errln!("warning: {warning}");
@@ -277,14 +281,16 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
         fps,
         start: 1.0,
     };
-    let bytes = match extension.as_deref() {
+    let encoded = match extension.as_deref() {
         Some("usda") => {
-            preload_groom::usda::write_string_animated(&groom, &animation)?.into_bytes()
+            preload_groom::usda::write_string_animated(&groom, &animation).map(String::into_bytes)
         }
         // `.usd` is written as a crate file, as every other command writes it.
-        Some("usdc" | "usd") => preload_groom::usdc::write_bytes_animated(&groom, &animation)?,
-        _ => preload_groom::json::write_string_with_frames(&groom, &sim.frames)?.into_bytes(),
+        Some("usdc" | "usd") => preload_groom::usdc::write_bytes_animated(&groom, &animation),
+        _ => preload_groom::json::write_string_with_frames(&groom, &sim.frames)
+            .map(String::into_bytes),
     };
+    let bytes = encoded.with_context(|| format!("{}: cannot be written", args.output.display()))?;
     write_bytes_atomic(&bytes, &args.output)?;
     let substeps = ctx.config.dynamics.substeps;
     let totals = totals(

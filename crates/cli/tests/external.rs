@@ -302,18 +302,34 @@ fn inexact_servers_are_caught_by_run_and_verify() {
             "--settle-cmd",
             &command,
         ]);
+        // Every strand fails: as inconsistent where the ramp got through, as pinned at every
+        // vertex where the box's shortcut kept even the fail-safe from converging.
         assert_eq!(o.status.code(), Some(1), "{shortcut:?}: {}", stderr(&o));
         let r = report(&rep);
-        assert!(
-            r["totals"]["inconsistent"].as_u64().unwrap() > 0,
-            "{shortcut:?}: {}",
-            r["totals"]
+        let totals = &r["totals"];
+        assert_eq!(
+            totals["failed"], totals["strands"],
+            "{shortcut:?}: {totals}"
+        );
+        let (inconsistent, fully_pinned) = (
+            totals["inconsistent"].as_u64().unwrap(),
+            totals["fully_pinned"].as_u64().unwrap(),
+        );
+        assert_eq!(
+            Some(inconsistent + fully_pinned),
+            totals["strands"].as_u64(),
+            "{shortcut:?}: {totals}"
         );
         let stdout = String::from_utf8_lossy(&o.stdout);
-        assert!(
-            stdout.contains("inconsistent: the box answered differently"),
-            "{stdout}"
-        );
+        if inconsistent > 0 {
+            assert!(
+                stdout.contains("inconsistent: the box answered differently"),
+                "{stdout}"
+            );
+        }
+        if fully_pinned > 0 {
+            assert!(stdout.contains("pinned at every vertex"), "{stdout}");
+        }
         let verified = dir.path().join("verify.json");
         let o = run(&[
             "verify",

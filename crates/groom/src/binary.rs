@@ -146,6 +146,18 @@ pub(crate) fn check_f32_range(groom: &crate::Groom, rest: bool) -> Result<()> {
             .iter()
             .map(|(n, v)| (format!("primvar '{n}'"), v)),
     );
+    if let Some(widths) = &groom.widths
+        && let Some(i) = widths.iter().position(|&w| w != 0.0 && w as f32 == 0.0)
+    {
+        return Err(locate(
+            i,
+            format!(
+                "width {:e} is below the f32 range of the format: it would be written as 0; \
+                 write .json, which keeps f64",
+                widths[i]
+            ),
+        ));
+    }
     for (what, values) in scalars {
         if let Some(i) = values.iter().position(|&x| !fits(x)) {
             return Err(locate(

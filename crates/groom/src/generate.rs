@@ -208,7 +208,7 @@ impl Default for GenerateParams {
 }
 
 fn bad(message: String) -> GroomError {
-    GroomError::invalid(None, None, format!("GenerateParams: {message}"))
+    GroomError::invalid(None, None, format!("generate: {message}"))
 }
 
 impl GenerateParams {

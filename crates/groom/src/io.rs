@@ -73,18 +73,26 @@ impl Format {
             .and_then(Format::from_extension)
             .ok_or_else(|| GroomError::UnsupportedFormat {
                 path: path.to_path_buf(),
-                message: format!(
-                    "unknown groom format (extension {}); supported: {}",
-                    path.extension().map_or("missing".to_string(), |e| format!(
-                        "'.{}'",
-                        e.to_string_lossy()
-                    )),
-                    Format::ALL
-                        .iter()
-                        .map(|f| format!(".{}", f.extension()))
-                        .collect::<Vec<_>>()
-                        .join(", ")
-                ),
+                message: {
+                    let list = |formats: Vec<Format>| {
+                        formats
+                            .iter()
+                            .map(|f| format!(".{}", f.extension()))
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    };
+                    let (writable, read_only): (Vec<Format>, Vec<Format>) =
+                        Format::ALL.into_iter().partition(|f| f.can_write());
+                    format!(
+                        "unknown groom format (extension {}); read and written: {}; read only: {}",
+                        path.extension().map_or("missing".to_string(), |e| format!(
+                            "'.{}'",
+                            e.to_string_lossy()
+                        )),
+                        list(writable),
+                        list(read_only)
+                    )
+                },
             })
     }
 
@@ -306,8 +314,7 @@ pub(crate) fn finish_read(
                 vertex,
                 format!(
                     "degenerate strand ({}{threshold}); {} of {} strands are degenerate \
-                     (strands {}{}); read with ReadOptions::drop_degenerate \
-                     (preload: --drop-degenerate) to drop them",
+                     (strands {}{}); give --drop-degenerate to drop them",
                     first.reason,
                     degenerate.len(),
                     groom.strand_count(),
@@ -395,6 +402,12 @@ pub fn write(groom: &Groom, path: &Path) -> Result<()> {
 
 /// [`write`], with the USD property names of the rest points and pinned flags ([`UsdNames`]).
 pub fn write_with_names(groom: &Groom, path: &Path, names: &UsdNames) -> Result<()> {
+    write_atomically(path, &encode_for_path(groom, path, names)?)
+}
+
+/// The bytes [`write_with_names`] would write to `path` (its format from the extension), for a
+/// caller that writes them together with other files ([`write_all_atomically`]).
+pub fn encode_for_path(groom: &Groom, path: &Path, names: &UsdNames) -> Result<Vec<u8>> {
     let format = Format::from_path(path)?;
     if !format.can_write() {
         return Err(GroomError::UnsupportedFormat {
@@ -410,8 +423,7 @@ pub fn write_with_names(groom: &Groom, path: &Path, names: &UsdNames) -> Result<
             ),
         });
     }
-    let bytes = write_bytes_with_names(format, groom, names).map_err(|e| e.in_file(path))?;
-    write_atomically(path, &bytes)
+    write_bytes_with_names(format, groom, names).map_err(|e| e.in_file(path))
 }
 
 /// Write `bytes` to `path` through a temporary file in the same directory and a rename, so a
@@ -423,6 +435,29 @@ pub fn write_with_names(groom: &Groom, path: &Path, names: &UsdNames) -> Result<
 /// temporary files of the same target left behind by processes that no longer run (killed
 /// with SIGKILL, a power cut) are removed: see [`remove_stale_temporary_files`].
 pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
+    write_all_atomically(&[(path, bytes)])
+}
+
+/// Write several files as [`write_atomically`] writes one, together: every temporary file is
+/// written and synced before the first is renamed into place, so a full disk or a write error
+/// leaves none of the outputs (a groom and its report) rather than one without the other.
+pub fn write_all_atomically(files: &[(&Path, &[u8])]) -> Result<()> {
+    let mut prepared = Vec::with_capacity(files.len());
+    for &(path, bytes) in files {
+        prepared.push((path, prepare_temporary(path, bytes)?));
+    }
+    for (path, (tmp, _listed)) in prepared {
+        tmp.persist(path).map_err(|e| GroomError::Io {
+            path: path.to_path_buf(),
+            source: e.error,
+        })?;
+    }
+    Ok(())
+}
+
+/// The temporary file of a write of `bytes` to `path`, written and synced, and its listing for
+/// the signal handler's cleanup (see [`write_atomically`]). Dropped, it is deleted.
+fn prepare_temporary(path: &Path, bytes: &[u8]) -> Result<(tempfile::NamedTempFile, InFlight)> {
     let io_error = |source| GroomError::Io {
         path: path.to_path_buf(),
         source,
@@ -444,11 +479,10 @@ pub fn write_atomically(path: &Path, bytes: &[u8]) -> Result<()> {
     }
     // On any error below the temporary file is dropped, which deletes it.
     let mut tmp = builder.tempfile_in(dir).map_err(io_error)?;
-    let _listed = InFlight::list(tmp.path());
+    let listed = InFlight::list(tmp.path());
     tmp.write_all(bytes).map_err(io_error)?;
     tmp.as_file().sync_all().map_err(io_error)?;
-    tmp.persist(path).map_err(|e| io_error(e.error))?;
-    Ok(())
+    Ok((tmp, listed))
 }
 
 /// The folder an output path is written in (`.` for a bare file name).

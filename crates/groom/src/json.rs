@@ -140,12 +140,20 @@ fn syntax(e: serde_json::Error) -> GroomError {
 
 /// Parse without validation (the read pipeline validates).
 pub(crate) fn decode(text: &str) -> Result<Groom> {
+    // A byte-order mark, as some Windows editors write: JSON text without it.
+    let text = text.strip_prefix('\u{feff}').unwrap_or(text);
     if text.trim().is_empty() {
         return Err(malformed("empty file: no JSON document"));
     }
     let probe: Probe = serde_json::from_str(text).map_err(syntax)?;
     match probe.format {
         Some(serde_json::Value::String(f)) if f == FORMAT_NAME => {}
+        Some(serde_json::Value::String(f)) if f == "preload-shard" => {
+            return Err(malformed(
+                "a shard of a farm job (`run --strands` or `verify --strands`), not a groom: \
+                 join the shards with `preload merge PARTS -o OUT` first",
+            ));
+        }
         Some(other) => {
             return Err(malformed(format!(
                 "unknown format {other} (expected \"format\": \"{FORMAT_NAME}\")"

@@ -47,10 +47,10 @@ pub use binary::{check_f32_writable, f32_rounding};
 pub use error::{GroomError, Result};
 pub use generate::{GenerateParams, Style, generate};
 pub use io::{
-    Format, ReadOptions, ReadReport, check_output_path, read, read_bytes, read_regular_file,
-    read_regular_text, read_with, remove_stale_temporary_files, remove_temporary_files,
-    temporary_file_prefix, unstorable_data, write, write_atomically, write_bytes,
-    write_bytes_with_names, write_with_names,
+    Format, ReadOptions, ReadReport, check_output_path, encode_for_path, read, read_bytes,
+    read_regular_file, read_regular_text, read_with, remove_stale_temporary_files,
+    remove_temporary_files, temporary_file_prefix, unstorable_data, write, write_all_atomically,
+    write_atomically, write_bytes, write_bytes_with_names, write_with_names,
 };
 pub use model::{CurveGroup, Groom, UpAxis, polyline_length};
 pub use summary::{GroomSummary, Stats};

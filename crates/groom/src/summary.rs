@@ -99,7 +99,15 @@ impl Groom {
             strand_length: Stats::of(
                 ranges
                     .iter()
-                    .map(|r| crate::polyline_length(&self.points[r.clone()]))
+                    .map(|r| {
+                        // Scaled norms: the length of a strand at 1e300 is finite.
+                        self.points[r.clone()]
+                            .windows(2)
+                            .map(|w| {
+                                preload_math::vec3::norm_scaled(preload_math::vec3::sub(w[1], w[0]))
+                            })
+                            .sum()
+                    })
                     .collect(),
             ),
             bbox_min,

@@ -66,6 +66,10 @@ pub fn norm_scaled(a: Vec3) -> f64 {
     if largest == 0.0 || !largest.is_finite() {
         return largest;
     }
+    if largest < f64::MIN_POSITIVE {
+        // Subnormal: the reciprocal overflows, the quotients do not.
+        return largest * norm(a.map(|c| c / largest));
+    }
     largest * norm(scale(a, 1.0 / largest))
 }
 
@@ -121,5 +125,14 @@ mod tests {
         assert_eq!(normalized([f64::NAN, 0.0, 0.0]), None);
         assert!(is_finite([1.0, -2.0, 0.0]));
         assert!(!is_finite([1.0, f64::NAN, 0.0]));
+    }
+
+    #[test]
+    fn scaled_norms_hold_at_both_ends_of_the_range() {
+        assert_eq!(norm_scaled([3e300, 4e300, 0.0]), 5e300);
+        let tiny = f64::from_bits(1); // the smallest subnormal
+        assert_eq!(norm_scaled([tiny, 0.0, 0.0]), tiny);
+        let n = norm_scaled([3e-310, 4e-310, 0.0]);
+        assert!((n / 5e-310 - 1.0).abs() < 1e-9, "{n:e}");
     }
 }

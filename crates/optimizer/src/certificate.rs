@@ -21,13 +21,15 @@
 //! only: the check stays closed-box.
 
 use crate::deformation::{curve_from_local_edges, local_edges};
-use preload_math::vec3::{add, distance, scale, sub};
+use preload_math::vec3::{add, distance, norm, scale, sub};
 
 /// How far the second start turns the groom back towards the rest shape: 0 is the groom, 1 the
-/// rest shape. Halfway makes an inexact box iterate over half the preload (a box that stops
-/// after a fixed number of iterations or at a loose force tolerance then lands visibly
-/// elsewhere), while the start stays on the near side of the load path.
-pub const SECOND_START_BLEND: f64 = 0.5;
+/// rest shape. A quarter is about where the ramp's equilibrium at three quarters of the load
+/// lies, so an exact box starting there comes back to the groom's equilibrium (halfway, a
+/// floppy mass-spring strand of the bundled example falls into another equilibrium 0.93 L
+/// away), while a box that stops after a fixed number of iterations or at a loose force
+/// tolerance lands visibly elsewhere (4e-2 to 0.2 L on the bundled example).
+pub const SECOND_START_BLEND: f64 = 0.25;
 
 /// The second start of one strand: `goal` with the edges after vertex `held` turned
 /// [`SECOND_START_BLEND`] of the way towards `rest`'s, in intrinsic coordinates about
@@ -57,10 +59,18 @@ pub fn second_start(
             if e < held {
                 *g
             } else {
-                add(
+                // The blend's direction at the goal edge's length: a blend of two vectors is
+                // shorter than either, and a shortened edge would start with stretch forces.
+                let blend = add(
                     scale(*g, 1.0 - SECOND_START_BLEND),
                     scale(*r, SECOND_START_BLEND),
-                )
+                );
+                let (length, blended) = (norm(*g), norm(blend));
+                if blended > 0.0 && blended.is_finite() {
+                    scale(blend, length / blended)
+                } else {
+                    *g
+                }
             }
         })
         .collect();
@@ -124,9 +134,8 @@ mod tests {
         assert_eq!(&start[..=3], &goal[..=3]);
         for e in 0..11 {
             let length = distance(start[e], start[e + 1]);
-            // Both curves have edges of 1 cm; a blend of two unit-length edges turned by a few
-            // hundredths of a radian from each other shortens them by under 1e-3.
-            assert!((length - 0.01).abs() < 1e-5, "edge {e}: {length}");
+            // Both curves have edges of 1 cm, and so has the start.
+            assert!((length / 0.01 - 1.0).abs() < 1e-12, "edge {e}: {length}");
         }
         // The start lies between the two curves: the tip moved towards the rest shape's.
         let tip = start[11];

@@ -15,9 +15,11 @@ fn location(strand: &Option<usize>, vertex: &Option<usize>) -> String {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum PreloadError {
     /// A setting is out of range.
-    #[error("setting `{field}`: {message}")]
+    #[error("setting `{}`: {message}", config_key(.field))]
     InvalidSettings {
-        /// The setting's name (nested ones as `fast.memory`).
+        /// The setting's name in [`crate::PreloadSettings`] (nested ones as `fast.memory`;
+        /// the message spells it as the configuration does, `preload.fast.memory`), or
+        /// `verify.tolerance`.
         field: &'static str,
         /// What is wrong.
         message: String,
@@ -61,4 +63,14 @@ pub enum PreloadError {
         /// What the backend did wrong.
         message: String,
     },
+}
+
+/// A setting's name as the configuration spells it: [`crate::PreloadSettings`]' fields live
+/// under `[preload]`.
+fn config_key(field: &str) -> String {
+    if field.starts_with("verify.") {
+        field.to_string()
+    } else {
+        format!("preload.{field}")
+    }
 }

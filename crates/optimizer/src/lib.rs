@@ -516,7 +516,7 @@ pub fn verify_with(
     let (tolerance, from) = (settings.tolerance, settings.start);
     if !(tolerance > 0.0 && tolerance.is_finite()) {
         return Err(PreloadError::InvalidSettings {
-            field: "tolerance",
+            field: "verify.tolerance",
             message: "must be positive and finite".into(),
         });
     }

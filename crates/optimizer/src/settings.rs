@@ -58,7 +58,8 @@ pub struct PreloadSettings {
     /// them; the fast method never steps finer than `1 / n` and stops exactly at the fractions
     /// the artist map needs. Default 100.
     pub steps: usize,
-    /// Damping `α` of the paper's update `X += α F⁻¹ dx` (dimensionless, in (0, 1]). Default 0.1.
+    /// Damping `α` of the paper's update `X += α F⁻¹ dx` (dimensionless, in [1e-3, 1]). Default
+    /// 0.1.
     pub step_size: f64,
     /// Threshold `h`: an inner loop has converged when the largest distance of a free vertex from
     /// its goal is at most `h · L`. The paper method applies it at every ramp step, the fast
@@ -374,6 +375,11 @@ impl Default for FastSettings {
     }
 }
 
+/// The smallest [`PreloadSettings::step_size`] accepted: at `α` the paper's damped update
+/// closes the gap by about `α` of itself per settle, so below this it needs thousands of
+/// settles per ramp step.
+pub const MIN_STEP_SIZE: f64 = 1e-3;
+
 fn invalid(field: &'static str, message: impl Into<String>) -> PreloadError {
     PreloadError::InvalidSettings {
         field,
@@ -400,8 +406,14 @@ impl PreloadSettings {
         if self.steps == 0 || self.steps > 1_000_000 {
             return Err(invalid("steps", "must be between 1 and 1000000"));
         }
-        if !(self.step_size > 0.0 && self.step_size <= 1.0) {
-            return Err(invalid("step_size", "must be in (0, 1]"));
+        if !(self.step_size >= MIN_STEP_SIZE && self.step_size <= 1.0) {
+            return Err(invalid(
+                "step_size",
+                format!(
+                    "must be in [{MIN_STEP_SIZE}, 1] (a smaller damping moves the rest shape too \
+                     little per settle to converge)"
+                ),
+            ));
         }
         if !(self.tolerance > 0.0 && self.tolerance < 1.0) {
             return Err(invalid(

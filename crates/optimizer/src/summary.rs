@@ -131,7 +131,7 @@ pub fn format_summary(report: &PreloadReport, max_rows: usize) -> String {
     );
     match report.method {
         Method::Paper => {
-            let _ = writeln!(out, ", step size {}", s.step_size);
+            let _ = writeln!(out, ", step size {:?}", s.step_size);
         }
         Method::Fast => {
             let _ = writeln!(

@@ -373,9 +373,17 @@ fn settles_are_warm_started_from_the_strands_previous_state_and_from_the_groom_a
             "{:?}: cold starts",
             settings.method
         );
-        assert_eq!(check.foreign.load(Ordering::Relaxed), 0);
-        // Full load: every settle starts from the groom, as verify does.
-        assert_eq!(check.full_load_not_from_goal.load(Ordering::Relaxed), 0);
+        // The only start that is neither the groom nor a state the box returned is the
+        // certificate's second start, one per strand, at full load.
+        assert_eq!(
+            check.foreign.load(Ordering::Relaxed),
+            groom.strand_count() as u64
+        );
+        // Full load: every other settle starts from the groom, as verify does.
+        assert_eq!(
+            check.full_load_not_from_goal.load(Ordering::Relaxed),
+            groom.strand_count() as u64
+        );
         assert!(check.from_goal.load(Ordering::Relaxed) >= 2);
         assert!(result.report.totals.settle_calls > 2);
     }

@@ -6,7 +6,8 @@ mod common;
 
 use common::*;
 use preload_optimizer::{
-    PreloadError, PreloadResult, PreloadSettings, StrandOutcome, preload, verify,
+    PreloadError, PreloadResult, PreloadSettings, StrandFailure, StrandOutcome, VerifyFailure,
+    preload, verify,
 };
 use preload_settle::{Settle, SettleStatus};
 use std::sync::atomic::Ordering;
@@ -178,20 +179,26 @@ fn pin_search_reports_its_searches_and_tests() {
 }
 
 #[test]
-fn a_strand_that_needs_every_vertex_pinned_stops_after_the_search() {
+fn a_strand_that_needs_every_vertex_pinned_stops_after_the_search_and_fails() {
     let groom = groom_of(&[horizontal([0.0; 3], 16, 0.1)]);
     // 15 pins: every vertex after the root (the settle fails with the tip free too).
     let settle = rising(15, Some(SettleStatus::IterationCap));
     let result = run(&groom, &settle, &search_first());
     let r = &result.report.strands[0];
-    assert_eq!(r.outcome, StrandOutcome::ConvergedWithPins, "{r:?}");
+    // Held at every vertex, the strand was not preloaded: the box did not converge even with
+    // one free segment, and that is a failure, named so.
+    assert_eq!(r.outcome, StrandOutcome::Failed, "{r:?}");
+    assert_eq!(r.failure, Some(StrandFailure::FullyPinned), "{r:?}");
+    assert_eq!(result.report.totals.fully_pinned, 1);
     assert_eq!(r.failsafe_pins, (1..=15).collect::<Vec<_>>());
     assert_eq!(r.pin_searches, 1);
     // The first attempt, the bisection's tests (each fails after two rejections) and the one
-    // settle of the fully pinned strand: nothing after it.
+    // settle of the fully pinned strand: nothing after it (no certificate settle either).
     assert!(r.settle_calls <= 20, "{r:?}");
     let check = verify(&result.to_groom(&groom), &settle, gravity(), 1e-5).unwrap();
-    assert!(check.passed, "{check:?}");
+    assert!(!check.passed, "{check:?}");
+    assert_eq!(check.strands[0].failure, Some(VerifyFailure::FullyPinned));
+    assert_eq!(check.fully_pinned_strands, 1);
 }
 
 #[test]
@@ -350,6 +357,9 @@ fn a_ramp_check_that_fails_searches_again_and_keeps_the_fewer_pins() {
             .iter()
             .map(|request| request.2.len())
             .collect();
+        // The last settle is the certificate's, with the pins found.
+        let (certificate, pins) = pins.split_last().unwrap();
+        assert_eq!(*certificate, 2, "{pins:?}");
         let first_search = pins.iter().position(|&p| p > 0).unwrap();
         let check_start = first_search + pins[first_search..].iter().position(|&p| p == 0).unwrap();
         assert!(
@@ -551,7 +561,11 @@ fn the_polish_does_not_repeat_the_last_tests_settle() {
             result.report.strands[strand].settle_calls,
             "strand {strand}"
         );
-        for pair in mine.windows(2) {
+        // The last is the certificate's: the final problem asked again, from a second start
+        // (which the recording does not see).
+        let (certificate, run) = mine.split_last().unwrap();
+        assert_eq!(Some(certificate), run.last(), "strand {strand}");
+        for pair in run.windows(2) {
             assert!(
                 pair[0] != pair[1],
                 "strand {strand} asked the same settle twice"

@@ -193,5 +193,28 @@ pub fn error_text(err: &(dyn std::error::Error + 'static)) -> String {
         }
         message.push_str(&text);
     }
-    message
+    shorten_long_lines(&message)
+}
+
+/// The longest line of an error message kept whole, characters: a parser that quotes the line
+/// it failed on would otherwise echo a whole file written on one line.
+const MAX_MESSAGE_LINE: usize = 240;
+
+/// `text` with every line longer than [`MAX_MESSAGE_LINE`] cut, saying how much was left out.
+fn shorten_long_lines(text: &str) -> String {
+    text.split('\n')
+        .map(|line| {
+            let count = line.chars().count();
+            if count <= MAX_MESSAGE_LINE {
+                line.to_string()
+            } else {
+                let kept: String = line.chars().take(MAX_MESSAGE_LINE - 40).collect();
+                format!(
+                    "{kept}… ({} more characters)",
+                    count - (MAX_MESSAGE_LINE - 40)
+                )
+            }
+        })
+        .collect::<Vec<_>>()
+        .join("\n")
 }

@@ -207,24 +207,30 @@ impl std::fmt::Debug for Collider {
     }
 }
 
+/// The largest magnitude of a collider coordinate or size, groom units: distances are squared
+/// on the way (a radius of 1e300 would make every depth infinite).
+pub const MAX_COLLIDER_SIZE: f64 = 1e30;
+
 fn finite3(key: &'static str, v: [f64; 3]) -> Result<(), ColliderError> {
-    if v.iter().all(|c| c.is_finite()) {
+    if v.iter().all(|c| c.abs() <= MAX_COLLIDER_SIZE) {
         Ok(())
     } else {
         Err(ColliderError::InvalidParameter {
             key,
-            message: format!("must be finite, got {v:?}"),
+            message: format!(
+                "must be finite and at most {MAX_COLLIDER_SIZE:e} in magnitude, got {v:?}"
+            ),
         })
     }
 }
 
 fn positive(key: &'static str, v: f64) -> Result<(), ColliderError> {
-    if v.is_finite() && v > 0.0 {
+    if v > 0.0 && v <= MAX_COLLIDER_SIZE {
         Ok(())
     } else {
         Err(ColliderError::InvalidParameter {
             key,
-            message: format!("must be finite and positive, got {v}"),
+            message: format!("must be positive and at most {MAX_COLLIDER_SIZE:e}, got {v}"),
         })
     }
 }

@@ -18,6 +18,15 @@ pub enum Requirement {
         /// Upper bound (excluded).
         high: f64,
     },
+    /// In the closed interval `[low, high]` (finite).
+    ClosedInterval {
+        /// Lower bound (included).
+        low: f64,
+        /// Upper bound (included).
+        high: f64,
+        /// Why the bounds are what they are.
+        why: &'static str,
+    },
     /// Strictly below another setting.
     Below {
         /// The other setting's name.
@@ -84,6 +93,25 @@ impl SettingsError {
         }
     }
 
+    /// `Err` unless `value` lies in `[low, high]` (`why`: what the bounds stand for).
+    pub fn check_closed(
+        setting: &'static str,
+        value: f64,
+        low: f64,
+        high: f64,
+        why: &'static str,
+    ) -> Result<(), SettingsError> {
+        if (low..=high).contains(&value) {
+            Ok(())
+        } else {
+            Err(Self::new(
+                setting,
+                value,
+                Requirement::ClosedInterval { low, high, why },
+            ))
+        }
+    }
+
     /// `Err` unless `value` is finite and not negative.
     pub fn check_non_negative(setting: &'static str, value: f64) -> Result<(), SettingsError> {
         if value.is_finite() && value >= 0.0 {
@@ -121,6 +149,9 @@ impl fmt::Display for SettingsError {
             Requirement::AtLeastOne => write!(f, "{s} must be at least 1"),
             Requirement::OpenInterval { low, high } => {
                 write!(f, "{s} must lie in ({low}, {high}), got {v}")
+            }
+            Requirement::ClosedInterval { low, high, why } => {
+                write!(f, "{s} must lie in [{low}, {high}] ({why}), got {v}")
             }
             Requirement::Below { setting, value } => {
                 write!(f, "{s} ({v}) must be below {setting} ({value})")

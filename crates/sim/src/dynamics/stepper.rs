@@ -39,9 +39,10 @@ use crate::strand::{Inertia, Iterate, StrandSystem};
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct StepSettings {
-    /// Output frames per second, 1/s. Default 24.
+    /// Output frames per second, 1/s, in [1, 10000]. Default 24.
     pub fps: f64,
-    /// Backward-Euler steps per frame (the step is `1 / (fps · substeps)` s). Default 1.
+    /// Backward-Euler steps per frame (the step is `1 / (fps · substeps)` s), in [1, 10000].
+    /// Default 1.
     pub substeps: u32,
     /// Mass-proportional Rayleigh damping `α`, 1/s: a damping force `−α m v` on every vertex
     /// (it also damps rigid motion relative to the world, like air drag). Default 0.
@@ -77,21 +78,30 @@ impl Default for StepSettings {
 impl StepSettings {
     /// Check every field's range; the error names the field (`dynamics.fps`, ...).
     pub fn validate(&self) -> Result<(), SettingsError> {
-        SettingsError::check_positive("dynamics.fps", self.fps)?;
-        SettingsError::check_count("dynamics.substeps", self.substeps)?;
+        SettingsError::check_closed(
+            "dynamics.fps",
+            self.fps,
+            1.0,
+            1e4,
+            "frames per second, from one to a high-speed camera's",
+        )?;
+        SettingsError::check_closed(
+            "dynamics.substeps",
+            f64::from(self.substeps),
+            1.0,
+            1e4,
+            "steps per frame",
+        )?;
         SettingsError::check_count("dynamics.max_iterations", self.max_iterations)?;
         SettingsError::check_non_negative("dynamics.mass_damping", self.mass_damping)?;
         SettingsError::check_non_negative("dynamics.stiffness_damping", self.stiffness_damping)?;
-        if self.max_splits > 16 {
-            return Err(SettingsError::new(
-                "dynamics.max_splits",
-                self.max_splits,
-                crate::settings_error::Requirement::Below {
-                    setting: "17 (2^16 steps in place of one)",
-                    value: "17".into(),
-                },
-            ));
-        }
+        SettingsError::check_closed(
+            "dynamics.max_splits",
+            f64::from(self.max_splits),
+            0.0,
+            16.0,
+            "halvings: up to 2^16 steps in place of one",
+        )?;
         Ok(())
     }
 

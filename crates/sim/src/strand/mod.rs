@@ -156,7 +156,10 @@ impl<'a, M: RodModel> StrandSystem<'a, M> {
             return Err(invalid(
                 s,
                 None,
-                format!("strand weight {weight} N and length {length} m must be positive"),
+                format!(
+                    "strand weight {weight:e} N and length {length:e} m must be positive and \
+                     finite"
+                ),
             ));
         }
         let scale = is_position
