@@ -242,7 +242,8 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
                 holds_preload: true,
             },
         )
-        .sim(&args.sim);
+        .sim(&args.sim)
+        .check()?;
     let extension = args
         .output
         .extension()
@@ -255,7 +256,6 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
             args.output.display()
         );
     }
-    files.check()?;
     if args.frames == 0 {
         bail!("--frames must be at least 1");
     }

@@ -1111,6 +1111,75 @@ fn shards_merged_equal_a_whole_run_bit_for_bit() {
         &["merge", &p("whole_report.json"), "-o", &p("bad.usda")],
         "not a shard",
     );
+    // An output or a report naming one of the parts is refused, the part untouched.
+    let part = std::fs::read(p("c.json")).unwrap();
+    for args in [
+        vec![
+            "merge",
+            &p("a.json"),
+            &p("b.json"),
+            &p("c.json"),
+            "-o",
+            &p("c.json"),
+        ],
+        vec![
+            "merge",
+            &p("a.json"),
+            &p("b.json"),
+            &p("c.json"),
+            "-o",
+            &p("bad.usda"),
+            "--report",
+            &p("c.json"),
+        ],
+    ] {
+        refused(&args, "are the same file");
+        assert_eq!(std::fs::read(p("c.json")).unwrap(), part, "{args:?}");
+    }
+    // Verify shards have no report to write: `--report` is refused, not ignored.
+    refused(
+        &[
+            "merge",
+            &p("va.json"),
+            &p("vb.json"),
+            &p("vc.json"),
+            "-o",
+            &p("bad.usda"),
+            "--report",
+            &p("bad_report.json"),
+        ],
+        "--report is for `run` shards",
+    );
+    // A part edited by hand (a rest point of 1e300) is refused by its digest.
+    let text = std::fs::read_to_string(p("b.json")).unwrap();
+    let mut edited: serde_json::Value = serde_json::from_str(&text).unwrap();
+    edited["preload"]["rest_points"][3][0] = serde_json::json!(1e300);
+    std::fs::write(
+        p("b_edited.json"),
+        serde_json::to_string_pretty(&edited).unwrap(),
+    )
+    .unwrap();
+    refused(
+        &[
+            "merge",
+            &p("a.json"),
+            &p("b_edited.json"),
+            &p("c.json"),
+            "-o",
+            &p("bad.usda"),
+        ],
+        "do not match its digest",
+    );
+    // A device as a part is refused before it is read (reading /dev/zero never ends).
+    #[cfg(unix)]
+    refused(
+        &["merge", &p("a.json"), "/dev/zero", "-o", &p("bad.usda")],
+        "not a regular file",
+    );
+    // A shard given to verify: merge it first.
+    let o = run(&["verify", &p("a.json")]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("preload merge"), "{}", stderr(&o));
     // A range past the groom, and a shard into a groom format.
     refused(
         &["run", example, "-o", &p("x.json"), "--strands", "20..30"],

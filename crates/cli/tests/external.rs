@@ -302,24 +302,17 @@ fn inexact_servers_are_caught_by_run_and_verify() {
             "--settle-cmd",
             &command,
         ]);
-        // Every strand fails: as inconsistent where the ramp got through, as pinned at every
-        // vertex where the box's shortcut kept even the fail-safe from converging.
+        // The run fails (exit 1): as inconsistent where the ramp got through, as pinned at every
+        // vertex where the shortcut kept even the fail-safe from converging. Any strand it
+        // certified must pass the exact server's verify.
         assert_eq!(o.status.code(), Some(1), "{shortcut:?}: {}", stderr(&o));
         let r = report(&rep);
         let totals = &r["totals"];
-        assert_eq!(
-            totals["failed"], totals["strands"],
-            "{shortcut:?}: {totals}"
-        );
         let (inconsistent, fully_pinned) = (
             totals["inconsistent"].as_u64().unwrap(),
             totals["fully_pinned"].as_u64().unwrap(),
         );
-        assert_eq!(
-            Some(inconsistent + fully_pinned),
-            totals["strands"].as_u64(),
-            "{shortcut:?}: {totals}"
-        );
+        assert!(inconsistent + fully_pinned > 0, "{shortcut:?}: {totals}");
         let stdout = String::from_utf8_lossy(&o.stdout);
         if inconsistent > 0 {
             assert!(
@@ -329,6 +322,27 @@ fn inexact_servers_are_caught_by_run_and_verify() {
         }
         if fully_pinned > 0 {
             assert!(stdout.contains("pinned at every vertex"), "{stdout}");
+        }
+        let truth = dir.path().join("truth.json");
+        run(&[
+            "verify",
+            out.to_str().unwrap(),
+            "--report",
+            truth.to_str().unwrap(),
+            "--settle-cmd",
+            &exact,
+            "-q",
+        ]);
+        let truth = report(&truth);
+        for (s, strand) in r["strands"].as_array().unwrap().iter().enumerate() {
+            if strand["outcome"] != "failed" {
+                assert_eq!(
+                    truth["strands"][s]["passed"], true,
+                    "{shortcut:?}: strand {s} certified through the inexact server fails the \
+                     exact one: {}",
+                    truth["strands"][s]
+                );
+            }
         }
         let verified = dir.path().join("verify.json");
         let o = run(&[

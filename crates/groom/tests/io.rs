@@ -34,7 +34,10 @@ fn format_from_the_extension_case_insensitive() {
         let text = e.to_string();
         assert!(
             text.starts_with(path)
-                && text.contains(".usda, .usdc, .usd, .usdz, .abc, .hair, .tfx, .obj, .json"),
+                && text.contains(
+                    "read and written: .usda, .usdc, .usd, .usdz, .hair, .obj, .json; read \
+                     only: .abc, .tfx"
+                ),
             "{text}"
         );
     }

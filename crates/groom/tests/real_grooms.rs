@@ -75,7 +75,7 @@ fn ratboy_fails_by_default_on_its_nine_degenerate_strands() {
     );
     assert!(text.starts_with(&path.display().to_string()), "{text}");
     assert!(text.contains("9 of 2228 strands are degenerate"), "{text}");
-    assert!(text.contains("drop_degenerate"), "{text}");
+    assert!(text.contains("--drop-degenerate"), "{text}");
 }
 
 #[test]

@@ -198,7 +198,7 @@ pub fn error_text(err: &(dyn std::error::Error + 'static)) -> String {
 
 /// The longest line of an error message kept whole, characters: a parser that quotes the line
 /// it failed on would otherwise echo a whole file written on one line.
-const MAX_MESSAGE_LINE: usize = 240;
+const MAX_MESSAGE_LINE: usize = 1000;
 
 /// `text` with every line longer than [`MAX_MESSAGE_LINE`] cut, saying how much was left out.
 fn shorten_long_lines(text: &str) -> String {
@@ -208,10 +208,10 @@ fn shorten_long_lines(text: &str) -> String {
             if count <= MAX_MESSAGE_LINE {
                 line.to_string()
             } else {
-                let kept: String = line.chars().take(MAX_MESSAGE_LINE - 40).collect();
+                let kept: String = line.chars().take(MAX_MESSAGE_LINE - 100).collect();
                 format!(
                     "{kept}… ({} more characters)",
-                    count - (MAX_MESSAGE_LINE - 40)
+                    count - (MAX_MESSAGE_LINE - 100)
                 )
             }
         })
