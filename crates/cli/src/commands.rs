@@ -36,6 +36,20 @@ pub(crate) fn load_groom(path: &Path, read: ReadArgs, verbosity: Verbosity) -> R
             dropped
         );
     }
+    if !read.not_read.is_empty() && verbosity.normal() {
+        const SHOWN: usize = 8;
+        let more = read.not_read.len().saturating_sub(SHOWN);
+        errln!(
+            "warning: {}: not read, so not in any output: {}{}",
+            path.display(),
+            read.not_read[..read.not_read.len().min(SHOWN)].join("; "),
+            if more > 0 {
+                format!("; and {more} more")
+            } else {
+                String::new()
+            }
+        );
+    }
     Ok(groom)
 }
 
@@ -65,11 +79,15 @@ pub fn info(file: &Path, json: bool, read: ReadArgs) -> Result<Outcome> {
         let mut value = serde_json::to_value(&summary)?;
         if let Some(object) = value.as_object_mut() {
             object.insert("degenerate_strands".into(), degenerate.into());
+            object.insert("not_read".into(), report.not_read.clone().into());
         }
         outln!("{}", serde_json::to_string_pretty(&value)?);
     } else {
         outln!("{}", file.display());
         out!("{summary}");
+        for note in &report.not_read {
+            outln!("not read           {note}");
+        }
         if degenerate > 0 {
             let first = &report.dropped[0];
             outln!(

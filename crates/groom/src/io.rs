@@ -203,6 +203,11 @@ pub struct ReadReport {
     /// The degenerate strands that were dropped (indices into the file's strands, ascending),
     /// with the reason. Empty unless [`ReadOptions::drop_degenerate`] was set.
     pub dropped: Vec<DegenerateStrand>,
+    /// What the file holds that the groom does not, and so no output written from it holds
+    /// (USD: prims other than linear `BasisCurves` and their grouping prims, primvars that are
+    /// not float, constant and uniform primvars read one value per vertex); empty for the other
+    /// formats, whose readers read everything.
+    pub not_read: Vec<String>,
 }
 
 impl ReadReport {
@@ -258,19 +263,22 @@ pub fn read_bytes(
     options: &ReadOptions,
 ) -> Result<(Groom, ReadReport)> {
     options.validate()?;
-    let groom = match format {
+    let none = |groom| (groom, Vec::new());
+    let (groom, not_read) = match format {
         Format::Usda => usda::decode(utf8(bytes)?)?,
-        Format::Hair => hair::decode(bytes)?,
-        Format::Tfx => tfx::decode(bytes)?,
-        Format::Obj => obj::decode(utf8(bytes)?)?,
-        Format::Json => json::decode(utf8(bytes)?)?,
+        Format::Hair => none(hair::decode(bytes)?),
+        Format::Tfx => none(tfx::decode(bytes)?),
+        Format::Obj => none(obj::decode(utf8(bytes)?)?),
+        Format::Json => none(json::decode(utf8(bytes)?)?),
         Format::Usdc => usdc::decode(bytes)?,
         Format::Usd if usdc::is_crate(bytes) => usdc::decode(bytes)?,
         Format::Usd => usda::decode(utf8(bytes)?)?,
         Format::Usdz => usdz::decode(bytes)?,
-        Format::Abc => alembic::decode(bytes)?,
+        Format::Abc => none(alembic::decode(bytes)?),
     };
-    finish_read(groom, format, options)
+    let (groom, mut report) = finish_read(groom, format, options)?;
+    report.not_read = not_read;
+    Ok((groom, report))
 }
 
 fn utf8(bytes: &[u8]) -> Result<&str> {
@@ -348,6 +356,7 @@ pub(crate) fn finish_read(
         ReadReport {
             format,
             dropped: degenerate,
+            not_read: Vec::new(),
         },
     ))
 }

@@ -97,7 +97,7 @@ const FALLBACK_METERS_PER_UNIT: f64 = 0.01;
 
 /// Read a groom from `.usda` text with the default [`ReadOptions`] (parse and validate).
 pub fn read_str(text: &str) -> Result<Groom> {
-    finish_read(decode(text)?, Format::Usda, &ReadOptions::default()).map(|(g, _)| g)
+    finish_read(decode(text)?.0, Format::Usda, &ReadOptions::default()).map(|(g, _)| g)
 }
 
 /// Encode a groom as `.usda` text (validates first).
@@ -187,11 +187,15 @@ fn one_per_point(prim: &str, property: &str, len: usize, vertices: usize) -> Res
 }
 
 /// Parse without validation of values (the read pipeline validates).
-pub(crate) fn decode(text: &str) -> Result<Groom> {
+pub(crate) fn decode(text: &str) -> Result<(Groom, Vec<String>)> {
     if text.trim().is_empty() {
         return Err(malformed("empty file: no USD layer"));
     }
     check_nesting(text)?;
+    // The tokenizer takes ASCII identifiers only; usd-core writes UTF-8 ones (`crème`). They
+    // are read through an ASCII spelling and given back their own afterwards.
+    let escaped = escape_utf8_identifiers(text);
+    let text = escaped.as_deref().unwrap_or(text);
     let parsed = catch_unwind(AssertUnwindSafe(|| {
         let mut parser = openusd::usda::parser::Parser::new(text);
         match parser.parse() {
@@ -207,12 +211,123 @@ pub(crate) fn decode(text: &str) -> Result<Groom> {
         Ok(Err(message)) => return Err(malformed(format!("USD text parse error at {message}"))),
         Err(_) => return Err(malformed("the USD text parser failed (openusd panicked)")),
     };
-    decode_data(&sdf::Data::from_specs(specs))
+    let (mut groom, mut notes) = decode_data(&sdf::Data::from_specs(specs))?;
+    if escaped.is_some() {
+        for note in &mut notes {
+            *note = unescape_utf8_identifiers(note);
+        }
+        groom.primvars = std::mem::take(&mut groom.primvars)
+            .into_iter()
+            .map(|(name, values)| (unescape_utf8_identifiers(&name), values))
+            .collect();
+        for group in &mut groom.groups {
+            group.name = unescape_utf8_identifiers(&group.name);
+        }
+    }
+    Ok((groom, notes))
+}
+
+/// How a non-ASCII character of an identifier is spelt for the tokenizer: `__utf8x` and its
+/// code point in hex, then `__`.
+const UTF8_ESCAPE: &str = "__utf8x";
+
+/// `text` with every non-ASCII character outside strings, asset paths and comments spelt as
+/// [`UTF8_ESCAPE`] says, or `None` when there is none (or the text already holds the escape,
+/// which could not then be told apart).
+fn escape_utf8_identifiers(text: &str) -> Option<String> {
+    if text.is_ascii() || text.contains(UTF8_ESCAPE) {
+        return None;
+    }
+    let mut out = String::with_capacity(text.len() + 64);
+    let mut escaped = false;
+    let mut rest = text;
+    // Regions copied as they are: (opening, closing, backslash escapes inside).
+    const VERBATIM: [(&str, &str, bool); 8] = [
+        ("\"\"\"", "\"\"\"", false),
+        ("'''", "'''", false),
+        ("\"", "\"", true),
+        ("'", "'", true),
+        ("@@@", "@@@", false),
+        ("@", "@", false),
+        ("#", "\n", false),
+        ("/*", "*/", false),
+    ];
+    'scan: while let Some(c) = rest.chars().next() {
+        for (open, close, backslash) in VERBATIM {
+            if let Some(after) = rest.strip_prefix(open) {
+                let mut end = 0;
+                let bytes = after.as_bytes();
+                loop {
+                    match after[end..].find(close) {
+                        // Unterminated: the parser reports it; copy the rest.
+                        None => {
+                            end = after.len();
+                            break;
+                        }
+                        Some(at) => {
+                            let at = end + at;
+                            let backslashes = bytes[..at]
+                                .iter()
+                                .rev()
+                                .take_while(|&&b| b == b'\\')
+                                .count();
+                            end = at + close.len();
+                            if !(backslash && backslashes % 2 == 1) {
+                                break;
+                            }
+                        }
+                    }
+                }
+                let taken = open.len() + end;
+                out.push_str(&rest[..taken]);
+                rest = &rest[taken..];
+                continue 'scan;
+            }
+        }
+        if c.is_ascii() {
+            out.push(c);
+        } else {
+            out.push_str(&format!("{UTF8_ESCAPE}{:x}__", u32::from(c)));
+            escaped = true;
+        }
+        rest = &rest[c.len_utf8()..];
+    }
+    escaped.then_some(out)
+}
+
+/// The name `name` read through [`escape_utf8_identifiers`], with its own characters back.
+fn unescape_utf8_identifiers(name: &str) -> String {
+    let mut out = String::with_capacity(name.len());
+    let mut rest = name;
+    while let Some(at) = rest.find(UTF8_ESCAPE) {
+        out.push_str(&rest[..at]);
+        let after = &rest[at + UTF8_ESCAPE.len()..];
+        let decoded = after.find("__").and_then(|end| {
+            u32::from_str_radix(&after[..end], 16)
+                .ok()
+                .and_then(char::from_u32)
+                .map(|c| (c, end + 2))
+        });
+        match decoded {
+            Some((c, used)) => {
+                out.push(c);
+                rest = &after[used..];
+            }
+            None => {
+                out.push_str(UTF8_ESCAPE);
+                rest = after;
+            }
+        }
+    }
+    out.push_str(rest);
+    out
 }
 
 /// Read the groom of one USD layer, whatever its encoding (text or crate), without validation
-/// of values. The `.usdc` and `.usdz` readers call it after their own guards.
-pub(crate) fn decode_data(data: &dyn AbstractData) -> Result<Groom> {
+/// of values, with what the layer holds that the groom does not (see
+/// [`crate::ReadReport::not_read`]). The `.usdc` and `.usdz` readers call it after their own
+/// guards.
+pub(crate) fn decode_data(data: &dyn AbstractData) -> Result<(Groom, Vec<String>)> {
     let root = Path::abs_root();
 
     if let Some(Value::StringVec(layers)) = field(data, &root, "subLayers")
@@ -252,7 +367,8 @@ pub(crate) fn decode_data(data: &dyn AbstractData) -> Result<Groom> {
 
     let mut prims = Vec::new();
     let mut arcs = Vec::new();
-    collect_curves(data, &root, &mut prims, &mut arcs)?;
+    let mut notes = Vec::new();
+    collect_curves(data, &root, &mut prims, &mut arcs, &mut notes)?;
     if prims.is_empty() {
         return Err(malformed(format!(
             "no linear BasisCurves prims{}",
@@ -269,7 +385,7 @@ pub(crate) fn decode_data(data: &dyn AbstractData) -> Result<Groom> {
 
     let mut parts = Vec::with_capacity(prims.len());
     for prim in &prims {
-        parts.push(read_prim(data, prim)?);
+        parts.push(read_prim(data, prim, &mut notes)?);
     }
     let mut groom = merge(&prims, parts)?;
     groom.up_axis = up_axis;
@@ -277,7 +393,7 @@ pub(crate) fn decode_data(data: &dyn AbstractData) -> Result<Groom> {
     if groom.groups.len() == 1 && groom.groups[0].name == DEFAULT_PRIM_PATH {
         groom.groups.clear();
     }
-    Ok(groom)
+    Ok((groom, notes))
 }
 
 /// Refuse `.usda` text nested deeper than [`MAX_NESTING`] levels of `{`, `(` and `[`, before
@@ -415,6 +531,7 @@ fn collect_curves(
     parent: &Path,
     out: &mut Vec<Path>,
     arcs: &mut Vec<String>,
+    notes: &mut Vec<String>,
 ) -> Result<()> {
     for name in tokens(data, parent, "primChildren") {
         if parent.as_str().matches('/').count() > MAX_NESTING {
@@ -470,9 +587,20 @@ fn collect_curves(
                 )));
             }
             out.push(path.clone());
+        } else {
+            // Grouping prims carry nothing of their own; anything else is not read.
+            let type_name = match field(data, &path, "typeName") {
+                Some(Value::Token(t)) => t.as_str().to_string(),
+                _ => String::new(),
+            };
+            if specifier == Specifier::Class {
+                notes.push(format!("class prim {path}"));
+            } else if !matches!(type_name.as_str(), "" | "Xform" | "Scope") {
+                notes.push(format!("prim {path} ({type_name})"));
+            }
         }
         if specifier != Specifier::Class {
-            collect_curves(data, &path, out, arcs)?;
+            collect_curves(data, &path, out, arcs, notes)?;
         }
     }
     Ok(())
@@ -733,7 +861,7 @@ impl UsdNames {
     }
 }
 
-fn read_prim(data: &dyn AbstractData, prim: &Path) -> Result<PrimData> {
+fn read_prim(data: &dyn AbstractData, prim: &Path, notes: &mut Vec<String>) -> Result<PrimData> {
     let name = prim.as_str();
     let attr = |property: &str| {
         prim.append_property(property)
@@ -898,7 +1026,16 @@ fn read_prim(data: &dyn AbstractData, prim: &Path) -> Result<PrimData> {
             one_per_point(name, property, flags.len(), vertices)?;
             pinned = Some(flags);
         } else if floats(&v).is_some() {
+            match interpolation(property)?.as_deref() {
+                Some(kind @ ("constant" | "uniform")) => notes.push(format!(
+                    "the {kind} interpolation of {property} of {name} (read, and written, one \
+                     value per vertex)"
+                )),
+                _ => {}
+            }
             primvars.insert(primvar.to_string(), expand_floats(property, v)?);
+        } else {
+            notes.push(format!("{property} of {name} (not a float primvar)"));
         }
     }
     Ok(PrimData {
@@ -1347,7 +1484,7 @@ fn extent(points: &[[f64; 3]], widths: Option<&[f64]>) -> [[f64; 3]; 2] {
 pub fn update_string(original: &str, groom: &Groom) -> Result<String> {
     check_writable(groom)?;
     check_f32_range(groom, false)?;
-    let before = decode(original)?;
+    let (before, _) = decode(original)?;
     let before_groups = groups_or_default(&before);
     let groups = groups_or_default(groom);
     if before_groups != groups || before.curve_vertex_counts != groom.curve_vertex_counts {

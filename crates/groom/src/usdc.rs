@@ -61,9 +61,9 @@ pub fn is_crate(bytes: &[u8]) -> bool {
 }
 
 /// Parse a crate file without validation of values (the read pipeline validates).
-pub(crate) fn decode(bytes: &[u8]) -> Result<Groom> {
+pub(crate) fn decode(bytes: &[u8]) -> Result<(Groom, Vec<String>)> {
     let checked = check(bytes)?;
-    let read = catch_unwind(AssertUnwindSafe(|| -> Result<Groom> {
+    let read = catch_unwind(AssertUnwindSafe(|| -> Result<(Groom, Vec<String>)> {
         let data = openusd::usdc::CrateData::open(Cursor::new(bytes), true)
             .map_err(|e| malformed(format!("USD crate file: {e:#}")))?;
         let guarded = Guarded {

@@ -29,7 +29,7 @@ pub const MAX_LAYER_BYTES: u64 = 4 << 30;
 pub const LAYER_NAME: &str = "groom.usdc";
 
 /// Parse a `.usdz` package without validation of values (the read pipeline validates).
-pub(crate) fn decode(bytes: &[u8]) -> Result<Groom> {
+pub(crate) fn decode(bytes: &[u8]) -> Result<(Groom, Vec<String>)> {
     let layer = root_layer(bytes)?;
     let (name, data) = layer;
     let lower = name.to_ascii_lowercase();

@@ -469,3 +469,56 @@ fn metres_per_unit_out_of_range_is_reported_as_written() {
         );
     }
 }
+
+/// usd-core writes identifiers in UTF-8 (`crème`); they read, and round-trip through our
+/// writer. What the reader does not keep (a Mesh, a colour primvar, a uniform primvar's
+/// interpolation) is listed in the read report instead of dropped silently.
+#[test]
+fn utf8_identifiers_read_and_what_is_not_read_is_reported() {
+    let text = r#"#usda 1.0
+(
+    upAxis = "Y"
+    metersPerUnit = 1.0
+)
+
+def BasisCurves "Hair" (
+    doc = "a note with a crème string: not an identifier"
+)
+{
+    uniform token type = "linear"
+    int[] curveVertexCounts = [3]
+    point3f[] points = [(0, 0, 0), (0, -1, 0), (0, -2, 0)]
+    float[] primvars:crème = [1, 2, 3] (
+        interpolation = "vertex"
+    )
+    color3f[] primvars:displayColor = [(1, 0, 0)] (
+        interpolation = "constant"
+    )
+    float[] primvars:uni = [5] (
+        interpolation = "uniform"
+    )
+}
+
+def Mesh "Body"
+{
+}
+"#;
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("g.usda");
+    std::fs::write(&path, text).unwrap();
+    let (groom, report) =
+        preload_groom::read_with(&path, &preload_groom::ReadOptions::default()).unwrap();
+    assert_eq!(groom.primvars["crème"], vec![1.0, 2.0, 3.0]);
+    assert_eq!(groom.primvars["uni"], vec![5.0; 3]);
+    let notes = report.not_read.join("\n");
+    assert!(notes.contains("prim /Body (Mesh)"), "{notes}");
+    assert!(notes.contains("primvars:displayColor"), "{notes}");
+    assert!(
+        notes.contains("uniform interpolation of primvars:uni"),
+        "{notes}"
+    );
+    let out = dir.path().join("out.usda");
+    preload_groom::write(&groom, &out).unwrap();
+    let back = preload_groom::read(&out).unwrap();
+    assert_eq!(back.primvars["crème"], vec![1.0, 2.0, 3.0]);
+}
