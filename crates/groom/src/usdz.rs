@@ -79,6 +79,11 @@ fn root_layer(bytes: &[u8]) -> Result<(String, Vec<u8>)> {
         .by_index_raw(index)
         .map_err(|e| malformed(format!("the package's root layer cannot be read: {e}")))?;
     let name = entry.name().to_string();
+    if entry.encrypted() {
+        return Err(malformed(format!(
+            "layer {name} of the package is encrypted; USDZ entries are plain"
+        )));
+    }
     if entry.compression() != zip::CompressionMethod::Stored {
         return Err(malformed(format!(
             "layer {name} of the package is compressed ({}); USDZ requires stored (uncompressed) \
@@ -101,6 +106,13 @@ fn root_layer(bytes: &[u8]) -> Result<(String, Vec<u8>)> {
         return Err(malformed(format!(
             "layer {name} of the package is truncated ({} of {size} bytes)",
             data.len()
+        )));
+    }
+    let (stored, found) = (entry.crc32(), crc32fast::hash(&data));
+    if stored != found {
+        return Err(malformed(format!(
+            "layer {name} of the package is damaged: its CRC-32 is {found:08x}, the package \
+             says {stored:08x}"
         )));
     }
     Ok((name, data))

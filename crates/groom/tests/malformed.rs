@@ -194,6 +194,33 @@ fn usdz_corpus() -> Vec<(&'static str, Vec<u8>, Expect)> {
             zip_of(&[("groom.usdc", &old)], false),
             Malformed("layer groom.usdc of the package: USD crate file: crate version 0.3.0"),
         ),
+        (
+            "damaged_layer.usdz",
+            {
+                // A byte of the stored layer changed: the entry's CRC-32 no longer matches.
+                let mut z = zip_of(&[("groom.usdc", &usdc)], false);
+                let at = z.windows(8).position(|w| w == b"PXR-USDC").unwrap() + 200;
+                z[at] ^= 0x5a;
+                z
+            },
+            Malformed("is damaged: its CRC-32"),
+        ),
+        (
+            "encrypted_layer.usdz",
+            {
+                // The encrypted flag (bit 0 of the general purpose flags) set in the local
+                // header and the central directory.
+                let mut z = zip_of(&[("groom.usdc", &usdc)], false);
+                z[6] |= 1;
+                let central = z
+                    .windows(4)
+                    .rposition(|w| w == [0x50, 0x4b, 0x01, 0x02])
+                    .unwrap();
+                z[central + 8] |= 1;
+                z
+            },
+            Malformed("is encrypted"),
+        ),
         ("not_zip.usdz", usdc, Malformed("not a USDZ package")),
     ]
 }
