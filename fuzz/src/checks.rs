@@ -119,3 +119,49 @@ pub fn check_obj_triangles(data: &[u8]) -> bool {
     }
     false
 }
+
+/// Parse `data` as a motion file (TOML, `preload simulate --motion`): a motion that parses is
+/// valid and gives a finite rigid transform at every time sampled. Returns whether it parsed.
+pub fn check_motion(data: &[u8]) -> bool {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return false;
+    };
+    let Ok(motion) = preload_pipeline::parse_motion(text, Path::new("fuzz.toml")) else {
+        return false;
+    };
+    let motion = motion.with_default_pivot([0.0; 3], [0.0, 1.0, 0.0]);
+    assert!(
+        motion.validate().is_ok(),
+        "a parsed motion fails validation"
+    );
+    for t in [0.0, 0.05, 0.5, 1.0, 10.0, 1e6] {
+        let pose = motion.at(t);
+        let p = pose.apply(&[0.1, 0.2, 0.3]);
+        assert!(p.iter().all(|x| x.is_finite()), "motion at {t} s: {p:?}");
+    }
+    true
+}
+
+/// Parse `data` as a farm shard (JSON, `run --strands` / `verify --strands`): a shard that
+/// reads passed its digest and its validation, and encodes again to a document that reads
+/// back equal. Returns whether it read.
+pub fn check_shard(data: &[u8]) -> bool {
+    let Ok(text) = std::str::from_utf8(data) else {
+        return false;
+    };
+    let Ok(shard) = preload_pipeline::shard::Shard::from_text(text, "fuzz.json") else {
+        return false;
+    };
+    let mut again = shard.clone();
+    let bytes = again.encode().expect("a shard that read encodes");
+    let back = preload_pipeline::shard::Shard::from_text(
+        std::str::from_utf8(&bytes).expect("UTF-8"),
+        "again.json",
+    )
+    .unwrap_or_else(|e| panic!("a shard encoded again does not read: {e}"));
+    assert_eq!(
+        back.digest, shard.digest,
+        "the digest changed on encoding again"
+    );
+    true
+}

@@ -515,7 +515,8 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
         let mut shard = crate::shard::Shard::new(
             kind,
             &args.input,
-            &args.sim,
+            args.sim.read.drop_degenerate,
+            args.sim.colliders.as_deref(),
             &ctx.config,
             &ctx.collider_meshes,
             range,
@@ -637,7 +638,8 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
         let mut shard = crate::shard::Shard::new(
             kind,
             &args.file,
-            &args.sim,
+            args.sim.read.drop_degenerate,
+            args.sim.colliders.as_deref(),
             &ctx.config,
             &ctx.collider_meshes,
             range,

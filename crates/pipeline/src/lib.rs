@@ -19,6 +19,7 @@ mod error;
 mod figure;
 mod served;
 mod settings;
+pub mod shard;
 
 pub use backend::{
     Backend, BackendSpec, ROOT_DEPTH_TOLERANCE, SimContext, Solver, check_roots_outside,

@@ -31,6 +31,8 @@ fn check(target: &str, data: &[u8]) -> Option<bool> {
         "config" => checks::check_config(data),
         "scene" => checks::check_scene(data),
         "obj_triangles" => checks::check_obj_triangles(data),
+        "motion" => checks::check_motion(data),
+        "shard" => checks::check_shard(data),
         _ => return None,
     })
 }
@@ -64,7 +66,7 @@ fn replay_folders(dir: &Path) -> (usize, usize) {
             let valid = check(&target, &data).unwrap_or_else(|| {
                 panic!(
                     "{}: the folder names no fuzz target (groom_json, groom_obj, groom_hair, \
-                     groom_tfx, groom_usda, config, scene, obj_triangles)",
+                     groom_tfx, groom_usda, config, scene, obj_triangles, motion, shard)",
                     folder.display()
                 )
             });
@@ -108,4 +110,21 @@ fn seed_corpora_read_or_fail_cleanly() {
     assert!(n >= 50, "only {n} seed inputs");
     // The seeds include real grooms, configurations and scenes, which must still parse.
     assert!(valid >= 15, "only {valid} of {n} seeds are valid");
+}
+
+#[test]
+fn motion_files_and_shards_have_valid_and_invalid_seeds() {
+    for (target, valid_seeds) in [("motion", 2), ("shard", 2)] {
+        let folder = root().join("fuzz/corpus").join(target);
+        let results: Vec<bool> = files(&folder)
+            .iter()
+            .map(|f| check(target, &std::fs::read(f).unwrap()).unwrap())
+            .collect();
+        assert_eq!(
+            results.iter().filter(|&&v| v).count(),
+            valid_seeds,
+            "{target}: {results:?}"
+        );
+        assert!(results.iter().any(|&v| !v), "{target}: no invalid seed");
+    }
 }
