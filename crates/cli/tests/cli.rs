@@ -680,7 +680,7 @@ fn every_output_path_is_checked_before_any_work() {
     let dir = tempfile::tempdir().unwrap();
     let d = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
     let cases: Vec<(Vec<String>, &str)> = vec![
-        // A result the format cannot hold (issue 13, defect 1): run and settle alike.
+        // A result the format cannot hold: run and settle alike.
         (
             vec!["settle".into(), "-o".into(), d("s.obj")],
             "cannot hold the output's rest points",
@@ -703,7 +703,7 @@ fn every_output_path_is_checked_before_any_work() {
             vec!["run".into(), "-o".into(), d("r.tfx")],
             "cannot be written",
         ),
-        // A report into a folder that does not exist (defect 4): found before the groom
+        // A report into a folder that does not exist: found before the groom
         // output is written, not after.
         (
             vec![

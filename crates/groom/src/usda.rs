@@ -55,7 +55,7 @@
 //! - `nan` and `inf` parse; validation then rejects them, naming strand and vertex.
 //! - Nesting deeper than [`MAX_NESTING`] (200) levels of `{`, `(` and `[` is an error naming the
 //!   line, found by a scan before parsing: the crate's parser recurses per level and a deeper
-//!   file would overflow the stack (issue 13, defect 6).
+//!   file would overflow the stack.
 
 use std::collections::BTreeMap;
 use std::collections::btree_map::Entry;
@@ -80,7 +80,7 @@ pub const PINNED_PRIMVAR: &str = "preload:pinned";
 /// The deepest nesting of `{`, `(` and `[` (counted together) a `.usda` file may have; deeper
 /// files are refused before parsing with an error naming the line. The USD text parser recurses
 /// once per level (prims, dictionaries, metadata, arrays), so 10,000 nested prims overflowed the
-/// stack and aborted the process (issue 13, defect 6); a real groom needs about 6 levels
+/// stack and aborted the process; a real groom needs about 6 levels
 /// (`def Xform` ancestors, the curves prim, its points array of tuples).
 pub const MAX_NESTING: usize = 200;
 

@@ -1,4 +1,4 @@
-//! Deeply nested `.usda` (issue 13, defect 6): 10,000 nested prims or 7,000 nested dictionaries
+//! Deeply nested `.usda`: 10,000 nested prims or 7,000 nested dictionaries
 //! in the layer metadata (~180 KB files) used to overflow the stack inside the USD text parser,
 //! which recurses once per level, and abort the process (SIGABRT, exit 134). The reader bounds
 //! the nesting before parsing (`preload_groom::usda::MAX_NESTING`) and returns a clean error

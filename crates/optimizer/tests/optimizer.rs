@@ -642,7 +642,7 @@ fn progress_reports_steps_and_strands() {
 #[test]
 fn progress_moves_while_a_single_strand_searches_its_pins() {
     // One strand that needs fail-safe pins: many settles before it finishes, during which the
-    // strand counts cannot move (issue 13, defect 11: "step 1/1" froze for minutes). Every
+    // strand counts cannot move (a bar once froze at "step 1/1" for minutes). Every
     // settle is told, with the count so far.
     let groom = groom_of(&[horizontal([0.0; 3], 8, 0.1)]);
     let buckling = buckling();

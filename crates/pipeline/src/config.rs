@@ -731,7 +731,7 @@ mod tests {
                 "scene.units_per_meter = 1e-300",
             ),
             // Inside f64's range but where the line search stalls on rounding and the
-            // fail-safe "converged" by pinning everything (a hostile review's cases).
+            // fail-safe "converged" by pinning everything (seen in practice).
             (
                 "scene.units_per_meter=1e-93",
                 "the strand length",

@@ -1,4 +1,4 @@
-//! Issue 12, "no unstable strand called stable", for the QP backend: without colliders its
+//! No unstable strand called stable, for the QP backend: without colliders its
 //! second-order check is the Newton backend's verdict, so an upright clamped-free column under
 //! its own weight is stable straight below Greenhill's load (the 31-vertex column's discrete
 //! load is 7.8329, see `preload-sim`'s `tests/greenhill.rs`) and not above it, whatever its

@@ -1,4 +1,4 @@
-//! Issue 12, "no unstable strand called stable": an upright clamped-free column under its own
+//! No unstable strand called stable: an upright clamped-free column under its own
 //! weight stays straight below Greenhill's load (qL³/EI = 7.837) and buckles above it, with the
 //! same verdict whatever its slenderness L/r (the stretch/bend stiffness ratio grows as
 //! (L/r)²), the groom's units and the rod model.
