@@ -46,6 +46,30 @@ impl Settle for Lying {
     }
 }
 
+/// A box that does nothing: it answers its start (the warm positions, else the rest shape)
+/// and calls it converged.
+struct Lazy;
+
+impl Settle for Lazy {
+    fn name(&self) -> String {
+        "lazy".into()
+    }
+    fn settle_strand(
+        &self,
+        problem: &StrandProblem<'_>,
+        warm: Option<&StrandState>,
+    ) -> Result<StrandSettled, SettleError> {
+        let positions = warm.map_or_else(|| problem.rest.to_vec(), |w| w.positions.clone());
+        Ok(StrandSettled {
+            state: StrandState {
+                positions,
+                internal: Vec::new(),
+            },
+            report: Default::default(),
+        })
+    }
+}
+
 fn wavy() -> Groom {
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("../fixtures/examples/wavy.usda");
     preload_groom::read(&path).unwrap()
@@ -151,6 +175,14 @@ fn a_box_stopping_at_a_loose_force_tolerance_is_caught() {
     let inexact = Lying::new(ModelKind::Der, loose);
     let (run, _, _) = certified_only_if_true(&inexact, ModelKind::Der);
     assert!(run > 0, "the run failed no strand as inconsistent");
+}
+
+#[test]
+fn a_box_that_answers_its_start_unchanged_is_caught() {
+    // From the groom it answers the groom: the first settle "converges" with the rest shape
+    // the groom itself, and only the second start's turn tells.
+    let (run, verified, certified) = certified_only_if_true(&Lazy, ModelKind::Der);
+    assert_eq!((run, verified, certified), (24, 24, 0));
 }
 
 #[test]

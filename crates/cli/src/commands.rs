@@ -741,16 +741,26 @@ pub struct RenderArgs {
 fn draw(
     panels: Vec<preload_render::Panel<'_>>,
     image: &ImageArgs,
-    colliders: Option<&Path>,
-) -> Result<(u32, u32)> {
+    colliders: Option<&preload_qp::Scene>,
+) -> Result<(Vec<u8>, u32, u32)> {
     let (w, h) = image.checked_size(panels.len())?;
     let mut figure = preload_render::Figure::new(panels, w, h);
     figure.view = image.view;
-    if let Some(path) = colliders {
-        figure.colliders = preload_pipeline::collider_shapes(&preload_qp::Scene::load(path)?);
+    if let Some(scene) = colliders {
+        figure.colliders = preload_pipeline::collider_shapes(scene);
     }
-    preload_render::render_to_file(&figure, &image.output)?;
-    Ok((w, h))
+    Ok((preload_render::render_png(&figure)?, w, h))
+}
+
+/// The collider scene at `path`, its meshes registered with the command's `files` (and
+/// checked against its outputs) before anything is drawn.
+fn load_scene(path: Option<&Path>, files: &mut Files) -> Result<Option<preload_qp::Scene>> {
+    let Some(path) = path else {
+        return Ok(None);
+    };
+    let scene = preload_qp::Scene::load(path)?;
+    files.add_collider_meshes(&scene.mesh_files)?;
+    Ok(Some(scene))
 }
 
 /// `preload render`.
@@ -765,6 +775,7 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
         .write("image", Some(&args.image.output), Output::Image)
         .check()?;
     args.image.checked_size(args.files.len())?;
+    let scene = load_scene(args.colliders.as_deref(), &mut files)?;
     let grooms: Vec<Groom> = args
         .files
         .iter()
@@ -853,7 +864,8 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
         panels.push(panel);
     }
     let count = panels.len();
-    let (w, h) = draw(panels, &args.image, args.colliders.as_deref())?;
+    let (png, w, h) = draw(panels, &args.image, scene.as_ref())?;
+    crate::output::write_bytes_atomic(&png, &args.image.output)?;
     if verbosity.normal() {
         outln!(
             "render  {count} panel(s)  ->  {} ({w}x{h}, {} view)",
@@ -920,19 +932,22 @@ pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
         ctx.preload(&groom, &settings, args.preload.map.as_deref(), progress)
     })?;
     let triptych = ctx.triptych(&groom, preload)?;
-    if let Some(path) = &args.sim.report {
-        let report = RunReport {
-            command: "figure",
-            input: args.input.display().to_string(),
-            output: args.image.output.display().to_string(),
-            map: args.preload.map.as_deref(),
-            config: &ctx.config,
-            preload: &triptych.preload.report,
-        };
-        write_json_atomic(&report, path)?;
-    }
+    let scene = load_scene(args.sim.colliders.as_deref(), &mut files)?;
     let panels = triptych.panels(&file_name(&args.input), args.credit.as_deref());
-    let (w, h) = draw(panels, &args.image, args.sim.colliders.as_deref())?;
+    let (png, w, h) = draw(panels, &args.image, scene.as_ref())?;
+    let report = RunReport {
+        command: "figure",
+        input: args.input.display().to_string(),
+        output: args.image.output.display().to_string(),
+        map: args.preload.map.as_deref(),
+        config: &ctx.config,
+        preload: &triptych.preload.report,
+    };
+    write_with_report(
+        &png,
+        &args.image.output,
+        args.sim.report.as_deref().map(|p| (p, &report)),
+    )?;
     if verbosity.normal() {
         let report = &triptych.preload.report;
         outln!(

@@ -4,9 +4,7 @@
 use crate::SimArgs;
 use crate::commands::load_groom;
 use crate::files::{Files, Output};
-use crate::output::{
-    Outcome, Progress, Verbosity, errln, fmt_num, outln, write_bytes_atomic, write_json_atomic,
-};
+use crate::output::{Outcome, Progress, Verbosity, errln, fmt_num, outln, write_with_report};
 use anyhow::{Context, Result, bail};
 use preload_groom::Groom;
 use preload_pipeline::{Config, DynamicsContext, FrameReport, Motion, Simulation, StrandSummary};
@@ -291,7 +289,6 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
             .map(String::into_bytes),
     };
     let bytes = encoded.with_context(|| format!("{}: cannot be written", args.output.display()))?;
-    write_bytes_atomic(&bytes, &args.output)?;
     let substeps = ctx.config.dynamics.substeps;
     let totals = totals(
         &sim,
@@ -355,21 +352,23 @@ pub fn simulate(args: &SimulateArgs, verbosity: Verbosity) -> Result<Outcome> {
             outln!("  strand {s}: {} L from the groom at the end", fmt_num(*v));
         }
     }
-    if let Some(path) = &args.sim.report {
-        let report = SimulateReport {
-            command: "simulate",
-            input: args.input.display().to_string(),
-            output: args.output.display().to_string(),
-            backend: ctx.dynamics.name(),
-            motion: &motion,
-            config: &ctx.config,
-            totals,
-            frames: &sim.reports,
-            off_groom: off,
-            strands: &sim.strands,
-        };
-        write_json_atomic(&report, path)?;
-    }
+    let report = SimulateReport {
+        command: "simulate",
+        input: args.input.display().to_string(),
+        output: args.output.display().to_string(),
+        backend: ctx.dynamics.name(),
+        motion: &motion,
+        config: &ctx.config,
+        totals,
+        frames: &sim.reports,
+        off_groom: off,
+        strands: &sim.strands,
+    };
+    write_with_report(
+        &bytes,
+        &args.output,
+        args.sim.report.as_deref().map(|p| (p, &report)),
+    )?;
     let failed = sim.failed_steps();
     if failed > 0 {
         for s in sim.strands.iter().filter(|s| s.failed_steps > 0).take(10) {
@@ -531,8 +530,15 @@ pub fn figure_motion(
     if let Some(path) = &args.sim.colliders {
         figure.colliders = preload_pipeline::collider_shapes(&preload_qp::Scene::load(path)?);
     }
-    preload_render::render_rows_to_file(&figure, 2, &args.image.output)?;
-    if let Some(path) = &args.sim.report {
+    let png = preload_render::render_rows(&figure, 2)?
+        .encode_png()
+        .map_err(|e| {
+            anyhow::anyhow!(
+                "{}: cannot encode the PNG: {e}",
+                args.image.output.display()
+            )
+        })?;
+    {
         #[derive(serde::Serialize)]
         struct FigureReport<'a> {
             command: &'static str,
@@ -550,17 +556,19 @@ pub fn figure_motion(
                 .collect()
         };
         let (a, b) = (pick(&without), pick(&with));
-        write_json_atomic(
-            &FigureReport {
-                command: "figure",
-                input: args.input.display().to_string(),
-                output: args.image.output.display().to_string(),
-                motion: &motion,
-                frames: selected,
-                without_preload: a.iter().collect(),
-                with_preload: b.iter().collect(),
-            },
-            path,
+        let report = FigureReport {
+            command: "figure",
+            input: args.input.display().to_string(),
+            output: args.image.output.display().to_string(),
+            motion: &motion,
+            frames: selected,
+            without_preload: a.iter().collect(),
+            with_preload: b.iter().collect(),
+        };
+        write_with_report(
+            &png,
+            &args.image.output,
+            args.sim.report.as_deref().map(|p| (p, &report)),
         )?;
     }
     if verbosity.normal() {

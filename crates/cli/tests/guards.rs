@@ -344,3 +344,57 @@ fn the_server_checks_what_in_process_commands_check() {
         "inside collider",
     );
 }
+
+/// A request the server cannot use (radii that do not match the rest points, a root held
+/// inside its collider while the rest shape's first point lies outside) is answered with an
+/// `error` entry; the server neither crashes nor settles it.
+#[test]
+fn the_server_answers_malformed_strands_with_an_error() {
+    use std::io::{BufRead, Write};
+    let dir = tempfile::tempdir().unwrap();
+    let scene = dir.path().join("sphere.toml");
+    std::fs::write(
+        &scene,
+        "[[collider]]\nkind = \"sphere\"\ncenter = [0.0, 0.0, 0.0]\nradius = 1.0\n",
+    )
+    .unwrap();
+    let mut server = Command::new(bin())
+        .args(["serve", "--colliders", scene.to_str().unwrap()])
+        .stdin(std::process::Stdio::piped())
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut input = server.stdin.take().unwrap();
+    let mut output = std::io::BufReader::new(server.stdout.take().unwrap());
+    let mut ask = |line: &str| -> serde_json::Value {
+        writeln!(input, "{line}").unwrap();
+        input.flush().unwrap();
+        let mut reply = String::new();
+        output.read_line(&mut reply).unwrap();
+        serde_json::from_str(&reply).unwrap_or_else(|e| panic!("{e}: {reply:?}"))
+    };
+    assert_eq!(ask(r#"{"op":"hello","protocol":1}"#)["protocol"], 1);
+    let strand = |id: usize, root: &str, rest0: &str, radii: &str| {
+        format!(
+            r#"{{"id":{id},"rest":[{rest0},[0,2.5,0],[0,3,0]],"units_per_meter":100,"clamp":{{"root":{root},"tangent":[0,1,0]}},"pins":[],"load":{{"gravity":[0,-9.81,0],"factor":1}},"radii":{radii},"warm":null}}"#
+        )
+    };
+    let reply = ask(&format!(
+        r#"{{"op":"settle","batch":1,"strands":[{},{},{}]}}"#,
+        strand(0, "[0,2,0]", "[0,2,0]", "[0.004,0.004]"),
+        strand(1, "[0,0.5,0]", "[0,2,0]", "null"),
+        strand(2, "[0,2,0]", "[0,2,0]", "null"),
+    ));
+    let strands = reply["strands"].as_array().unwrap();
+    let error = |s: usize| {
+        strands[s]["error"]["message"]
+            .as_str()
+            .unwrap_or_default()
+            .to_string()
+    };
+    assert!(error(0).contains("2 radii for 3 rest points"), "{reply}");
+    assert!(error(1).contains("inside collider"), "{reply}");
+    assert_eq!(strands[2]["status"], "converged", "{reply}");
+    drop(input);
+    assert!(server.wait().unwrap().success());
+}

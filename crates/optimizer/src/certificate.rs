@@ -31,9 +31,18 @@ use preload_math::vec3::{add, distance, norm, scale, sub};
 /// tolerance lands visibly elsewhere (4e-2 to 0.2 L on the bundled example).
 pub const SECOND_START_BLEND: f64 = 0.25;
 
+/// The turn, radians, every free edge of the second start gets from its parent on top of the
+/// blend, towards the parent's normal: where the rest shape is (nearly) the groom the blend
+/// alone would start the box where it started the first time, and a box that answers its
+/// start unchanged would agree with itself. A turn of 1e-3 per edge moves a strand's tip by
+/// about 1e-3 of its length per two edges, far above any tolerance and well inside the basin
+/// of a stable equilibrium.
+pub const SECOND_START_TURN: f64 = 1e-3;
+
 /// The second start of one strand: `goal` with the edges after vertex `held` turned
 /// [`SECOND_START_BLEND`] of the way towards `rest`'s, in intrinsic coordinates about
-/// `root_tangent`; vertices `0..=held` are the goal's, bit for bit. Falls back to the goal when
+/// `root_tangent`, and each by [`SECOND_START_TURN`] more; vertices `0..=held` are the goal's,
+/// bit for bit. Falls back to the goal when
 /// the strands differ in length or the tangent is unusable (inputs the callers have validated).
 pub fn second_start(
     goal: &[[f64; 3]],
@@ -66,11 +75,18 @@ pub fn second_start(
                     scale(*r, SECOND_START_BLEND),
                 );
                 let (length, blended) = (norm(*g), norm(blend));
-                if blended > 0.0 && blended.is_finite() {
+                let edge = if blended > 0.0 && blended.is_finite() {
                     scale(blend, length / blended)
                 } else {
                     *g
-                }
+                };
+                // [along the parent's tangent, normal, binormal]: turned in the first two.
+                let (sin, cos) = SECOND_START_TURN.sin_cos();
+                [
+                    edge[0] * cos - edge[1] * sin,
+                    edge[0] * sin + edge[1] * cos,
+                    edge[2],
+                ]
             }
         })
         .collect();
@@ -144,10 +160,17 @@ mod tests {
     }
 
     #[test]
-    fn the_second_start_of_a_rest_shape_equal_to_the_goal_is_the_goal() {
+    fn the_second_start_of_a_rest_shape_equal_to_the_goal_differs_from_the_goal() {
+        // A box that answers its start unchanged must not agree with itself: the turn alone
+        // moves the tip of 7 edges by about 7 · 8 / 2 · 1e-3 edge lengths.
         let goal = arc(8, 0.03);
         let start = second_start(&goal, &goal, 0, [1.0, 0.0, 0.0]);
-        assert!(largest_difference(&start, &goal, 0.07) < 1e-14);
+        let moved = largest_difference(&start, &goal, 0.07);
+        assert!(moved > 2e-3 && moved < 1e-2, "{moved:e}");
+        for e in 0..7 {
+            let length = distance(start[e], start[e + 1]);
+            assert!((length / 0.01 - 1.0).abs() < 1e-12, "edge {e}: {length}");
+        }
     }
 
     #[test]

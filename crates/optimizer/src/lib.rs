@@ -593,8 +593,14 @@ pub fn verify_with(
         None
     };
     let judged_settle = in_optimizer_configuration.as_ref().unwrap_or(&settled);
-    // The certificate's second settle: the same rest shape and pins from the second start
-    // (see `certificate`), whose answer must agree with the main settle's.
+    // The certificate's second settle: the same rest shape and pins as the settle the verdict
+    // comes from (the optimizer's configuration for partial strands), from the second start
+    // (see `certificate`); its answer must agree with that settle's.
+    let certified_pins = if in_optimizer_configuration.is_some() {
+        &held_pins
+    } else {
+        pins
+    };
     let rest = groom.rest_or_points();
     let second_start = preload_settle::Settled {
         strands: ranges
@@ -602,7 +608,7 @@ pub fn verify_with(
             .enumerate()
             .map(|(s, r)| {
                 let goal = &groom.points[r.clone()];
-                let held = pins.per_strand[s].last().map_or(0, |p| p.vertex);
+                let held = certified_pins.per_strand[s].last().map_or(0, |p| p.vertex);
                 let tangent =
                     preload_settle::Clamp::of_polyline(goal).map_or([1.0, 0.0, 0.0], |c| c.tangent);
                 preload_settle::StrandSettled {
@@ -615,7 +621,8 @@ pub fn verify_with(
             })
             .collect(),
     };
-    let from_second_start = checked_settle(settle, groom, &load, pins, Some(&second_start))?;
+    let from_second_start =
+        checked_settle(settle, groom, &load, certified_pins, Some(&second_start))?;
     let mut strands = Vec::with_capacity(ranges.len());
     let mut solver_iterations = 0;
     for (s, (range, result)) in ranges.iter().zip(&settled.strands).enumerate() {
@@ -627,9 +634,15 @@ pub fn verify_with(
         solver_iterations += u64::from(result.report.solver_iterations);
         let second = &from_second_start.strands[s];
         solver_iterations += u64::from(second.report.solver_iterations);
-        let fully_pinned = pins.per_strand[s].len() + 1 >= range.len();
-        let consistency = (!fully_pinned)
-            .then(|| certificate::largest_difference(x, &second.state.positions, length));
+        // Held at every vertex by fail-safe pins (the map's holds are the artist's).
+        let fully_pinned = released_pins.per_strand[s].len() + 1 >= range.len();
+        let consistency = (!fully_pinned).then(|| {
+            certificate::largest_difference(
+                &judged_settle.strands[s].state.positions,
+                &second.state.positions,
+                length,
+            )
+        });
         // The map's frozen vertices sag by design (the main settle's residual is their sag):
         // such a strand is judged on its fully compensated part, root to the last fully
         // compensated vertex, in the optimizer's configuration.

@@ -1288,6 +1288,7 @@ impl<'a> StrandRun<'a> {
                             debug_assert!(self.failed || self.failsafe < first.failsafe);
                             if self.failed {
                                 self.failed = false;
+                                self.failure = None;
                                 self.failsafe = first.failsafe;
                                 self.restore_state(&first.state);
                             }
@@ -1364,12 +1365,22 @@ impl<'a> StrandRun<'a> {
             self.fail(StrandFailure::FullyPinned);
             return;
         }
-        // The last accepted settle, at full load from the groom.
-        let Some(first) = self.warm.as_ref().map(|w| w.positions.clone()) else {
-            return;
-        };
         let t = ctx.steps();
         let free = self.free_vertices(t);
+        // The statuses the run ends with are its own, not the certificate's settles'.
+        let final_status = self.final_status;
+        // The last accepted settle, at full load from the groom (settled again should a run
+        // ever end without one).
+        let first = match self.warm.as_ref() {
+            Some(w) => w.positions.clone(),
+            None => match self.evaluate(ctx, t, &free).await {
+                Ok(ev) => ev.settled.state.positions,
+                Err(e) => {
+                    self.error = Some(e);
+                    return;
+                }
+            },
+        };
         let start = StrandState {
             positions: crate::certificate::second_start(
                 self.goal,
@@ -1392,6 +1403,7 @@ impl<'a> StrandRun<'a> {
             self.length,
         );
         self.consistency = Some(difference);
+        self.final_status = final_status;
         if !(ev.settled.report.status.is_converged()
             && crate::certificate::consistent(difference, ctx.settings.tolerance))
         {

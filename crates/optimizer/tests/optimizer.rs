@@ -17,7 +17,9 @@ fn run(
     settings: &PreloadSettings,
     map: Option<&[f64]>,
 ) -> PreloadResult {
-    preload(groom, settle, gravity(), settings, map, &|_| {}).unwrap()
+    let result = preload(groom, settle, gravity(), settings, map, &|_| {}).unwrap();
+    assert_failures_named(&result);
+    result
 }
 
 /// The paper and the fast method on `groom` with `settle`, each with the settle calls `calls`

@@ -17,7 +17,9 @@ fn run(
     settle: &dyn Settle,
     settings: &PreloadSettings,
 ) -> PreloadResult {
-    preload(groom, settle, gravity(), settings, None, &|_| {}).unwrap()
+    let result = preload(groom, settle, gravity(), settings, None, &|_| {}).unwrap();
+    assert_failures_named(&result);
+    result
 }
 
 /// Strands of 32, 25 and 12 vertices.

@@ -43,15 +43,30 @@ impl Served {
                 "the load factor {factor} is outside [0, 1] (the share of gravity applied)"
             )));
         }
-        // The strand as a one-strand groom of the client's units, under the client's gravity.
-        let mut groom = Groom::from_curves(vec![problem.rest.len()], problem.rest.to_vec());
+        let n = problem.rest.len();
+        if n < 2 {
+            return Err(invalid(format!("{n} rest points: a strand has at least 2")));
+        }
+        if let Some(radii) = problem.radii
+            && radii.len() != n
+        {
+            return Err(invalid(format!(
+                "{} radii for {n} rest points (one per vertex)",
+                radii.len()
+            )));
+        }
+        // The strand as a one-strand groom of the client's units, under the client's gravity,
+        // its root where the clamp holds it.
+        let mut points = problem.rest.to_vec();
+        points[0] = problem.clamp.root;
+        let mut groom = Groom::from_curves(vec![n], points);
         groom.units_per_meter = problem.units_per_meter;
         groom.widths = problem
             .radii
             .map(|radii| radii.iter().map(|r| 2.0 * r).collect());
         let mut config = self.config.clone();
         config.scene.gravity = Some(problem.load.gravity);
-        config.scene.units_per_meter = None;
+        config.scene.units_per_meter = Some(problem.units_per_meter);
         config.material.use_widths = problem.radii.is_some();
         if config.settle.backend == BackendKind::External {
             config.settle.backend = BackendKind::Newton;

@@ -542,3 +542,35 @@ impl<S: Settle> Settle for LockStep<S> {
         preload_settle::Drive::LockStep
     }
 }
+
+/// Every strand of `result` names a failure exactly when it failed, and the totals count the
+/// failures by kind.
+pub fn assert_failures_named(result: &preload_optimizer::PreloadResult) {
+    use preload_optimizer::{StrandFailure, StrandOutcome};
+    for s in &result.report.strands {
+        assert_eq!(
+            s.failure.is_some(),
+            s.outcome == StrandOutcome::Failed,
+            "strand {}: outcome {:?} with failure {:?}",
+            s.strand,
+            s.outcome,
+            s.failure
+        );
+    }
+    let count = |kind| {
+        result
+            .report
+            .strands
+            .iter()
+            .filter(|s| s.failure == Some(kind))
+            .count()
+    };
+    assert_eq!(
+        count(StrandFailure::Inconsistent),
+        result.report.totals.inconsistent
+    );
+    assert_eq!(
+        count(StrandFailure::FullyPinned),
+        result.report.totals.fully_pinned
+    );
+}

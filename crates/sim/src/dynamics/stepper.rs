@@ -198,8 +198,8 @@ pub struct StepReport {
     pub splits: u32,
     /// The largest force residual of the solves that made the step (relative to the weight).
     pub residual: f64,
-    /// The largest stretch of a segment at the end of the step, over its length at the start
-    /// of the simulation (0 unstretched; see [`MAX_STEP_STRETCH`]).
+    /// The largest stretch (or compression) of a segment at the end of the step, over its
+    /// length at the start of the simulation (0 unstretched; see [`MAX_STEP_STRETCH`]).
     pub stretch: f64,
 }
 
@@ -322,7 +322,8 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandStepper<'a, M, S> {
         now.iter()
             .zip(&self.start_lengths)
             .map(|(l, l0)| {
-                let s = l / l0 - 1.0;
+                // Shortened as much as lengthened: hair does not compress either.
+                let s = (l / l0 - 1.0).abs();
                 if s.is_finite() { s } else { f64::INFINITY }
             })
             .fold(0.0, f64::max)
