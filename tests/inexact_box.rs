@@ -292,3 +292,65 @@ fn a_box_that_never_converges_fails_every_strand_as_pinned_at_every_vertex() {
     assert!(!check.passed);
     assert_eq!(check.fully_pinned_strands, t.strands);
 }
+
+/// An exact box that gives up (honestly, `iteration_cap`) on any full-load settle that does
+/// not start from the groom.
+struct OnlyFromTheGroom {
+    inner: Box<dyn Settle + Send + Sync>,
+    goals: Vec<Vec<[f64; 3]>>,
+}
+
+impl Settle for OnlyFromTheGroom {
+    fn name(&self) -> String {
+        "only-from-the-groom".into()
+    }
+    fn settle_strand(
+        &self,
+        problem: &StrandProblem<'_>,
+        warm: Option<&StrandState>,
+    ) -> Result<StrandSettled, SettleError> {
+        let mut settled = self.inner.settle_strand(problem, warm)?;
+        let from_groom = warm.is_some_and(|w| w.positions == self.goals[problem.strand]);
+        if problem.load.factor == 1.0 && !from_groom {
+            settled.report.status = SettleStatus::IterationCap;
+        }
+        Ok(settled)
+    }
+}
+
+#[test]
+fn a_box_that_does_not_settle_from_the_second_start_fails_saying_so() {
+    let groom = wavy();
+    let load = gravity(&groom);
+    let fussy = OnlyFromTheGroom {
+        inner: exact(ModelKind::Der),
+        goals: (0..groom.strand_count())
+            .map(|s| groom.strand_points(s).to_vec())
+            .collect(),
+    };
+    let result = preload(
+        &groom,
+        &fussy,
+        load,
+        &PreloadSettings::default(),
+        None,
+        &|_| {},
+    )
+    .unwrap();
+    let t = &result.report.totals;
+    assert_eq!((t.inconsistent, t.failed), (t.strands, t.strands));
+    assert!(
+        result
+            .report
+            .strands
+            .iter()
+            .all(|s| s.certificate_status == Some(SettleStatus::IterationCap))
+    );
+    let summary = preload_optimizer::format_summary(&result.report, 3);
+    assert!(
+        summary.contains("did not settle 24 strand(s) from a second start")
+            && summary.contains("iteration_cap=24"),
+        "{summary}"
+    );
+    assert!(!summary.contains("L apart"), "{summary}");
+}

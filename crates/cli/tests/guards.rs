@@ -398,3 +398,35 @@ fn the_server_answers_malformed_strands_with_an_error() {
     drop(input);
     assert!(server.wait().unwrap().success());
 }
+
+/// Points that f32 would round onto their neighbour are found before any work, not when the
+/// result is written after the whole simulation.
+#[test]
+fn an_f32_collapse_is_found_before_the_simulation() {
+    let dir = tempfile::tempdir().unwrap();
+    let groom = dir.path().join("g.json");
+    std::fs::write(
+        &groom,
+        r#"{"format":"preload-groom","version":1,"curve_vertex_counts":[3],
+            "points":[[0,0,0],[0,0.5,0],[0,0.500000001,0]],"units_per_meter":100}"#,
+    )
+    .unwrap();
+    let out = dir.path().join("o.usda");
+    let args = [
+        "simulate",
+        groom.to_str().unwrap(),
+        "-o",
+        out.to_str().unwrap(),
+        "--frames",
+        "20000",
+    ];
+    refused(&args, "rounds onto the previous one");
+    // Refused before the simulation: it printed no summary of frames.
+    let o = run(&args);
+    assert!(
+        o.stdout.is_empty(),
+        "{}",
+        String::from_utf8_lossy(&o.stdout)
+    );
+    assert!(!out.exists());
+}

@@ -680,6 +680,7 @@ pub fn verify_with(
             passed: failure.is_none(),
             failure,
             consistency,
+            certificate_status: (!fully_pinned).then_some(second.report.status),
             box_residual: result.report.residual,
         });
     }

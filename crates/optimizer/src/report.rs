@@ -255,6 +255,11 @@ pub struct StrandPreloadReport {
     /// vertex). Its settle is counted in `settle_calls`.
     #[serde(default)]
     pub consistency: Option<f64>,
+    /// The status of the certificate's settle from the second start (`None` where it did not
+    /// run): a strand whose second settle did not converge fails as inconsistent whatever its
+    /// `consistency`.
+    #[serde(default)]
+    pub certificate_status: Option<SettleStatus>,
 }
 
 /// Totals over all strands of a preload run.
@@ -486,6 +491,9 @@ pub struct StrandVerify {
     /// what an inexact box shows. `None` where no second settle ran (every vertex pinned).
     #[serde(default)]
     pub consistency: Option<f64>,
+    /// The status of the settle from the second start (`None` where it did not run).
+    #[serde(default)]
+    pub certificate_status: Option<SettleStatus>,
     /// The force residual the box reported for the settle, over the strand's weight (what the
     /// box says of its own answer; the verdict rests on positions).
     #[serde(default)]

@@ -295,6 +295,8 @@ pub(crate) struct StrandRun<'a> {
     failure: Option<StrandFailure>,
     /// The certificate's consistency (see [`StrandRun::certify`]).
     consistency: Option<f64>,
+    /// The status of the certificate's settle.
+    certificate_status: Option<SettleStatus>,
     pub error: Option<PreloadError>,
     residual: f64,
     final_status: SettleStatus,
@@ -352,6 +354,7 @@ impl<'a> StrandRun<'a> {
             failed: false,
             failure: None,
             consistency: None,
+            certificate_status: None,
             error: None,
             residual: 0.0,
             final_status: SettleStatus::Converged,
@@ -1403,6 +1406,7 @@ impl<'a> StrandRun<'a> {
             self.length,
         );
         self.consistency = Some(difference);
+        self.certificate_status = Some(ev.settled.report.status);
         self.final_status = final_status;
         if !(ev.settled.report.status.is_converged()
             && crate::certificate::consistent(difference, ctx.settings.tolerance))
@@ -1459,6 +1463,7 @@ impl<'a> StrandRun<'a> {
             final_status: self.final_status,
             failure: self.failure,
             consistency: self.consistency,
+            certificate_status: self.certificate_status,
         };
         (report, self.rest, kinds)
     }

@@ -5,7 +5,10 @@
 //! then the largest residual).
 
 use crate::Method;
-use crate::report::{PreloadReport, StrandOutcome, VerifyFailure, VerifyReport};
+use crate::report::{
+    PreloadReport, SettleFailureCounts, StrandFailure, StrandOutcome, VerifyFailure, VerifyReport,
+};
+use preload_settle::SettleStatus;
 use std::fmt::Write;
 
 /// `x` with two significant digits, `0` for zero, `nan`/`inf` spelled out.
@@ -101,18 +104,53 @@ fn counted(parts: &[(usize, &str)]) -> String {
         .join(", ")
 }
 
-/// What an inconsistent box showed and what to do about it (indented lines).
-fn inconsistency_advice(difference: f64, tolerance: f64, tolerance_key: &str) -> String {
-    format!(
-        "  inconsistent: the box answered differently from a second start (the groom turned \
-         halfway back to its rest shape): up to {} L apart, tolerance {}. It settles inexactly \
-         (it stops on an iteration count or a loose force tolerance), so its answer from the \
-         groom proves nothing. Give the box more iterations or a tighter force tolerance \
-         (settle.tolerance, or the server's own), or loosen {tolerance_key} above {}.\n",
-        round_sci(difference),
-        round_sci(tolerance),
-        round_sci(difference),
-    )
+/// What an inconsistent box showed and what to do about it (indented lines), from the
+/// inconsistent strands' (difference, status of the second settle).
+fn inconsistency_advice(
+    strands: &[(Option<f64>, Option<SettleStatus>)],
+    tolerance: f64,
+    tolerance_key: &str,
+) -> String {
+    let mut out = String::new();
+    let unsettled: Vec<SettleStatus> = strands
+        .iter()
+        .filter_map(|(_, status)| status.filter(|s| !s.is_converged()))
+        .collect();
+    let apart = strands
+        .iter()
+        .filter(|(_, status)| status.is_none_or(|s| s.is_converged()))
+        .filter_map(|(d, _)| *d)
+        .fold(None, |m: Option<f64>, d| Some(m.map_or(d, |m| m.max(d))));
+    if let Some(difference) = apart {
+        let _ = writeln!(
+            out,
+            "  inconsistent: the box answered differently from a second start (the groom turned \
+             a quarter of the way back to its rest shape): up to {} L apart, tolerance {}. It \
+             settles inexactly (it stops on an iteration count or a loose force tolerance), so \
+             its answer from the groom proves nothing. Give the box more iterations or a \
+             tighter force tolerance (settle.tolerance, or the server's own), or loosen \
+             {tolerance_key} above {}.",
+            round_sci(difference),
+            round_sci(tolerance),
+            round_sci(difference),
+        );
+    }
+    if !unsettled.is_empty() {
+        let mut counts = SettleFailureCounts::default();
+        for status in &unsettled {
+            counts.record(*status);
+        }
+        let _ = writeln!(
+            out,
+            "  inconsistent: the box did not settle {} strand(s) from a second start (the groom \
+             turned a quarter of the way back to its rest shape; {}): what it answered from the \
+             groom is not shown to be an equilibrium. Give the box more iterations or check its \
+             tolerance and material.",
+            unsettled.len(),
+            counts.describe()
+        );
+    }
+    out
 }
 
 /// The summary of a preload report: settings line, totals, and a per-strand table of at most
@@ -171,8 +209,14 @@ pub fn format_summary(report: &PreloadReport, max_rows: usize) -> String {
             );
         }
         if t.inconsistent > 0 {
+            let strands: Vec<_> = report
+                .strands
+                .iter()
+                .filter(|r| r.failure == Some(StrandFailure::Inconsistent))
+                .map(|r| (r.consistency, r.certificate_status))
+                .collect();
             out.push_str(&inconsistency_advice(
-                t.max_consistency,
+                &strands,
                 s.tolerance,
                 "preload.tolerance",
             ));
@@ -320,8 +364,14 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
             );
         }
         if report.inconsistent_strands > 0 {
+            let strands: Vec<_> = report
+                .strands
+                .iter()
+                .filter(|r| r.failure == Some(VerifyFailure::Inconsistent))
+                .map(|r| (r.consistency, r.certificate_status))
+                .collect();
             out.push_str(&inconsistency_advice(
-                report.max_consistency,
+                &strands,
                 report.tolerance,
                 "the tolerance (--tolerance, preload.tolerance)",
             ));
@@ -382,10 +432,14 @@ pub fn format_verify_summary(report: &VerifyReport, max_rows: usize) -> String {
             match (r.failure, r.free_residual) {
                 (None, Some(judged)) => format!("partial, judged {}", round_sci(judged)),
                 (None, None) => "yes".to_string(),
-                (Some(VerifyFailure::Inconsistent), _) => format!(
-                    "NO (inconsistent: {} from a second start)",
-                    r.consistency.map_or_else(|| "-".into(), round_sci)
-                ),
+                (Some(VerifyFailure::Inconsistent), _) => match r.certificate_status {
+                    Some(status) if !status.is_converged() =>
+                        format!("NO (inconsistent: {} from a second start)", status.label()),
+                    _ => format!(
+                        "NO (inconsistent: {} from a second start)",
+                        r.consistency.map_or_else(|| "-".into(), round_sci)
+                    ),
+                },
                 (Some(why), Some(judged)) => {
                     format!(
                         "NO ({}, partial, judged {})",

@@ -135,3 +135,52 @@ fn numbers_format_for_captions() {
     assert_eq!(fmt_num(1.5), "1.5");
     assert_eq!(fmt_num(2e-7), "2.000e-7");
 }
+
+/// A shard is validated like any input: a result edited and signed again (a compensation of
+/// 7, a rest point of 1e300, a converged strand with a residual of 0.9) is refused, and parts
+/// computed against different collider meshes do not agree.
+#[test]
+fn shards_are_validated_and_compared_by_every_file_they_depend_on() {
+    use preload_pipeline::shard::{FileDigest, Shard};
+    let path = std::path::Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../fuzz/corpus/shard/run_part.json");
+    let text = std::fs::read_to_string(&path).unwrap();
+    let shard = Shard::from_text(&text, "part.json").unwrap();
+    let resigned = |edit: &dyn Fn(&mut Shard)| {
+        let mut s = shard.clone();
+        edit(&mut s);
+        let bytes = s.encode().unwrap();
+        Shard::from_text(std::str::from_utf8(&bytes).unwrap(), "edited.json")
+    };
+    let refused = |edit: &dyn Fn(&mut Shard), expected: &str| {
+        let e = resigned(edit).expect_err(expected).to_string();
+        assert!(e.contains(expected), "{e}");
+    };
+    refused(
+        &|s| s.preload.as_mut().unwrap().compensation[3] = 7.0,
+        "outside [0, 1]",
+    );
+    refused(
+        &|s| s.preload.as_mut().unwrap().rest_points[2][1] = 1e300,
+        "not a finite position",
+    );
+    refused(
+        &|s| s.preload.as_mut().unwrap().report.strands[0].residual = 0.9,
+        "above the tolerance",
+    );
+    // Unsigned edits are refused by the digest.
+    let edited = text.replacen("\"converged\": true", "\"converged\": false", 1);
+    assert_ne!(edited, text);
+    let e = Shard::from_text(&edited, "edited.json")
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("do not match its digest"), "{e}");
+    // Another collider mesh: the parts are not of one result.
+    let mut other = resigned(&|_| {}).unwrap();
+    assert_eq!(shard.agrees_with(&other), None);
+    other.collider_meshes.push(FileDigest {
+        path: "/meshes/head.obj".into(),
+        digest: "fnv1a64:0000000000000000:0".into(),
+    });
+    assert_eq!(shard.agrees_with(&other), Some("collider meshes"));
+}
