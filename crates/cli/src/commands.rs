@@ -253,16 +253,38 @@ pub(crate) fn sim_config(sim: &SimArgs) -> Result<Config> {
 /// collider scene read join the command's `files` and are checked with them before any work.
 pub fn sim_context(sim: &SimArgs, groom: &mut Groom, files: &mut Files) -> Result<SimContext> {
     let config = sim_config(sim)?;
-    let ctx = SimContext::new(config, sim.colliders.as_deref(), groom).with_context(|| {
-        files
-            .path_of("input")
-            .map_or_else(String::new, |p| p.display().to_string())
-    })?;
+    let ctx = SimContext::new(config, sim.colliders.as_deref(), groom)
+        .with_context(|| files.input_name())?;
     files.add_collider_meshes(&ctx.collider_meshes)?;
     for warning in &ctx.warnings {
         errln!("warning: {warning}");
     }
     Ok(ctx)
+}
+
+/// A shard of `kind` for strands `range` of `groom` (read from `input` with `sim`'s policy),
+/// computed in `ctx`; the caller sets its result.
+fn new_shard(
+    kind: crate::shard::ShardKind,
+    input: &Path,
+    sim: &SimArgs,
+    ctx: &SimContext,
+    range: crate::shard::StrandRange,
+    groom: &Groom,
+) -> Result<crate::shard::Shard> {
+    let source = preload_pipeline::shard::ShardSource {
+        input,
+        drop_degenerate: sim.read.drop_degenerate,
+        colliders: sim.colliders.as_deref(),
+        meshes: &ctx.collider_meshes,
+    };
+    Ok(crate::shard::Shard::new(
+        kind,
+        &source,
+        &ctx.config,
+        range,
+        groom.strand_count(),
+    )?)
 }
 
 /// Per-strand line of a settle report.
@@ -510,17 +532,13 @@ pub fn run(args: &RunArgs, verbosity: Verbosity) -> Result<Outcome> {
     .with_context(|| format!("{}: preload failed", args.input.display()))?;
     let bytes = if let Some(range) = args.strands {
         result.offset_strands(range.start);
-        let kind = crate::shard::ShardKind::Run;
-        let total = groom.strand_count();
-        let mut shard = crate::shard::Shard::new(
-            kind,
+        let mut shard = new_shard(
+            crate::shard::ShardKind::Run,
             &args.input,
-            args.sim.read.drop_degenerate,
-            args.sim.colliders.as_deref(),
-            &ctx.config,
-            &ctx.collider_meshes,
+            &args.sim,
+            &ctx,
             range,
-            total,
+            &groom,
         )?;
         shard.map = args.preload.map.clone();
         shard.preload = Some(result.clone());
@@ -633,17 +651,13 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
         .with_context(|| format!("{}: verify failed", args.file.display()))?;
     if let (Some(range), Some(output)) = (args.strands, &args.output) {
         report.offset_strands(range.start);
-        let kind = crate::shard::ShardKind::Verify;
-        let total = groom.strand_count();
-        let mut shard = crate::shard::Shard::new(
-            kind,
+        let mut shard = new_shard(
+            crate::shard::ShardKind::Verify,
             &args.file,
-            args.sim.read.drop_degenerate,
-            args.sim.colliders.as_deref(),
-            &ctx.config,
-            &ctx.collider_meshes,
+            &args.sim,
+            &ctx,
             range,
-            total,
+            &groom,
         )?;
         shard.verify = Some(crate::shard::VerifyOptions {
             tolerance: args.tolerance,

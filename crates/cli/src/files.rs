@@ -62,12 +62,12 @@ impl Files {
         self
     }
 
-    /// The first path registered in `role` ("input", ...), for messages.
-    pub fn path_of(&self, role: &str) -> Option<&Path> {
+    /// The input groom's path as messages name it (empty when none is registered).
+    pub fn input_name(&self) -> String {
         self.entries
             .iter()
-            .find(|e| e.role == role)
-            .map(|e| e.path.as_path())
+            .find(|e| e.role == "input")
+            .map_or_else(String::new, |e| e.path.display().to_string())
     }
 
     /// Register what every simulating command's shared arguments name: the configuration

@@ -67,11 +67,8 @@ pub(crate) fn dynamics_context(
     groom: &mut Groom,
     files: &mut Files,
 ) -> Result<DynamicsContext> {
-    let ctx = DynamicsContext::new(config, sim.colliders.as_deref(), groom).with_context(|| {
-        files
-            .path_of("input")
-            .map_or_else(String::new, |p| p.display().to_string())
-    })?;
+    let ctx = DynamicsContext::new(config, sim.colliders.as_deref(), groom)
+        .with_context(|| files.input_name())?;
     files.add_collider_meshes(&ctx.collider_meshes)?;
     for warning in &ctx.warnings {
         errln!("warning: {warning}");

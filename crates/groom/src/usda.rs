@@ -1026,12 +1026,11 @@ fn read_prim(data: &dyn AbstractData, prim: &Path, notes: &mut Vec<String>) -> R
             one_per_point(name, property, flags.len(), vertices)?;
             pinned = Some(flags);
         } else if floats(&v).is_some() {
-            match interpolation(property)?.as_deref() {
-                Some(kind @ ("constant" | "uniform")) => notes.push(format!(
+            if let Some(kind @ ("constant" | "uniform")) = interpolation(property)?.as_deref() {
+                notes.push(format!(
                     "the {kind} interpolation of {property} of {name} (read, and written, one \
                      value per vertex)"
-                )),
-                _ => {}
+                ));
             }
             primvars.insert(primvar.to_string(), expand_floats(property, v)?);
         } else {

@@ -664,7 +664,7 @@ pub fn verify_with(
             && consistency.is_some_and(|c| certificate::consistent(c, tolerance)))
         {
             Some(VerifyFailure::Inconsistent)
-        } else if !(judged <= tolerance) {
+        } else if judged.is_nan() || judged > tolerance {
             Some(VerifyFailure::Residual)
         } else {
             None

@@ -181,18 +181,26 @@ pub struct Shard {
     pub digest: String,
 }
 
+/// The files a shard's result depends on, and how its groom was read.
+#[derive(Debug, Clone, Copy)]
+pub struct ShardSource<'a> {
+    /// The input groom.
+    pub input: &'a Path,
+    /// Whether degenerate strands were dropped on reading.
+    pub drop_degenerate: bool,
+    /// The collider scene, if any.
+    pub colliders: Option<&'a Path>,
+    /// The mesh files the collider scene read.
+    pub meshes: &'a [PathBuf],
+}
+
 impl Shard {
-    /// A shard of `kind` for `input` (read with the degenerate-strand policy
-    /// `drop_degenerate`), simulated with the collider scene `colliders` (which read `meshes`)
-    /// and `config`, holding `strands` of a groom of `total_strands`; the caller sets the
-    /// result.
+    /// A shard of `kind` for the files of `source`, simulated with `config`, holding
+    /// `strands` of a groom of `total_strands`; the caller sets the result.
     pub fn new(
         kind: ShardKind,
-        input: &Path,
-        drop_degenerate: bool,
-        colliders: Option<&Path>,
+        source: &ShardSource<'_>,
         config: &Config,
-        meshes: &[PathBuf],
         strands: StrandRange,
         total_strands: usize,
     ) -> Result<Shard> {
@@ -200,11 +208,12 @@ impl Shard {
             format: SHARD_FORMAT.into(),
             version: SHARD_VERSION,
             kind,
-            input: FileDigest::of(input)?,
-            drop_degenerate,
+            input: FileDigest::of(source.input)?,
+            drop_degenerate: source.drop_degenerate,
             config: config.clone(),
-            colliders: colliders.map(FileDigest::of).transpose()?,
-            collider_meshes: meshes
+            colliders: source.colliders.map(FileDigest::of).transpose()?,
+            collider_meshes: source
+                .meshes
                 .iter()
                 .map(|m| FileDigest::of(m))
                 .collect::<Result<_>>()?,

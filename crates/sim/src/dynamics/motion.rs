@@ -136,7 +136,7 @@ impl Motion {
                     format!("must be finite, got {:?}", k.translation),
                 );
             }
-            if !(k.angle.abs() <= 360.0) {
+            if k.angle.is_nan() || k.angle.abs() > 360.0 {
                 return err(
                     format!("key[{i}].angle"),
                     format!(
