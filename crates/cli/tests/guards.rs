@@ -430,3 +430,82 @@ fn an_f32_collapse_is_found_before_the_simulation() {
     );
     assert!(!out.exists());
 }
+
+/// Messages say what is wrong once, name the file, and stay readable.
+#[test]
+fn messages_name_the_file_and_stay_short() {
+    let dir = tempfile::tempdir().unwrap();
+    let example = example();
+    let example = example.to_str().unwrap();
+    let out = dir.path().join("o.usda");
+    let out = out.to_str().unwrap();
+    // The physical range names the input file, and a subnormal gravity gets a number.
+    for gravity in ["[0, -1e-40, 0]", "[0, -5e-324, 0]"] {
+        let o = run(&[
+            "run",
+            example,
+            "-o",
+            out,
+            "--set",
+            &format!("scene.gravity={gravity}"),
+        ]);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{err}");
+        assert!(
+            err.contains("wavy.usda") && err.contains("outside the range"),
+            "{err}"
+        );
+        assert!(!err.contains("NaN"), "{err}");
+    }
+    // A bound said once.
+    let o = run(&[
+        "simulate",
+        example,
+        "-o",
+        out,
+        "--set",
+        "dynamics.max_splits=17",
+    ]);
+    let err = stderr(&o);
+    assert!(
+        err.contains("dynamics.max_splits must lie in [0, 16]"),
+        "{err}"
+    );
+    assert!(!err.contains("(17) (17)"), "{err}");
+    // A configuration file of one 400 KB line is not echoed whole.
+    let config = dir.path().join("c.toml");
+    std::fs::write(
+        &config,
+        format!("[material]\nradius = {}\n", "9".repeat(400_000) + "x"),
+    )
+    .unwrap();
+    let o = run(&[
+        "run",
+        example,
+        "-o",
+        out,
+        "--config",
+        config.to_str().unwrap(),
+    ]);
+    assert_eq!(o.status.code(), Some(2));
+    assert!(
+        stderr(&o).len() < 5_000,
+        "{} bytes of message",
+        stderr(&o).len()
+    );
+    // A width that f32 would write as 0 is refused before work.
+    let json = dir.path().join("g.json");
+    assert!(
+        run(&["convert", example, json.to_str().unwrap()])
+            .status
+            .success()
+    );
+    let mut groom: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&json).unwrap()).unwrap();
+    groom["widths"][5] = serde_json::json!(1e-50);
+    std::fs::write(&json, serde_json::to_string(&groom).unwrap()).unwrap();
+    refused(
+        &["run", json.to_str().unwrap(), "-o", out],
+        "it would be written as 0",
+    );
+}

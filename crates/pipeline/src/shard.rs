@@ -177,7 +177,8 @@ pub struct Shard {
     pub preload: Option<preload_optimizer::PreloadResult>,
     /// `verify`: the report of the part's strands (numbered in the whole groom).
     pub verify_report: Option<preload_optimizer::VerifyReport>,
-    /// The digest of this document with this field empty (see [`Shard::document_digest`]).
+    /// The digest of the document's bytes with this value written empty (see
+    /// [`Shard::encode`]); the last field, so that it is written last.
     pub digest: String,
 }
 
@@ -227,19 +228,35 @@ impl Shard {
         })
     }
 
-    /// The digest of the document with its `digest` field empty: what [`Shard::write`] records
-    /// and [`Shard::read`] checks (JSON numbers round-trip exactly, so a shard read back
-    /// serialises to the same bytes).
-    fn document_digest(&self) -> Result<String> {
-        let mut unsigned = self.clone();
-        unsigned.digest.clear();
-        Ok(digest(serde_json::to_string(&unsigned)?.as_bytes()))
+    /// The shard's JSON bytes, its digest set: the digest of the bytes as written with an
+    /// empty digest, which is then written in. A digest of the bytes, not of a re-serialised
+    /// value, so that a build whose shard structure gained a field still checks old shards.
+    pub fn encode(&mut self) -> Result<Vec<u8>> {
+        self.digest.clear();
+        let unsigned = serde_json::to_string_pretty(self)?;
+        let empty = "\"digest\": \"\"";
+        let at = unsigned
+            .rfind(empty)
+            .ok_or_else(|| ShardError("shard JSON without its digest field".into()))?;
+        self.digest = digest(unsigned.as_bytes());
+        let signed = format!(
+            "{}\"digest\": \"{}\"{}",
+            &unsigned[..at],
+            self.digest,
+            &unsigned[at + empty.len()..]
+        );
+        Ok(signed.into_bytes())
     }
 
-    /// The shard's JSON bytes, its digest set.
-    pub fn encode(&mut self) -> Result<Vec<u8>> {
-        self.digest = self.document_digest()?;
-        Ok(serde_json::to_string_pretty(self)?.into_bytes())
+    /// Whether `text`, with its digest value (the last occurrence of `recorded` in quotes)
+    /// written empty, has the digest `recorded`.
+    fn digest_matches(text: &str, recorded: &str) -> bool {
+        let quoted = format!("\"{recorded}\"");
+        let Some(at) = text.rfind(&quoted) else {
+            return false;
+        };
+        let unsigned = format!("{}\"\"{}", &text[..at], &text[at + quoted.len()..]);
+        !recorded.is_empty() && digest(unsigned.as_bytes()) == recorded
     }
 
     /// Read the shard at `path` (a regular file), as [`Shard::from_text`] checks it.
@@ -279,7 +296,7 @@ impl Shard {
         if !has_result {
             fail!("{}: the shard holds no result", origin);
         }
-        if shard.document_digest()? != shard.digest {
+        if !Shard::digest_matches(text, &shard.digest) {
             fail!(
                 "{}: the shard's contents do not match its digest (it was edited or damaged \
                  after it was written): compute the part again",
