@@ -393,6 +393,26 @@ impl Shard {
                         tolerance
                     );
                 }
+                // Outcome, flag, failure and certificate tell one story.
+                let failed = s.outcome == preload_optimizer::StrandOutcome::Failed;
+                if s.converged == failed || s.failure.is_some() != failed {
+                    fail!(
+                        "strand {}: outcome {:?}, converged {} and failure {:?} disagree",
+                        s.strand,
+                        s.outcome,
+                        s.converged,
+                        s.failure
+                    );
+                }
+                if !failed && !s.consistency.is_some_and(|c| c <= tolerance) {
+                    fail!(
+                        "strand {}: reported certified with a second-start difference of {:?} \
+                         (tolerance {})",
+                        s.strand,
+                        s.consistency,
+                        tolerance
+                    );
+                }
             }
         }
         if let Some(report) = &self.verify_report {

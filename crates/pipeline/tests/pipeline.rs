@@ -168,6 +168,17 @@ fn shards_are_validated_and_compared_by_every_file_they_depend_on() {
         &|s| s.preload.as_mut().unwrap().report.strands[0].residual = 0.9,
         "above the tolerance",
     );
+    refused(
+        &|s| s.preload.as_mut().unwrap().report.strands[1].consistency = Some(0.2),
+        "second-start difference",
+    );
+    refused(
+        &|s| {
+            s.preload.as_mut().unwrap().report.strands[0].failure =
+                Some(preload_optimizer::StrandFailure::Inconsistent)
+        },
+        "disagree",
+    );
     // Unsigned edits are refused by the digest.
     let edited = text.replacen("\"converged\": true", "\"converged\": false", 1);
     assert_ne!(edited, text);
