@@ -756,7 +756,7 @@ fn role_of(data: &dyn AbstractData, attr: &Path, property: &str) -> Option<Role>
 /// The USD property names the writers give the preload result, so that other tools pick it
 /// up: Houdini reads `primvars:rest` as its `rest` point attribute, RenderMan's reference
 /// position is `__Pref`, the OmniPhysics deformable-curves proposal names `restShapePoints`
-/// (see the README's "Rest-shape names" section). A property written under another name than
+/// (see `docs/formats.md`, "Rest-shape names"). A property written under another name than
 /// the default carries `customData = { string preload = "restPoints" }` (or `"pinned"`), by
 /// which every reader here finds it again whatever the name; the default names are always
 /// recognised. Names apply to the USD formats (`.usda`, `.usdc`, `.usd`, `.usdz`); `.json` has

@@ -152,7 +152,7 @@ impl SettleConfig {
 pub const PHYSICAL_RANGE: (f64, f64) = (1e-30, 1e30);
 
 /// `[output]`: the USD property names a result file gives the preload result, so that the
-/// tool reading it picks it up (the README's "Rest-shape names" lists which tool reads which).
+/// tool reading it picks it up (`docs/formats.md`, "Rest-shape names", lists which tool reads which).
 /// Applies to `.usda`, `.usdc`, `.usd` and `.usdz` outputs (`.json` has fixed keys); a file
 /// written under other names than the defaults marks the properties (`customData`), and every
 /// `preload` command finds them again whatever the names.
