@@ -26,15 +26,13 @@
 //! | `.obj`  | yes | yes | points (shortest round-trip decimal f64) |
 //! | `.json` | yes | yes | everything, f64 exact |
 
-mod error;
 mod io;
-mod model;
-mod summary;
-mod validate;
+// The model's modules under their old paths, for the format code.
+pub(crate) use preload_model::{error, model, validate};
 
 pub mod alembic;
 mod binary;
-pub mod generate;
+pub use preload_model::generate;
 pub mod hair;
 pub mod json;
 pub mod obj;
@@ -44,15 +42,15 @@ pub mod usdc;
 pub mod usdz;
 
 pub use binary::{check_f32_writable, f32_rounding};
-pub use error::{GroomError, Result};
-pub use generate::{GenerateParams, Style, generate};
 pub use io::{
     Format, ReadOptions, ReadReport, check_output_path, encode_for_path, read, read_bytes,
     read_regular_file, read_regular_text, read_with, remove_stale_temporary_files,
     remove_temporary_files, temporary_file_prefix, unstorable_data, write, write_all_atomically,
     write_atomically, write_bytes, write_bytes_with_names, write_with_names,
 };
-pub use model::{CurveGroup, Groom, UpAxis, polyline_length};
-pub use summary::{GroomSummary, Stats};
+pub use preload_model::{CurveGroup, Groom, UpAxis, polyline_length};
+pub use preload_model::{Degeneracy, DegenerateStrand};
+pub use preload_model::{GenerateParams, Style};
+pub use preload_model::{GroomError, Result};
+pub use preload_model::{GroomSummary, Stats};
 pub use usda::UsdNames;
-pub use validate::{Degeneracy, DegenerateStrand};

@@ -1,8 +1,8 @@
 //! Input checks: the groom's shape and the artist map.
 
 use crate::PreloadError;
-use preload_groom::Groom;
 use preload_math::vec3::{distance, is_finite};
+use preload_model::Groom;
 
 fn groom_error(
     strand: Option<usize>,

@@ -84,7 +84,7 @@
 //! per m/s² of load (the real rod models live in `preload-sim`, which this crate cannot see).
 //!
 //! ```
-//! # use preload_groom::{GenerateParams, Style, generate};
+//! # use preload_model::{GenerateParams, Style, generate};
 //! # use preload_optimizer::{PreloadSettings, preload, verify};
 //! # use preload_settle::{
 //! #     Load, Settle, SettleError, SettleStatus, StrandProblem, StrandReport, StrandSettled,
@@ -151,7 +151,7 @@ pub use shard::{join_preload_results, join_verify_reports};
 // VerifyStart is defined below, beside `verify`.
 pub use summary::{format_summary, format_verify_summary, round_sci, vertex_ranges};
 
-use preload_groom::Groom;
+use preload_model::Groom;
 use preload_settle::{Drive, Load, Pins, Settle};
 use rayon::prelude::*;
 use run::{Context, ProgressState, StrandRun};
@@ -362,7 +362,7 @@ pub fn strand_residuals<'a>(
     goal: &'a [[f64; 3]],
     settled: &'a [[f64; 3]],
 ) -> impl Iterator<Item = f64> + 'a {
-    let length = preload_groom::polyline_length(goal);
+    let length = preload_model::polyline_length(goal);
     goal.iter()
         .zip(settled)
         .map(move |(a, b)| preload_math::vec3::distance(*a, *b) / length)
@@ -628,7 +628,7 @@ pub fn verify_with(
     for (s, (range, result)) in ranges.iter().zip(&settled.strands).enumerate() {
         let goal = &groom.points[range.clone()];
         let x = &result.state.positions;
-        let length = preload_groom::polyline_length(goal);
+        let length = preload_model::polyline_length(goal);
         let residual = largest(strand_residuals(goal, x));
         let status = result.report.status;
         solver_iterations += u64::from(result.report.solver_iterations);

@@ -1,7 +1,7 @@
 //! Results and reports of a preload run and of a verification.
 
 use crate::{Method, PreloadSettings};
-use preload_groom::Groom;
+use preload_model::Groom;
 use preload_settle::{Drive, Load, SettleStatus};
 
 /// How a strand's preload ended.

@@ -344,7 +344,7 @@ impl<'a> StrandRun<'a> {
                 internal: Vec::new(),
             },
             radii,
-            length: preload_groom::polyline_length(goal),
+            length: preload_model::polyline_length(goal),
             clamp,
             last_free: last_free.iter().map(|&i| i as f64).collect(),
             final_position: last_free[1..].iter().copied().max().unwrap_or(0) as f64,
@@ -552,7 +552,7 @@ impl<'a> StrandRun<'a> {
     /// fail-safe pin (the whole strand without pins): see `fast.fall_limit` and
     /// `fast.topple_limit`.
     fn fell(&self, residual: f64, limit: f64) -> bool {
-        let free_length = preload_groom::polyline_length(&self.goal[self.failsafe..]);
+        let free_length = preload_model::polyline_length(&self.goal[self.failsafe..]);
         residual * self.length > limit * free_length
     }
 

@@ -12,7 +12,7 @@ use std::sync::Mutex;
 use std::sync::atomic::{AtomicU64, Ordering};
 
 fn run(
-    groom: &preload_groom::Groom,
+    groom: &preload_model::Groom,
     settle: &dyn Settle,
     settings: &PreloadSettings,
     map: Option<&[f64]>,
@@ -25,7 +25,7 @@ fn run(
 /// The paper and the fast method on `groom` with `settle`, each with the settle calls `calls`
 /// counted during its run.
 fn paper_and_fast(
-    groom: &preload_groom::Groom,
+    groom: &preload_model::Groom,
     settle: &dyn Settle,
     calls: &AtomicU64,
 ) -> [(PreloadResult, u64); 2] {
@@ -44,7 +44,7 @@ fn assert_fast_saves_settles(name: &str, paper_calls: u64, fast_calls: u64) {
     );
 }
 
-fn sag_groom() -> preload_groom::Groom {
+fn sag_groom() -> preload_model::Groom {
     groom_of(&[
         horizontal([0.0, 0.0, 0.0], 10, 0.1),
         wavy([0.0, 0.0, 0.5], 12, 0.08, 0.3),
@@ -52,7 +52,7 @@ fn sag_groom() -> preload_groom::Groom {
     ])
 }
 
-fn bend_groom() -> preload_groom::Groom {
+fn bend_groom() -> preload_model::Groom {
     groom_of(&[
         horizontal([0.0, 0.0, 0.0], 10, 0.1),
         wavy([0.0, 0.0, 0.5], 12, 0.08, 0.3),
@@ -63,7 +63,7 @@ fn bend_groom() -> preload_groom::Groom {
 /// Sag box: `S` moves every vertex by a constant, so `|X_j − X*_j| = |x_j − x_goal_j| ≤ h·L`.
 fn check_sag_inverse(
     result: &PreloadResult,
-    groom: &preload_groom::Groom,
+    groom: &preload_model::Groom,
     sag: &SagBox,
     tolerance: f64,
 ) {
@@ -529,7 +529,7 @@ fn bad_settings_and_grooms_are_rejected() {
     assert!("slow".parse::<Method>().is_err());
 
     // The paper method on a groom and a load, with the sag box and no map.
-    let paper = |groom: &preload_groom::Groom, load: Load| {
+    let paper = |groom: &preload_model::Groom, load: Load| {
         preload(groom, &sag, load, &PreloadSettings::paper(), None, &|_| {})
     };
     let one_point = groom_of(&[horizontal([0.0; 3], 4, 0.1), vec![[0.0; 3]]]);

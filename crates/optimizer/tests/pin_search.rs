@@ -13,7 +13,7 @@ use preload_settle::{Settle, SettleStatus};
 use std::sync::atomic::Ordering;
 
 fn run(
-    groom: &preload_groom::Groom,
+    groom: &preload_model::Groom,
     settle: &dyn Settle,
     settings: &PreloadSettings,
 ) -> PreloadResult {
@@ -23,7 +23,7 @@ fn run(
 }
 
 /// Strands of 32, 25 and 12 vertices.
-fn three_lengths() -> preload_groom::Groom {
+fn three_lengths() -> preload_model::Groom {
     groom_of(&[
         horizontal([0.0; 3], 32, 0.05),
         wavy([0.0, 0.0, 1.0], 25, 0.05, 0.5),
@@ -53,7 +53,7 @@ const SETTLES_PER_PINNED_STRAND: u64 = 60;
 /// Runs `settings` on `groom` with `settle` and checks every strand converged with exactly the
 /// pins `1..=support`, its residual and verify; returns the settles per strand.
 fn check_minimal_pins(
-    groom: &preload_groom::Groom,
+    groom: &preload_model::Groom,
     settle: &RisingSupportBox,
     settings: &PreloadSettings,
     support: usize,

@@ -7,7 +7,7 @@ use preload_optimizer::{PreloadSettings, format_summary, format_verify_summary, 
 use preload_settle::Settle;
 
 fn summary(
-    groom: &preload_groom::Groom,
+    groom: &preload_model::Groom,
     settle: &dyn Settle,
     settings: &PreloadSettings,
     map: Option<&[f64]>,
@@ -22,7 +22,7 @@ fn summary(
     )
 }
 
-fn bend_groom() -> preload_groom::Groom {
+fn bend_groom() -> preload_model::Groom {
     groom_of(&[
         horizontal([0.0, 0.0, 0.0], 10, 0.1),
         wavy([0.0, 0.0, 0.5], 12, 0.08, 0.3),

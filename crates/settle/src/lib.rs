@@ -7,7 +7,7 @@
 //! [`Settle::settle_strand`] is the primitive, and [`Settle::settle`] runs a whole groom in
 //! parallel.
 
-use preload_groom::Groom;
+use preload_model::Groom;
 use rayon::prelude::*;
 
 /// A uniform body-force acceleration (gravity) scaled by a ramp factor.

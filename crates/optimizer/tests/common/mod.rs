@@ -5,7 +5,7 @@
 
 #![allow(dead_code)]
 
-use preload_groom::Groom;
+use preload_model::Groom;
 use preload_settle::{
     Load, Settle, SettleError, SettleStatus, StrandProblem, StrandReport, StrandSettled,
     StrandState,

@@ -129,7 +129,7 @@ impl Groom {
 
 /// `x` with 6 significant digits, like C's `%g`: fixed notation for magnitudes from 1e-4 to
 /// below 1e6, scientific otherwise; trailing zeros dropped; `-0` printed as `0`.
-pub(crate) fn sig6(x: f64) -> String {
+pub fn sig6(x: f64) -> String {
     if x == 0.0 {
         return "0".into();
     }

@@ -10,7 +10,7 @@ const COINCIDENT_EPSILONS: f64 = 8.0;
 
 /// Minimum number of points of a strand: the clamped root segment plus one more, so that the
 /// strand has at least one bending vertex.
-pub(crate) const MIN_STRAND_POINTS: usize = 3;
+pub const MIN_STRAND_POINTS: usize = 3;
 
 /// Why a strand is degenerate (see [`Groom::degenerate_strands`]).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
@@ -73,7 +73,7 @@ fn check_total(
 }
 
 /// Whether the segment from `a` to `b` has zero length up to rounding of the coordinates.
-pub(crate) fn is_zero_length(a: &[f64; 3], b: &[f64; 3]) -> bool {
+pub fn is_zero_length(a: &[f64; 3], b: &[f64; 3]) -> bool {
     let scale = a
         .iter()
         .chain(b.iter())
@@ -102,7 +102,7 @@ impl Groom {
     ///    zero-length segment in `points` or `rest_points`.
     ///
     /// Strand lengths are not checked here: a short strand is valid data. The readers apply the
-    /// degenerate-strand policy of [`crate::ReadOptions`] before validating.
+    /// degenerate-strand policy of `preload_groom::ReadOptions` before validating.
     pub fn validate(&self) -> Result<()> {
         self.validate_structure()?;
         for (strand, range) in self.strand_ranges().into_iter().enumerate() {
@@ -162,7 +162,7 @@ impl Groom {
 
     /// The checks of [`Groom::validate`] that do not look at values: units, counts, array
     /// lengths and groups. After it passes, [`Groom::strand_ranges`] indexes every array safely.
-    pub(crate) fn validate_structure(&self) -> Result<()> {
+    pub fn validate_structure(&self) -> Result<()> {
         if !(self.units_per_meter.is_finite() && self.units_per_meter > 0.0) {
             return Err(GroomError::invalid(
                 None,
@@ -296,7 +296,7 @@ impl Groom {
 }
 
 /// Check an animation's frames against its groom: one finite position per point in every frame.
-pub(crate) fn check_frames(groom: &Groom, frames: &[Vec<[f64; 3]>]) -> Result<()> {
+pub fn check_frames(groom: &Groom, frames: &[Vec<[f64; 3]>]) -> Result<()> {
     for (f, frame) in frames.iter().enumerate() {
         if frame.len() != groom.points.len() {
             return Err(GroomError::invalid(
