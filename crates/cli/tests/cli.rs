@@ -113,7 +113,7 @@ fn ratboy_needs_the_degenerate_policy_and_info_counts_its_degenerate_strands() {
 #[test]
 fn malformed_files_exit_2_without_output_and_without_panic() {
     let dir = tempfile::tempdir().unwrap();
-    let corpus = workspace().join("fixtures/groom/malformed");
+    let corpus = workspace().join("fixtures/format_cases/malformed");
     let mut seen = 0;
     for entry in std::fs::read_dir(&corpus).unwrap() {
         let path = entry.unwrap().path();
@@ -1455,7 +1455,7 @@ fn binary_usd_usdz_and_alembic_go_through_info_convert_run_verify_and_render() {
     }
     // Alembic: read everywhere, written nowhere.
     let abc = workspace()
-        .join("fixtures/groom/alembic/two_objects.abc")
+        .join("fixtures/format_cases/alembic/two_objects.abc")
         .display()
         .to_string();
     let o = run(&["info", &abc, "--json"]);

@@ -1,5 +1,5 @@
 //! Alembic curves written by a real Alembic writer (PyAlembic 1.8.12, the `alembic3d` wheel:
-//! `fixtures/groom/alembic/make_fixtures.py`) read with the counts, world points, widths and
+//! `fixtures/format_cases/alembic/make_fixtures.py`) read with the counts, world points, widths and
 //! float attributes the writer's own reader printed (`expected.json`).
 
 mod common;

@@ -1,4 +1,4 @@
-//! The malformed corpus of `fixtures/groom/malformed/`: every file gives a clean error (never a
+//! The malformed corpus of `fixtures/format_cases/malformed/`: every file gives a clean error (never a
 //! panic) of the expected kind, naming the file. The files are produced by [`corpus`]; run
 //! `cargo test -p preload-groom --test malformed -- --ignored write_malformed_corpus` to
 //! rewrite them after changing it (a test checks the committed files match).
@@ -521,7 +521,7 @@ fn damage_every_byte(usdc: &[u8]) {
 #[test]
 fn every_corpus_file_gives_its_error_naming_the_file() {
     let mut committed: Vec<String> = std::fs::read_dir(dir())
-        .expect("fixtures/groom/malformed exists")
+        .expect("fixtures/format_cases/malformed exists")
         .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
         .filter(|n| n != "README.md")
         .collect();
@@ -805,7 +805,7 @@ fn corrupted_header_bytes_fail_cleanly() {
 }
 
 #[test]
-#[ignore = "rewrites fixtures/groom/malformed from corpus(); run after changing it"]
+#[ignore = "rewrites fixtures/format_cases/malformed from corpus(); run after changing it"]
 fn write_malformed_corpus() {
     std::fs::create_dir_all(dir()).unwrap();
     for (name, bytes, _) in corpus() {

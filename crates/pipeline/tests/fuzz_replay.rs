@@ -1,7 +1,7 @@
 //! Replay of the fuzz inputs (see `fuzz/README.md`), what CI runs instead of fuzzing: every
 //! committed regression input under `fixtures/fuzz/<target>/` (crashes, timeouts and
 //! out-of-memory inputs the fuzzers found, minimised), the malformed groom corpus
-//! `fixtures/groom/malformed/` and the seed corpora `fuzz/corpus/<target>/` go through the same
+//! `fixtures/format_cases/malformed/` and the seed corpora `fuzz/corpus/<target>/` go through the same
 //! entry points and checks as the fuzz targets (`fuzz/src/checks.rs`, included here): each
 //! input gives a valid groom (configuration, scene, mesh) or an error, never a panic.
 
@@ -91,7 +91,7 @@ fn fuzz_regressions_read_or_fail_cleanly() {
 #[test]
 fn malformed_grooms_fail_cleanly() {
     let mut n = 0;
-    for file in files(&root().join("fixtures/groom/malformed")) {
+    for file in files(&root().join("fixtures/format_cases/malformed")) {
         let format = Format::from_path(&file).unwrap();
         let data = std::fs::read(&file).unwrap();
         assert!(

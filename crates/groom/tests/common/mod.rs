@@ -21,9 +21,12 @@ pub fn shared_groom(relative: &str) -> PathBuf {
     path
 }
 
-/// This crate's fixtures folder (`fixtures/groom` at the workspace root).
+/// This crate's fixtures folder (`fixtures/format_cases` at the workspace root).
 pub fn fixtures() -> PathBuf {
-    PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../../fixtures/groom"))
+    PathBuf::from(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../fixtures/format_cases"
+    ))
 }
 
 /// Sintel, TressFX.
