@@ -9,4 +9,5 @@
 //! on it being bitwise stable.
 
 pub mod band_cholesky;
+pub mod shape;
 pub mod vec3;

@@ -50,29 +50,10 @@ pub fn fmt_num(v: f64) -> String {
 /// The colliders of a scene as the renderer draws them (groom units, offset included: the
 /// surface the hair rests on).
 pub fn collider_shapes(scene: &preload_qp::Scene) -> Vec<ColliderShape> {
-    use preload_qp::ColliderShapeData as Data;
     scene
         .colliders
         .iter()
-        .map(|c| match c.shape_data() {
-            Data::Sphere { center, radius } => ColliderShape::Sphere {
-                center,
-                radius: radius + c.offset(),
-            },
-            Data::Capsule { a, b, radius } => ColliderShape::Capsule {
-                a,
-                b,
-                radius: radius + c.offset(),
-            },
-            Data::Plane { point, normal } => ColliderShape::Plane { point, normal },
-            Data::Mesh {
-                vertices,
-                triangles,
-            } => ColliderShape::Mesh {
-                vertices,
-                triangles,
-            },
-        })
+        .map(|c| c.shape_data().grown(c.offset()))
         .collect()
 }
 

@@ -249,39 +249,7 @@ fn unit_or(v: Vector<f64>, fallback: [f64; 3]) -> [f64; 3] {
 }
 
 /// A collider's shape as plain data (groom units, offset not included), e.g. for drawing.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ColliderShapeData {
-    /// A sphere.
-    Sphere {
-        /// Centre.
-        center: [f64; 3],
-        /// Radius.
-        radius: f64,
-    },
-    /// A capsule around the segment `a`–`b`.
-    Capsule {
-        /// First end of the axis.
-        a: [f64; 3],
-        /// Second end of the axis.
-        b: [f64; 3],
-        /// Radius.
-        radius: f64,
-    },
-    /// A half-space bounded by the plane through `point` with outward `normal`.
-    Plane {
-        /// A point of the plane.
-        point: [f64; 3],
-        /// Unit outward normal.
-        normal: [f64; 3],
-    },
-    /// A triangle mesh.
-    Mesh {
-        /// Vertex positions.
-        vertices: Vec<[f64; 3]>,
-        /// Triangles as vertex indices.
-        triangles: Vec<[usize; 3]>,
-    },
-}
+pub use preload_math::shape::ColliderShape as ColliderShapeData;
 
 impl Collider {
     /// The shape as plain data (the skin offset is [`Collider::offset`]).

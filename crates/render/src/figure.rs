@@ -145,41 +145,8 @@ impl<'a> Panel<'a> {
 }
 
 /// A collision shape drawn semi-transparent behind the strands of every panel, in the grooms'
-/// coordinates and units.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ColliderShape {
-    /// A ball.
-    Sphere {
-        /// Centre.
-        center: [f64; 3],
-        /// Radius (> 0).
-        radius: f64,
-    },
-    /// The set of points within `radius` of the segment `a`–`b`.
-    Capsule {
-        /// One end of the axis.
-        a: [f64; 3],
-        /// The other end of the axis.
-        b: [f64; 3],
-        /// Radius (> 0).
-        radius: f64,
-    },
-    /// A half-space boundary; drawn as a square patch around the framed scene (1.2 times its
-    /// bounding radius each way), never used for framing since it is unbounded.
-    Plane {
-        /// A point on the plane.
-        point: [f64; 3],
-        /// The normal (any non-zero length).
-        normal: [f64; 3],
-    },
-    /// A triangle mesh (e.g. a head), drawn shaded by a head-light, back to front.
-    Mesh {
-        /// Vertex positions.
-        vertices: Vec<[f64; 3]>,
-        /// Triangles as indices into `vertices`.
-        triangles: Vec<[usize; 3]>,
-    },
-}
+/// coordinates and units (the one shape type of the workspace).
+pub use preload_math::shape::ColliderShape;
 
 /// A figure: panels side by side, one shared camera, optional colliders.
 ///
