@@ -8,10 +8,11 @@ use crate::PreloadError;
 pub enum Method {
     /// Algorithm 1 of the production talk, faithfully: `steps` ramp steps, damped fixed-point
     /// iteration `X += α F⁻¹ dx` at each, fail-safe pins on failure.
-    #[default]
     Paper,
-    /// The accelerated closed-box method: Anderson-accelerated fixed point, adaptive ramp, loose
-    /// intermediate tolerances, falling back to the paper's damped update and fail-safe.
+    /// The accelerated closed-box method (the default, as in [`PreloadSettings::default`]):
+    /// Anderson-accelerated fixed point, adaptive ramp, loose intermediate tolerances, falling
+    /// back to the paper's damped update and fail-safe.
+    #[default]
     Fast,
 }
 
