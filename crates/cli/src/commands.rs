@@ -754,10 +754,10 @@ pub struct RenderArgs {
 /// file `colliders` behind the strands. Returns the image size.
 fn draw(
     panels: Vec<preload_render::Panel<'_>>,
+    (w, h): (u32, u32),
     image: &ImageArgs,
     colliders: Option<&preload_qp::Scene>,
 ) -> Result<(Vec<u8>, u32, u32)> {
-    let (w, h) = image.checked_size(panels.len())?;
     let mut figure = preload_render::Figure::new(panels, w, h);
     figure.view = image.view;
     if let Some(scene) = colliders {
@@ -788,7 +788,7 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
         .read("collider scene", args.colliders.as_deref())
         .write("image", Some(&args.image.output), Output::Image)
         .check()?;
-    args.image.checked_size(args.files.len())?;
+    let size = args.image.checked_size(args.files.len())?;
     let scene = load_scene(args.colliders.as_deref(), &mut files)?;
     let grooms: Vec<Groom> = args
         .files
@@ -878,7 +878,7 @@ pub fn render(args: &RenderArgs, verbosity: Verbosity) -> Result<Outcome> {
         panels.push(panel);
     }
     let count = panels.len();
-    let (png, w, h) = draw(panels, &args.image, scene.as_ref())?;
+    let (png, w, h) = draw(panels, size, &args.image, scene.as_ref())?;
     crate::output::write_bytes_atomic(&png, &args.image.output)?;
     if verbosity.normal() {
         outln!(
@@ -938,7 +938,7 @@ pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
         .sim(&args.sim)
         .check()?;
     // The triptych: groom, settled with preload, settled without.
-    args.image.checked_size(3)?;
+    let size = args.image.checked_size(3)?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     let ctx = sim_context(&args.sim, &mut groom, &mut files)?;
     let settings = preload_settings(&ctx.config, args.preload.method.as_deref(), None)?;
@@ -948,7 +948,7 @@ pub fn figure(args: &FigureArgs, verbosity: Verbosity) -> Result<Outcome> {
     let triptych = ctx.triptych(&groom, preload)?;
     let scene = load_scene(args.sim.colliders.as_deref(), &mut files)?;
     let panels = triptych.panels(&file_name(&args.input), args.credit.as_deref());
-    let (png, w, h) = draw(panels, &args.image, scene.as_ref())?;
+    let (png, w, h) = draw(panels, size, &args.image, scene.as_ref())?;
     let report = RunReport {
         command: "figure",
         input: args.input.display().to_string(),

@@ -439,7 +439,7 @@ pub fn figure_motion(
         bail!("--frames lists frames from 1 (the start), e.g. 1,24,48,96");
     }
     let last = selected.iter().copied().max().unwrap_or(1);
-    motion_figure_size(&args.image, selected.len())?;
+    let (w, h) = motion_figure_size(&args.image, selected.len())?;
     let config = dynamics_config(&args.sim, None, None)?;
     let mut groom = load_groom(&args.input, args.sim.read, verbosity)?;
     // Both simulations are held until the figure is drawn.
@@ -521,7 +521,6 @@ pub fn figure_motion(
             panels.push(panel);
         }
     }
-    let (w, h) = motion_figure_size(&args.image, selected.len())?;
     let mut figure = preload_render::Figure::new(panels, w * 2, h / 2);
     figure.view = args.image.view;
     if let Some(path) = &args.sim.colliders {

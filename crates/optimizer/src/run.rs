@@ -290,8 +290,7 @@ pub(crate) struct StrandRun<'a> {
     warm: Option<StrandState>,
     /// Fail-safe pins: vertices `1..=failsafe` are pinned at the goal.
     failsafe: usize,
-    failed: bool,
-    /// Why the strand failed, once it has.
+    /// Why the strand failed, once it has (`None` while it has not).
     failure: Option<StrandFailure>,
     /// The certificate's consistency (see [`StrandRun::certify`]).
     consistency: Option<f64>,
@@ -351,7 +350,6 @@ impl<'a> StrandRun<'a> {
             rest: goal.to_vec(),
             warm: None,
             failsafe: 0,
-            failed: false,
             failure: None,
             consistency: None,
             certificate_status: None,
@@ -377,7 +375,7 @@ impl<'a> StrandRun<'a> {
 
     /// Whether the strand still runs (not failed, no error).
     pub fn active(&self) -> bool {
-        !self.failed && self.error.is_none()
+        !self.failed() && self.error.is_none()
     }
 
     fn vertex_count(&self) -> usize {
@@ -1128,7 +1126,7 @@ impl<'a> StrandRun<'a> {
             .solve_with_failsafe(ctx, i as f64, ctx.settings.tolerance, false)
             .await
         {
-            Ok(()) => self.ramp_steps += u64::from(!self.failed),
+            Ok(()) => self.ramp_steps += u64::from(!self.failed()),
             Err(e) => self.error = Some(e),
         }
     }
@@ -1288,14 +1286,13 @@ impl<'a> StrandRun<'a> {
                             // The ramp check's own search, from where its ramp got to, over the
                             // counts below the first search's: keep the first search's result
                             // unless it found one.
-                            debug_assert!(self.failed || self.failsafe < first.failsafe);
-                            if self.failed {
-                                self.failed = false;
+                            debug_assert!(self.failed() || self.failsafe < first.failsafe);
+                            if self.failed() {
                                 self.failure = None;
                                 self.failsafe = first.failsafe;
                                 self.restore_state(&first.state);
                             }
-                        } else if !self.failed {
+                        } else if !self.failed() {
                             let added = self.failsafe - base;
                             let last = (self.vertex_count() - 1) as f64;
                             if added > 0
@@ -1320,7 +1317,7 @@ impl<'a> StrandRun<'a> {
                                 continue;
                             }
                         }
-                        if self.failed {
+                        if self.failed() {
                             break;
                         }
                         previous = Some((t, before));
@@ -1340,7 +1337,7 @@ impl<'a> StrandRun<'a> {
                         let before = self.rest.clone();
                         self.solve_with_failsafe(ctx, target, tolerance, true)
                             .await?;
-                        if self.failed {
+                        if self.failed() {
                             break;
                         }
                         previous = Some((t, before));
@@ -1417,8 +1414,12 @@ impl<'a> StrandRun<'a> {
 
     /// Mark the strand failed for `why` (the first reason stands).
     fn fail(&mut self, why: StrandFailure) {
-        self.failed = true;
         self.failure.get_or_insert(why);
+    }
+
+    /// Whether the strand has failed.
+    fn failed(&self) -> bool {
+        self.failure.is_some()
     }
 
     /// This strand's report, rest shape and pin flags at the end of the run.
@@ -1432,7 +1433,7 @@ impl<'a> StrandRun<'a> {
                 *kind = PinKind::Map;
             }
         }
-        let outcome = if self.failed {
+        let outcome = if self.failed() {
             StrandOutcome::Failed
         } else if self.failsafe > 0 {
             StrandOutcome::ConvergedWithPins
@@ -1442,7 +1443,7 @@ impl<'a> StrandRun<'a> {
         let report = StrandPreloadReport {
             strand: self.strand,
             outcome,
-            converged: !self.failed,
+            converged: !self.failed(),
             residual: self.residual,
             length: self.length,
             failsafe_pins: (1..=self.failsafe).collect(),

@@ -109,11 +109,9 @@ pub enum PipelineError {
     },
     /// A strand's root lies inside a collider (see [`crate::check_roots_outside`]).
     #[error(
-        "strand {strand}: its root is {depth:.3e} inside collider {collider} ({kind}), {:.2} % of \
-         the strand's length {length:.3e} (groom units; at most {:.0} % is accepted): move the \
-         collider or shrink it (or its offset) so the roots lie on or outside it",
-        100.0 * depth / length,
-        100.0 * crate::ROOT_DEPTH_TOLERANCE
+        "strand {strand}: {}: move the collider or shrink it (or its offset) so the roots lie on \
+         or outside it",
+        root_inside(*depth, *length, *collider, kind)
     )]
     RootInsideCollider {
         /// The strand.
@@ -194,6 +192,17 @@ pub fn error_text(err: &(dyn std::error::Error + 'static)) -> String {
         message.push_str(&text);
     }
     shorten_long_lines(&message)
+}
+
+/// How deep a root lies inside a collider, as [`PipelineError::RootInsideCollider`] and a
+/// settle server's answer (`crate::Served`) say it.
+pub(crate) fn root_inside(depth: f64, length: f64, collider: usize, kind: &str) -> String {
+    format!(
+        "its root is {depth:.3e} inside collider {collider} ({kind}), {:.2} % of the strand's \
+         length {length:.3e} (groom units; at most {:.0} % is accepted)",
+        100.0 * depth / length,
+        100.0 * crate::ROOT_DEPTH_TOLERANCE
+    )
 }
 
 /// The longest line of an error message kept whole, characters: a parser that quotes the line

@@ -84,11 +84,8 @@ impl Served {
                 collider,
                 kind,
                 ..
-            }) => Err(invalid(format!(
-                "its root is {depth:.3e} inside collider {collider} ({kind}), {:.2} % of the \
-                 strand's length {length:.3e} (groom units; at most {:.0} % is accepted)",
-                100.0 * depth / length,
-                100.0 * crate::ROOT_DEPTH_TOLERANCE
+            }) => Err(invalid(crate::error::root_inside(
+                depth, length, collider, kind,
             ))),
             Err(e) => Err(invalid(e.to_string())),
         }
