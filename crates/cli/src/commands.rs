@@ -218,9 +218,13 @@ pub fn generate(args: &GenerateArgs, verbosity: Verbosity) -> Result<Outcome> {
 }
 
 /// `preload config`.
-pub fn print_config(config: Option<&Path>, overrides: &[String]) -> Result<Outcome> {
+pub fn print_config(config: Option<&Path>, overrides: &[String], expert: bool) -> Result<Outcome> {
     let config = Config::load(config, overrides)?;
-    out!("{}", config.to_toml());
+    if expert {
+        out!("{}", config.to_toml());
+    } else {
+        out!("{}", config.to_toml_user_tier());
+    }
     Ok(Outcome::Success)
 }
 

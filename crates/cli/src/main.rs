@@ -90,6 +90,9 @@ enum Command {
         /// Override one key (repeatable).
         #[arg(long = "set", value_name = "KEY=VALUE")]
         overrides: Vec<String>,
+        /// Print the expert settings too (by default only those the configuration changes).
+        #[arg(long)]
+        expert: bool,
     },
     /// Settle a groom under gravity from its rest shape (rest points, else points).
     Settle {
@@ -196,9 +199,11 @@ fn main() -> ExitCode {
             read,
         } => commands::convert(&input, &output, read, verbosity),
         Command::Generate(args) => commands::generate(&args, verbosity),
-        Command::Config { config, overrides } => {
-            commands::print_config(config.as_deref(), &overrides)
-        }
+        Command::Config {
+            config,
+            overrides,
+            expert,
+        } => commands::print_config(config.as_deref(), &overrides, expert),
         Command::Settle { input, output, sim } => {
             commands::settle(&input, &output, &sim, verbosity)
         }

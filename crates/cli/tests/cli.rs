@@ -1516,61 +1516,40 @@ fn run_writes_the_rest_shape_under_the_configured_names_and_verify_finds_it() {
 }
 
 #[test]
-fn the_polish_goes_on_with_the_last_tests_history() {
-    // The upright straight groom: every strand needs fail-safe pins, and each pin
-    // search ends by polishing the count its last converged test was at. Going on with that
-    // test's Anderson history saves settles (measured: 90 instead of 93) for the same pins.
+fn a_configuration_of_an_earlier_version_is_refused_naming_the_key_and_its_replacement() {
     let dir = tempfile::tempdir().unwrap();
-    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    let ok = |o: Output| {
-        assert_eq!(o.status.code(), Some(0), "{}", stderr(&o));
-    };
-    let groom = p("up.json");
-    ok(run(&[
-        "generate",
-        "--style",
-        "straight",
-        "--strands",
-        "8",
-        "--points",
-        "25",
-        "--length",
-        "0.25",
-        "--seed",
-        "3",
-        "-o",
-        &groom,
-    ]));
-    let report = |name: &str, extra: &[&str]| {
-        let (out, report_path) = (
-            p(&format!("{name}.json")),
-            p(&format!("{name}.report.json")),
-        );
-        let mut args = vec!["run", "-q", &groom, "-o", &out, "--report", &report_path];
-        args.extend(extra);
-        ok(run(&args));
-        let text = std::fs::read_to_string(&report_path).unwrap();
-        serde_json::from_str::<serde_json::Value>(&text).unwrap()
-    };
-    let resumed = report("resumed", &[]);
-    let fresh = report("fresh", &["--set", "preload.fast.resume_polish=false"]);
-    let pins = |r: &serde_json::Value| -> Vec<serde_json::Value> {
-        r["strands"]
-            .as_array()
-            .unwrap()
-            .iter()
-            .map(|s| s["failsafe_pins"].clone())
-            .collect()
-    };
-    assert_eq!(pins(&resumed), pins(&fresh));
-    assert_eq!(resumed["totals"]["converged_with_pins"], 8, "{resumed}");
-    let settles = |r: &serde_json::Value| r["totals"]["settle_calls"].as_u64().unwrap();
+    let config = dir.path().join("old.toml");
+    std::fs::write(&config, "[preload.fast]\npin_search = false\n").unwrap();
+    let out = dir.path().join("out.usda");
+    let o = run_on_example("run", &out, &["--config", config.to_str().unwrap()]);
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    let text = stderr(&o);
     assert!(
-        settles(&resumed) < settles(&fresh),
-        "{} against {}",
-        settles(&resumed),
-        settles(&fresh)
+        text.contains("old.toml: preload.fast.pin_search is no longer a setting")
+            && text.contains("preload.method = \"paper\""),
+        "{text}"
     );
-    let verified = run(&["verify", "-q", &p("resumed.json")]);
-    assert_eq!(verified.status.code(), Some(0), "{}", stderr(&verified));
+    assert!(!out.exists());
+    // `preload config` shows the user tier; `--expert` every key.
+    let user = run(&["config"]);
+    assert_eq!(user.status.code(), Some(0), "{}", stderr(&user));
+    let user = String::from_utf8(user.stdout).unwrap();
+    assert!(
+        !user.contains("topple_limit") && user.contains("--expert"),
+        "{user}"
+    );
+    let fast_keys = user
+        .split("[preload.fast]")
+        .nth(1)
+        .unwrap()
+        .split("\n[")
+        .next()
+        .unwrap()
+        .lines()
+        .filter(|l| l.contains(" = "))
+        .count();
+    assert!((1..=10).contains(&fast_keys), "{user}");
+    let expert = run(&["config", "--expert"]);
+    let expert = String::from_utf8(expert.stdout).unwrap();
+    assert!(expert.contains("topple_limit = 0.7"), "{expert}");
 }

@@ -52,25 +52,21 @@
 //! [`FastSettings::initial_step`] of the load, doubled after each accepted step except in a ramp
 //! check, halved after a rejected one, never finer than the paper's `1/n`), exact stops at full
 //! load and at the ramp fractions where the artist map freezes vertices (so map-held rest
-//! shapes match the paper's);
-//! a loose tolerance on the other steps; a secant predictor of the rest shape; type-II Anderson
-//! acceleration (small memory, least squares by QR, safeguarded by rejecting iterates that do
-//! not lower the best residual, which stay in the history as secants) of the fixed-point map
-//! `G(X) = X + F⁻¹(x_goal − S(X, f))`, or, for an attempt whose first settle sagged more than
-//! [`FastSettings::intrinsic_above`], of its form in intrinsic coordinates (each edge's length
-//! and turn from its parent corrected, with [`FastSettings::moment_correction`]; the same fixed
-//! point, [`intrinsic_update`]);
-//! warm-started settles and per-strand early exit. When an attempt at a mandatory stop (full
-//! load, a map stop) fails, the fail-safe pin count is searched once, at that stop
-//! ([`FastSettings::pin_search`]: bisection on whether an accelerated test converges, each test
-//! warm-started from the rest shape of the smallest count that converged, then a polish to the
-//! tolerance), and a search that added few pins is checked against a load ramp with the pins
-//! from before it ([`FastSettings::ramp_check_fraction`]); an attempt whose best residual has
-//! not halved within [`FastSettings::stall_window`] settles fails, and a strand that the load
-//! turned over ([`FastSettings::fall_limit`], [`FastSettings::topple_limit`]) is searched
-//! without halving the step first. With `pin_search` off, a step that
-//! fails at the paper's resolution falls back to the paper's damped update with the fail-safe
-//! (each pin count tries the accelerated loop first). It stops at the same `h·L` at full load.
+//! shapes match the paper's); a loose tolerance on the other steps; a secant predictor of the
+//! rest shape; type-II Anderson acceleration (small memory, least squares by QR, safeguarded by
+//! rejecting iterates that do not lower the best residual, which stay in the history as
+//! secants) of the fixed-point map `G(X) = X + F⁻¹(x_goal − S(X, f))`, or, for an attempt whose
+//! first settle sagged more than [`FastSettings::intrinsic_above`], of its form in intrinsic
+//! coordinates (each edge's length and turn from its parent corrected for the load's moment;
+//! the same fixed point, [`intrinsic_update`]); warm-started settles and per-strand early exit.
+//! When an attempt at a mandatory stop (full load, a map stop) fails, the fail-safe pin count
+//! is searched once, at that stop (bisection on whether an accelerated test converges, each
+//! test warm-started from the rest shape of the smallest count that converged, then a polish to
+//! the tolerance), and a search that added few pins is checked against a load ramp with the
+//! pins from before it ([`FastSettings::ramp_check_fraction`]); an attempt whose best residual
+//! has not halved within [`FastSettings::stall_window`] settles fails, and a strand that the
+//! load turned over ([`FastSettings::topple_limit`], [`FastSettings::topple_abandon_limit`]) is
+//! searched without halving the step first. It stops at the same `h·L` at full load.
 //!
 //! # Verification
 //!
@@ -126,7 +122,6 @@
 
 pub mod certificate;
 pub mod deformation;
-mod drive;
 mod error;
 mod input;
 mod report;
@@ -146,7 +141,9 @@ pub use report::{
     Progress, SettleFailureCounts, StrandFailure, StrandOutcome, StrandPreloadReport, StrandVerify,
     VerifyFailure, VerifyReport,
 };
-pub use settings::{FastSettings, Method, PreloadSettings};
+pub use settings::{
+    FastSettings, MIN_STEP_SIZE, Method, PreloadSettings, REMOVED_KEYS, StudySwitches,
+};
 pub use shard::{join_preload_results, join_verify_reports};
 // VerifyStart is defined below, beside `verify`.
 pub use summary::{format_summary, format_verify_summary, round_sci, vertex_ranges};
@@ -238,7 +235,7 @@ pub fn preload(
         .collect();
     let strands = runs.len();
     let drive = settle.drive();
-    let mut rounds = drive::Rounds::default();
+    let mut rounds = run::lock_step::Rounds::default();
     match drive {
         Drive::PerStrand => match settings.method {
             Method::Paper => {
@@ -250,26 +247,26 @@ pub fn preload(
                 // others), so that the error reported, the first in strand order, does not
                 // depend on the schedule.
                 runs.par_iter_mut()
-                    .for_each(|run| drive::run_now(paper_run(run, &ctx)));
+                    .for_each(|run| run::lock_step::run_now(paper_run(run, &ctx)));
             }
             Method::Fast => {
                 runs.par_iter_mut()
-                    .for_each(|run| drive::run_now(fast_run(run, &ctx)));
+                    .for_each(|run| run::lock_step::run_now(fast_run(run, &ctx)));
             }
         },
         Drive::LockStep => {
             ctx.rounds = Some((0..strands).map(|_| Default::default()).collect());
             let ctx = &ctx;
-            let tasks: Vec<Option<drive::Task<'_>>> = runs
+            let tasks: Vec<Option<run::lock_step::Task<'_>>> = runs
                 .iter_mut()
-                .map(|run| -> Option<drive::Task<'_>> {
+                .map(|run| -> Option<run::lock_step::Task<'_>> {
                     Some(match settings.method {
                         Method::Paper => Box::pin(paper_run(run, ctx)),
                         Method::Fast => Box::pin(fast_run(run, ctx)),
                     })
                 })
                 .collect();
-            rounds = drive::lock_step(ctx, tasks);
+            rounds = run::lock_step::lock_step(ctx, tasks);
         }
     }
     // The first error in strand order, whatever the thread schedule was.

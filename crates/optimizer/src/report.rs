@@ -166,8 +166,8 @@ pub struct InnerFailureCounts {
     /// The settled positions were not finite.
     pub non_finite: u64,
     /// A settle of a ramp attempt (its first; any of a ramp check's) or of a pin-search test
-    /// left the free part of the strand farther from the goal than `fast.fall_limit`
-    /// (`fast.topple_limit`) times that part's length: the load turned it over (fast method).
+    /// was above `fast.topple_abandon_limit` (`fast.topple_limit`) on the topple measure: the
+    /// load turned the free part over (fast method).
     #[serde(default)]
     pub fell: u64,
 }
@@ -228,17 +228,15 @@ pub struct StrandPreloadReport {
     pub ramp_steps: u64,
     /// Fast method: ramp steps rejected and retried smaller.
     pub rejected_steps: u64,
-    /// Fast method: ramp steps solved by the paper's damped update and fail-safe.
-    pub fallbacks: u64,
-    /// Fast method with `fast.pin_search`: pin-count searches run (one per stop that needed
+    /// Fast method: pin-count searches run (one per stop that needed
     /// more pins).
     #[serde(default)]
     pub pin_searches: u64,
-    /// Fast method with `fast.pin_search`: accelerated attempts the pin searches made (tests
+    /// Fast method: accelerated attempts the pin searches made (tests
     /// and polishes; their settles are in `settle_calls`).
     #[serde(default)]
     pub search_tests: u64,
-    /// Fast method with `fast.pin_search`: ramp checks run after a search that added few pins
+    /// Fast method: ramp checks run after a search that added few pins
     /// (see `FastSettings::ramp_check_fraction`); their settles are in `settle_calls`, their
     /// failed steps in `rejected_steps`.
     #[serde(default)]

@@ -648,9 +648,7 @@ fn progress_moves_while_a_single_strand_searches_its_pins() {
     // settle is told, with the count so far.
     let groom = groom_of(&[horizontal([0.0; 3], 8, 0.1)]);
     let buckling = buckling();
-    let mut stepwise = PreloadSettings::fast();
-    stepwise.fast.pin_search = false;
-    for settings in [PreloadSettings::paper(), stepwise, PreloadSettings::fast()] {
+    for settings in [PreloadSettings::paper(), PreloadSettings::fast()] {
         let events: Mutex<Vec<Progress>> = Mutex::new(Vec::new());
         let result = preload(&groom, &buckling, gravity(), &settings, None, &|p| {
             events.lock().unwrap().push(*p)
@@ -821,17 +819,17 @@ fn the_intrinsic_update_follows_a_strand_through_a_large_rotation() {
     let h = PreloadSettings::default().tolerance;
     // A moment that does not depend on the shape curls the 31-vertex strand's first settle
     // farther than `L` from its goal, which a load that turns a strand over does and a
-    // preloadable strand under gravity does not: the fall limit is off here, since it is not
+    // preloadable strand under gravity does not: the abandon limit is off here, since it is not
     // what this tests. The default threshold picks the intrinsic update: each first settle
     // leaves the tip far beyond 0.3 L from its goal.
     let mut settings = PreloadSettings::fast();
-    settings.fast.fall_limit = 3.0;
+    settings.fast.topple_abandon_limit = None;
     let intrinsic = run(&groom, &moment, &settings, None);
     moment.calls.store(0, Ordering::Relaxed);
     check_converged(&intrinsic, h);
     let check = verify(&intrinsic.to_groom(&groom), &moment, gravity(), 1e-5).unwrap();
     assert!(check.passed, "{check:?}");
-    settings.fast.intrinsic_above = f64::INFINITY;
+    settings.fast.intrinsic_above = None;
     let position = run(&groom, &moment, &settings, None);
     let total = |r: &PreloadResult| r.report.strands.iter().map(|s| s.settle_calls).sum::<u64>();
     for (i, p) in intrinsic

@@ -1,4 +1,4 @@
-//! The fast method's pin search (`fast.pin_search`): strands that need more fail-safe pins the
+//! The fast method's pin search: strands that need more fail-safe pins the
 //! heavier the load get the minimal count at full load for a few dozen settles, where raising
 //! the count step by step with the load cost hundreds.
 
@@ -40,14 +40,8 @@ fn rising(full_support: usize, status: Option<SettleStatus>) -> RisingSupportBox
     }
 }
 
-fn fast_without_pin_search() -> PreloadSettings {
-    let mut settings = search_first();
-    settings.fast.pin_search = false;
-    settings
-}
-
 /// Settles per strand the pin search may take on the rising-support box (measured: 9 to 40;
-/// the step-by-step fail-safe took 142 to 1,430).
+/// the paper method's step-by-step fail-safe takes over 100, one settle a ramp step at least).
 const SETTLES_PER_PINNED_STRAND: u64 = 60;
 
 /// Runs `settings` on `groom` with `settle` and checks every strand converged with exactly the
@@ -92,13 +86,13 @@ fn search_first() -> PreloadSettings {
     settings
 }
 
-/// `settings` without `fast.extend_preload`. The bend box turns every edge by an angle that
+/// `settings` without the extended preload ([`preload_optimizer::StudySwitches`]). The bend box turns every edge by an angle that
 /// grows towards the root, not each hinge by the load's moment on it, so the compliance the
 /// extension reads off the first free edge mispredicts the freed ones there (the rods' models
 /// respond to the moment): tests of the search's mechanism on that box turn it off, and
 /// `the_extension_on_a_box_it_mispredicts_still_verifies` shows what it does there.
 fn without_extension(mut settings: PreloadSettings) -> PreloadSettings {
-    settings.fast.extend_preload = false;
+    settings.study.extend_preload = false;
     settings
 }
 
@@ -114,7 +108,8 @@ fn pin_search_finds_the_minimal_count_at_full_load_for_few_settles() {
             &without_extension(PreloadSettings::fast()),
             9,
         );
-        let stepwise = check_minimal_pins(&groom, &settle, &fast_without_pin_search(), 9);
+        // The paper method ends with the same pins (it raises them to ceil(9 i / n) at step i).
+        let stepwise = check_minimal_pins(&groom, &settle, &PreloadSettings::paper(), 9);
         eprintln!(
             "status {status:?}: pin search {searched:?}, default {default:?}, step by step \
              {stepwise:?}"
@@ -126,8 +121,6 @@ fn pin_search_finds_the_minimal_count_at_full_load_for_few_settles() {
             // apart.
             assert!(old > SETTLES_PER_PINNED_STRAND, "{stepwise:?}");
         }
-        // The paper method ends with the same pins (it raises them to ceil(9 i / n) at step i).
-        check_minimal_pins(&groom, &settle, &PreloadSettings::paper(), 9);
     }
 }
 
@@ -171,10 +164,9 @@ fn pin_search_reports_its_searches_and_tests() {
             r.search_tests as f64 <= vertices.log2().ceil() + 2.0,
             "{r:?}"
         );
-        assert_eq!(r.fallbacks, 0, "no damped fallback: {r:?}");
         assert_eq!(r.rejected_steps, 0, "no halved ramp steps: {r:?}");
     }
-    let old = run(&groom, &rising(9, None), &fast_without_pin_search());
+    let old = run(&groom, &rising(9, None), &PreloadSettings::paper());
     for r in &old.report.strands {
         assert_eq!((r.pin_searches, r.search_tests), (0, 0), "{r:?}");
     }
@@ -258,7 +250,7 @@ fn a_strand_that_needs_a_ramp_but_no_pins_is_not_pinned() {
     }
     // Without either the search's pin stays.
     let mut unchecked = without_extension(search_first());
-    unchecked.fast.ramp_check_failures = 0;
+    unchecked.fast.ramp_check_fraction = None;
     let pinned = run(&groom, &settle, &unchecked);
     assert_eq!(pinned.report.strands[0].failsafe_pins, vec![1]);
 }
@@ -266,7 +258,9 @@ fn a_strand_that_needs_a_ramp_but_no_pins_is_not_pinned() {
 #[test]
 fn ramp_check_fraction_must_be_a_fraction() {
     for bad in [-0.1, 1.5, f64::NAN] {
-        assert_refused("fast.ramp_check_fraction", |f| f.ramp_check_fraction = bad);
+        assert_refused("fast.ramp_check_fraction", |f| {
+            f.ramp_check_fraction = Some(bad)
+        });
     }
 }
 
@@ -426,7 +420,7 @@ fn an_attempt_that_creeps_fails_within_the_stall_window() {
         creeping: std::sync::Mutex::new(vec![0; 1]),
     };
     let mut results = Vec::new();
-    for window in [0, 6] {
+    for window in [None, Some(6)] {
         let mut settings = PreloadSettings::fast();
         settings.fast.stall_window = window;
         let settle = settle();
@@ -463,10 +457,10 @@ fn a_strand_that_the_load_turns_over_searches_without_halving_first() {
     // Its full-load attempt ended at its first settle (and so did the search's tests whose
     // free part toppled).
     assert!(r.inner_failures.fell >= 1, "{r:?}");
-    // Without the fall limit the attempt runs until it fails; its first settle toppled, so
+    // Without the abandon limit the attempt runs until it fails; its first settle toppled, so
     // the search still comes at once.
     let mut toppling = PreloadSettings::fast();
-    toppling.fast.fall_limit = 10.0;
+    toppling.fast.topple_abandon_limit = None;
     let toppled = run(&groom, &rising(9, None), &toppling);
     let t = &toppled.report.strands[0];
     assert_eq!(t.failsafe_pins, r.failsafe_pins, "{t:?}");
@@ -474,7 +468,7 @@ fn a_strand_that_the_load_turns_over_searches_without_halving_first() {
     assert!(r.settle_calls < t.settle_calls, "{r:?} against {t:?}");
     // Without either, it halves first, and every test runs until it fails.
     let mut halving = toppling.clone();
-    halving.fast.topple_limit = 10.0;
+    halving.fast.topple_limit = None;
     let halved = run(&groom, &rising(9, None), &halving);
     let h = &halved.report.strands[0];
     assert_eq!(h.failsafe_pins, r.failsafe_pins, "{h:?}");
@@ -496,12 +490,16 @@ fn a_strand_that_the_load_turns_over_searches_without_halving_first() {
         "{b:?}"
     );
     for bad in [0.0, -1.0, f64::INFINITY, f64::NAN] {
-        assert_refused("fast.fall_limit", |f| f.fall_limit = bad);
-        assert_refused("fast.topple_limit", |f| f.topple_limit = bad);
+        assert_refused("fast.topple_abandon_limit", |f| {
+            f.topple_abandon_limit = Some(bad)
+        });
+        assert_refused("fast.topple_limit", |f| f.topple_limit = Some(bad));
     }
-    for bad in [-1e-9, f64::NAN] {
-        assert_refused("fast.intrinsic_above", |f| f.intrinsic_above = bad);
+    for bad in [-1e-9, f64::INFINITY, f64::NAN] {
+        assert_refused("fast.intrinsic_above", |f| f.intrinsic_above = Some(bad));
     }
+    assert_refused("fast.stall_window", |f| f.stall_window = Some(0));
+    assert_refused("fast.ramp_check_failures", |f| f.ramp_check_failures = 0);
 }
 
 /// The fast settings with `change` applied fail validation, naming `field`.
@@ -658,7 +656,7 @@ fn a_test_or_a_ramp_check_that_topples_at_a_later_settle_ends_there() {
     let fast = without_extension(PreloadSettings::fast());
     let ending = run_with(9, &fast);
     let mut untested = fast.clone();
-    untested.fast.topple_limit = 10.0;
+    untested.fast.topple_limit = None;
     let going_on = run_with(9, &untested);
     for r in [&ending, &going_on] {
         assert_eq!(r.failsafe_pins, (1..=9).collect::<Vec<_>>(), "{r:?}");
@@ -671,11 +669,11 @@ fn a_test_or_a_ramp_check_that_topples_at_a_later_settle_ends_there() {
         "{ending:?} against {going_on:?}"
     );
     // Two pins of 15: the search's two pins send the strand to the ramp check, whose unpinned
-    // attempts droop and then topple, and end there (`fall_limit`); without the limit each
+    // attempts droop and then topple, and end there (`topple_abandon_limit`); without the limit each
     // runs to its rejection limit. The check fails either way and the strand keeps its pins.
     let ending = run_with(2, &fast);
     let mut unlimited = fast.clone();
-    unlimited.fast.fall_limit = 10.0;
+    unlimited.fast.topple_abandon_limit = None;
     let going_on = run_with(2, &unlimited);
     for r in [&ending, &going_on] {
         assert_eq!(r.failsafe_pins, vec![1, 2], "{r:?}");

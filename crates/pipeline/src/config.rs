@@ -189,6 +189,25 @@ impl OutputConfig {
     }
 }
 
+/// The keys of the expert tier: their defaults were measured on real and generated grooms
+/// (`docs/performance.md`), and a TD should not need them. `preload config` shows them only
+/// where a configuration changes them.
+pub const EXPERT_KEYS: &[&str] = &[
+    "settle.max_iterations",
+    "preload.max_inner_iterations",
+    "preload.growth_limit",
+    "preload.stall_iterations",
+    "preload.fast.search_rejections",
+    "preload.fast.search_after_rejections",
+    "preload.fast.topple_limit",
+    "preload.fast.topple_abandon_limit",
+    "preload.fast.intrinsic_above",
+    "preload.fast.ramp_check_fraction",
+    "preload.fast.ramp_check_failures",
+    "dynamics.max_splits",
+    "dynamics.max_iterations",
+];
+
 /// The whole configuration file.
 #[derive(Debug, Clone, PartialEq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -248,6 +267,9 @@ impl Config {
         let origin = file
             .map(|(_, p)| p.display().to_string())
             .unwrap_or_else(|| "--set".into());
+        if let Some((key, what)) = removed_key(&table) {
+            return Err(ConfigError::RemovedKey { origin, key, what });
+        }
         let config: Config = toml::Value::Table(table)
             .try_into()
             .map_err(|source| ConfigError::Invalid { origin, source })?;
@@ -504,9 +526,52 @@ impl Config {
             .unwrap_or([-9.81 * up[0], -9.81 * up[1], -9.81 * up[2]])
     }
 
-    /// The effective configuration as TOML.
+    /// The effective configuration as TOML, every key.
     pub fn to_toml(&self) -> String {
         toml::to_string_pretty(self).unwrap_or_else(|e| format!("# cannot print config: {e}\n"))
+    }
+
+    /// The effective configuration as TOML, the user tier: every key except the
+    /// [`EXPERT_KEYS`] at their defaults (an expert key this configuration changes is shown),
+    /// so that what is printed loads back to the same configuration.
+    pub fn to_toml_user_tier(&self) -> String {
+        // Lines of the printed TOML, each with the key path it sets (`None`: not a key line).
+        fn keyed_lines(text: &str) -> Vec<(Option<String>, &str)> {
+            let mut section = String::new();
+            text.lines()
+                .map(|line| {
+                    if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+                        section = name.to_string();
+                        (None, line)
+                    } else if let Some((key, _)) = line.split_once(" = ") {
+                        (Some(format!("{section}.{key}")), line)
+                    } else {
+                        (None, line)
+                    }
+                })
+                .collect()
+        }
+        let defaults = Config::default().to_toml();
+        let at_default: Vec<(String, &str)> = keyed_lines(&defaults)
+            .into_iter()
+            .filter_map(|(key, line)| Some((key?, line)))
+            .filter(|(key, _)| EXPERT_KEYS.contains(&key.as_str()))
+            .collect();
+        let full = self.to_toml();
+        let mut text = String::new();
+        for (key, line) in keyed_lines(&full) {
+            let hidden =
+                key.is_some_and(|key| at_default.iter().any(|(k, l)| *k == key && *l == line));
+            if !hidden {
+                text.push_str(line);
+                text.push('\n');
+            }
+        }
+        text.push_str(
+            "\n# Expert settings at their defaults are not shown: `preload config --expert` \
+             prints every key (docs/configuration.md).\n",
+        );
+        text
     }
 }
 
@@ -534,6 +599,26 @@ fn exact(v: f64) -> String {
     } else {
         format!("{v:e}")
     }
+}
+
+/// The first key of [`preload_optimizer::REMOVED_KEYS`] that `table` sets.
+fn removed_key(table: &toml::Table) -> Option<(&'static str, &'static str)> {
+    preload_optimizer::REMOVED_KEYS
+        .iter()
+        .copied()
+        .find(|(key, _)| {
+            let mut node = table;
+            let mut parts = key.split('.').peekable();
+            while let Some(part) = parts.next() {
+                match node.get(part) {
+                    None => return false,
+                    Some(_) if parts.peek().is_none() => return true,
+                    Some(toml::Value::Table(t)) => node = t,
+                    Some(_) => return false,
+                }
+            }
+            false
+        })
 }
 
 /// Set `key.path=value` in `table`; the value is TOML when it parses as TOML, else a string (so
@@ -613,6 +698,99 @@ mod tests {
         assert!(Config::load(None, &["preload.method=magic".into()]).is_err());
         assert!(Config::load(None, &["preload.step_size=0".into()]).is_err());
         assert!(Config::load(None, &["nokey".into()]).is_err());
+    }
+
+    #[test]
+    fn keys_of_earlier_versions_are_refused_saying_what_replaced_them() {
+        for (key, what) in preload_optimizer::REMOVED_KEYS {
+            let err = Config::load(None, &[format!("{key}=true")]).unwrap_err();
+            assert!(
+                matches!(err, ConfigError::RemovedKey { .. }),
+                "{key}: {err:?}"
+            );
+            let text = err.to_string();
+            assert!(text.contains(key) && text.contains(what), "{text}");
+        }
+        let file = "[preload.fast]\nfall_limit = 0.8\n";
+        let err = Config::from_text(Some((file, Path::new("old.toml"))), &[]).unwrap_err();
+        assert_eq!(
+            err.to_string(),
+            "old.toml: preload.fast.fall_limit is no longer a setting (renamed \
+             preload.fast.topple_abandon_limit (\"off\" turns it off))"
+        );
+    }
+
+    #[test]
+    fn the_user_tier_hides_expert_keys_at_their_defaults_and_loads_back() {
+        let defaults = Config::default();
+        let user = defaults.to_toml_user_tier();
+        let expert = defaults.to_toml();
+        assert!(expert.contains("\ntopple_limit = 0.7\n"), "{expert}");
+        for key in [
+            "search_rejections",
+            "topple_limit",
+            "ramp_check_failures",
+            "growth_limit",
+        ] {
+            assert!(
+                !user.contains(&format!("\n{key} = ")),
+                "{key} shown:\n{user}"
+            );
+        }
+        // `fast.max_iterations` is in the user tier, `settle.max_iterations` is not.
+        assert_eq!(user.matches("\nmax_iterations = ").count(), 1, "{user}");
+        assert!(user.contains("\ninitial_step = "), "{user}");
+        assert_eq!(
+            Config::from_text(Some((&user, Path::new("u.toml"))), &[]).unwrap(),
+            defaults
+        );
+        // An expert key that the configuration changes is shown, so that it loads back.
+        let changed = Config::load(None, &["preload.fast.topple_limit=0.6".into()]).unwrap();
+        let user = changed.to_toml_user_tier();
+        assert!(user.contains("\ntopple_limit = 0.6"), "{user}");
+        assert_eq!(
+            Config::from_text(Some((&user, Path::new("u.toml"))), &[]).unwrap(),
+            changed
+        );
+    }
+
+    #[test]
+    fn off_turns_a_limit_off_and_prints_back() {
+        let config = Config::load(
+            None,
+            &[
+                "preload.fast.topple_limit=off".into(),
+                "preload.fast.stall_window=off".into(),
+                "preload.stall_iterations=off".into(),
+                "preload.fast.intrinsic_above=0".into(),
+            ],
+        )
+        .unwrap();
+        assert_eq!(config.preload.fast.topple_limit, None);
+        assert_eq!(config.preload.fast.stall_window, None);
+        assert_eq!(config.preload.stall_iterations, None);
+        assert_eq!(config.preload.fast.intrinsic_above, Some(0.0));
+        let printed = config.to_toml();
+        assert!(printed.contains("topple_limit = \"off\""), "{printed}");
+        let again = Config::from_text(Some((&printed, Path::new("printed.toml"))), &[]).unwrap();
+        assert_eq!(again, config);
+        // The spellings of "off" that earlier versions used are refused, naming the word.
+        for bad in [
+            "preload.fast.stall_window=0",
+            "preload.stall_iterations=0",
+            "preload.fast.ramp_check_failures=0",
+            "preload.fast.intrinsic_above=inf",
+            "preload.fast.topple_limit=never",
+        ] {
+            let err = Config::load(None, &[bad.into()]).unwrap_err();
+            let text = format!(
+                "{err}: {}",
+                std::error::Error::source(&err)
+                    .map(|e| e.to_string())
+                    .unwrap_or_default()
+            );
+            assert!(text.contains("off"), "{bad}: {text}");
+        }
     }
 
     #[test]

@@ -31,6 +31,16 @@ pub enum ConfigError {
         /// The deserialiser's message.
         source: toml::de::Error,
     },
+    /// A key that earlier versions read and this one does not, with what became of it.
+    #[error("{origin}: {key} is no longer a setting ({what})")]
+    RemovedKey {
+        /// The file, or `--set` when there is none.
+        origin: String,
+        /// The key, e.g. `preload.fast.pin_search`.
+        key: &'static str,
+        /// What replaced it.
+        what: &'static str,
+    },
     /// A `--set` item without `=`.
     #[error("--set {item}: expected key=value, e.g. material.model=mass-spring")]
     OverrideSyntax {

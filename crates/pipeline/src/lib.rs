@@ -25,7 +25,9 @@ pub use backend::{
     Backend, BackendSpec, ROOT_DEPTH_TOLERANCE, SimContext, Solver, check_roots_outside,
     collider_scene, primvar,
 };
-pub use config::{BackendKind, Config, MaterialConfig, PHYSICAL_RANGE, SceneConfig, SettleConfig};
+pub use config::{
+    BackendKind, Config, EXPERT_KEYS, MaterialConfig, PHYSICAL_RANGE, SceneConfig, SettleConfig,
+};
 pub use dynamics::{
     DynamicsContext, FrameReport, Run, Simulation, StrandSummary, load_motion, parse_motion,
 };

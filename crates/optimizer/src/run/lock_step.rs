@@ -4,16 +4,19 @@
 //! - Per strand: strands run in parallel, each calling `Settle::settle_strand` directly, so its
 //!   future never waits and one poll runs it to the end ([`run_now`]).
 //! - Lock-step: every strand's future is polled until it waits on a settle (its request is then
-//!   in its slot, [`crate::run::Slot`]); the round's requests go into one `Settle::settle_batch`
+//!   in its slot, [`Slot`]); the round's requests go into one `Settle::settle_batch`
 //!   call; the answers go back into the slots and the futures are polled again; a finished
 //!   strand drops out. The per-strand code is the same, and so are the settles each strand asks
 //!   for, so both drives give the same result, bit for bit, on a deterministic backend.
 
-use crate::run::Context;
-use preload_settle::{BatchEntry, SettleError};
+use super::Context;
+use preload_settle::{
+    BatchEntry, Clamp, Load, SettleError, StrandProblem, StrandSettled, StrandState,
+};
 use rayon::prelude::*;
 use std::future::Future;
 use std::pin::{Pin, pin};
+use std::sync::Mutex;
 use std::sync::PoisonError;
 use std::task::{Context as TaskContext, Poll, Waker};
 
@@ -63,7 +66,7 @@ pub(crate) fn lock_step(ctx: &Context<'_>, mut tasks: Vec<Option<Task<'_>>>) -> 
                 *task = None;
             }
         });
-        let requests: Vec<(usize, crate::run::SettleRequest)> = slots
+        let requests: Vec<(usize, SettleRequest)> = slots
             .iter()
             .enumerate()
             .filter_map(|(i, slot)| {
@@ -93,6 +96,82 @@ pub(crate) fn lock_step(ctx: &Context<'_>, mut tasks: Vec<Option<Task<'_>>>) -> 
                 .lock()
                 .unwrap_or_else(PoisonError::into_inner)
                 .answer = Some(answer);
+        }
+    }
+}
+
+/// A strand's settle as it waits for its round's batch: the problem (owned, since the strand's
+/// task is suspended while the batch runs) and, once the batch is back, the answer.
+#[derive(Default)]
+pub(crate) struct Slot {
+    pub request: Option<SettleRequest>,
+    pub answer: Option<Result<StrandSettled, SettleError>>,
+}
+
+/// An owned [`StrandProblem`] with its warm start.
+pub(crate) struct SettleRequest {
+    strand: usize,
+    rest: Vec<[f64; 3]>,
+    radii: Option<Vec<f64>>,
+    units_per_meter: f64,
+    load: Load,
+    clamp: Clamp,
+    pins: Vec<preload_settle::Pin>,
+    warm: Option<StrandState>,
+}
+
+impl SettleRequest {
+    pub fn of(problem: &StrandProblem<'_>, warm: Option<&StrandState>) -> SettleRequest {
+        SettleRequest {
+            strand: problem.strand,
+            rest: problem.rest.to_vec(),
+            radii: problem.radii.map(<[f64]>::to_vec),
+            units_per_meter: problem.units_per_meter,
+            load: problem.load,
+            clamp: problem.clamp,
+            pins: problem.pins.to_vec(),
+            warm: warm.cloned(),
+        }
+    }
+
+    /// The batch entry this request stands for.
+    pub fn entry(&self) -> BatchEntry<'_> {
+        BatchEntry {
+            problem: StrandProblem {
+                strand: self.strand,
+                rest: &self.rest,
+                radii: self.radii.as_deref(),
+                units_per_meter: self.units_per_meter,
+                load: self.load,
+                clamp: self.clamp,
+                pins: &self.pins,
+            },
+            warm: self.warm.as_ref(),
+        }
+    }
+}
+
+/// A settle of the lock-step drive: the first poll leaves the request in the strand's slot and
+/// waits; the driver runs the round's batch and puts the answer there; the next poll takes it.
+pub(super) struct LockStepSettle<'c> {
+    pub slot: &'c Mutex<Slot>,
+    pub request: Option<SettleRequest>,
+}
+
+impl Future for LockStepSettle<'_> {
+    type Output = Result<StrandSettled, SettleError>;
+
+    fn poll(mut self: std::pin::Pin<&mut Self>, _: &mut TaskContext<'_>) -> Poll<Self::Output> {
+        let request = self.request.take();
+        // A poisoned slot only means another strand's task panicked; the data is whole.
+        let mut slot = self.slot.lock().unwrap_or_else(PoisonError::into_inner);
+        if let Some(request) = request {
+            slot.request = Some(request);
+            return Poll::Pending;
+        }
+        match slot.answer.take() {
+            Some(answer) => Poll::Ready(answer),
+            None => Poll::Pending,
         }
     }
 }
