@@ -640,12 +640,17 @@ fn job(
     colliders: Option<std::path::PathBuf>,
 ) -> PyResult<Job> {
     let mut groom = groom_of(groom)?;
-    let mut config = Config::load(None, &overrides).map_err(|e| input_error(&e))?;
+    // The same precedence as the command line's: configuration, then the call's choices.
+    let mut choices = preload_pipeline::Choices {
+        overrides: &overrides,
+        colliders: colliders.is_some(),
+        ..Default::default()
+    };
     let mut python = None;
     let ctx = match settle {
         Some(s) if s.is_instance_of::<PyString>() => {
             let name: String = s.extract()?;
-            config.settle.backend = match name.as_str() {
+            choices.backend = Some(match name.as_str() {
                 "newton" => preload_pipeline::BackendKind::Newton,
                 "qp" => preload_pipeline::BackendKind::Qp,
                 other => {
@@ -655,7 +660,8 @@ fn job(
                          \"settle.command\": ...}})"
                     )));
                 }
-            };
+            });
+            let config = choices.config().map_err(|e| input_error(&e))?;
             start_context(py, config, colliders.as_deref(), &mut groom)?
         }
         Some(callable) => {
@@ -680,9 +686,13 @@ fn job(
             });
             python = Some(std::sync::Arc::clone(&backend));
             let boxed: Backend = Box::new(backend);
+            let config = choices.config().map_err(|e| input_error(&e))?;
             SimContext::with_backend(config, boxed, &mut groom)
         }
-        None => start_context(py, config, colliders.as_deref(), &mut groom)?,
+        None => {
+            let config = choices.config().map_err(|e| input_error(&e))?;
+            start_context(py, config, colliders.as_deref(), &mut groom)?
+        }
     };
     Ok(Job { ctx, groom, python })
 }

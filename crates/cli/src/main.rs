@@ -10,9 +10,8 @@
 mod commands;
 mod files;
 mod output;
-mod serve;
-mod shard;
-mod simulate;
+
+use commands::{merge as shard, serve, simulate};
 
 use clap::{Args, Parser, Subcommand};
 use std::path::PathBuf;
@@ -62,48 +61,15 @@ pub struct SimArgs {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Summarise a groom: strands, vertices, points per strand, lengths, bounding box, units.
-    Info {
-        /// Groom file (.usdc, .usda, .usd, .usdz, .abc, .hair, .tfx, .obj, .json).
-        file: PathBuf,
-        /// Print one JSON object instead of a table.
-        #[arg(long)]
-        json: bool,
-        #[command(flatten)]
-        read: commands::ReadArgs,
-    },
+    Info(commands::InfoArgs),
     /// Convert a groom between formats (chosen by extension).
-    Convert {
-        /// Input groom.
-        input: PathBuf,
-        /// Output groom (.usdc, .usda, .usd, .usdz, .hair, .obj, .json).
-        output: PathBuf,
-        #[command(flatten)]
-        read: commands::ReadArgs,
-    },
+    Convert(commands::ConvertArgs),
     /// Generate a synthetic groom.
     Generate(commands::GenerateArgs),
     /// Print the effective configuration (defaults, file, overrides) as TOML.
-    Config {
-        /// TOML configuration file.
-        #[arg(long, value_name = "FILE")]
-        config: Option<PathBuf>,
-        /// Override one key (repeatable).
-        #[arg(long = "set", value_name = "KEY=VALUE")]
-        overrides: Vec<String>,
-        /// Print the expert settings too (by default only those the configuration changes).
-        #[arg(long)]
-        expert: bool,
-    },
+    Config(commands::ConfigArgs),
     /// Settle a groom under gravity from its rest shape (rest points, else points).
-    Settle {
-        /// Input groom.
-        input: PathBuf,
-        /// Output groom: settled positions as points, rest points and pins kept.
-        #[arg(short, long)]
-        output: PathBuf,
-        #[command(flatten)]
-        sim: SimArgs,
-    },
+    Settle(commands::SettleArgs),
     /// Compute the preloaded rest shape of a groom.
     Run(commands::RunArgs),
     /// Settle the rest shape of a preloaded groom under full gravity and measure the residual.
@@ -125,11 +91,11 @@ impl Command {
     /// The command and its first file, for the line an interruption prints.
     fn describe(&self) -> String {
         let (name, file) = match self {
-            Command::Info { file, .. } => ("info", Some(file)),
-            Command::Convert { input, .. } => ("convert", Some(input)),
+            Command::Info(args) => ("info", Some(&args.file)),
+            Command::Convert(args) => ("convert", Some(&args.input)),
             Command::Generate(args) => ("generate", Some(&args.output)),
-            Command::Config { .. } => ("config", None),
-            Command::Settle { input, .. } => ("settle", Some(input)),
+            Command::Config(_) => ("config", None),
+            Command::Settle(args) => ("settle", Some(&args.input)),
             Command::Run(args) => ("run", Some(&args.input)),
             Command::Verify(args) => ("verify", Some(&args.file)),
             Command::Render(args) => ("render", args.files.first()),
@@ -192,21 +158,11 @@ fn main() -> ExitCode {
     #[cfg(unix)]
     end_cleanly_on_interrupt(cli.command.describe());
     let result = match cli.command {
-        Command::Info { file, json, read } => commands::info(&file, json, read),
-        Command::Convert {
-            input,
-            output,
-            read,
-        } => commands::convert(&input, &output, read, verbosity),
+        Command::Info(args) => commands::info(&args),
+        Command::Convert(args) => commands::convert(&args, verbosity),
         Command::Generate(args) => commands::generate(&args, verbosity),
-        Command::Config {
-            config,
-            overrides,
-            expert,
-        } => commands::print_config(config.as_deref(), &overrides, expert),
-        Command::Settle { input, output, sim } => {
-            commands::settle(&input, &output, &sim, verbosity)
-        }
+        Command::Config(args) => commands::print_config(&args),
+        Command::Settle(args) => commands::settle(&args, verbosity),
         Command::Run(args) => commands::run(&args, verbosity),
         Command::Verify(args) => commands::verify(&args, verbosity),
         Command::Render(args) => commands::render(&args, verbosity),

@@ -37,9 +37,8 @@ pub mod hair;
 pub mod json;
 pub mod obj;
 pub mod tfx;
-pub mod usda;
-pub mod usdc;
-pub mod usdz;
+mod usd;
+pub use usd::{usda, usdc, usdz};
 
 pub use binary::{check_f32_writable, f32_rounding};
 pub use io::{

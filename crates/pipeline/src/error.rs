@@ -41,6 +41,10 @@ pub enum ConfigError {
         /// What replaced it.
         what: &'static str,
     },
+    /// Two choices over the configuration that contradict each other (e.g. a settle server's
+    /// command with another backend).
+    #[error("{0}")]
+    Conflict(String),
     /// A `--set` item without `=`.
     #[error("--set {item}: expected key=value, e.g. material.model=mass-spring")]
     OverrideSyntax {

@@ -36,4 +36,4 @@ pub use figure::{SettledView, Triptych, collider_shapes, fmt_num, max_residual, 
 /// The scalp motion of `preload simulate` (see [`load_motion`]).
 pub use preload_sim::dynamics::{MAX_STEP_STRETCH, Motion, PRESETS as MOTION_PRESETS};
 pub use served::Served;
-pub use settings::PreloadOverrides;
+pub use settings::{Choices, PreloadOverrides};

@@ -1,8 +1,54 @@
-//! The preload settings of a run: the configuration's `[preload]`, then per-run overrides.
+//! The effective settings of a job, in one place for the command line and the Python module:
+//! the defaults, then the configuration file, then `--set` overrides, then the choices a
+//! command's flags (or a Python call's arguments) make.
 
-use crate::config::Config;
-use crate::error::PipelineError;
+use crate::config::{BackendKind, Config};
+use crate::error::{ConfigError, PipelineError};
 use preload_optimizer::{Method, PreloadSettings};
+use std::path::Path;
+
+/// What a job chose over its configuration file (command-line flags, Python arguments); each
+/// `None` or empty keeps what the configuration says.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Choices<'a> {
+    /// The configuration file (`--config`).
+    pub config_file: Option<&'a Path>,
+    /// `key=value` overrides of configuration keys (`--set`), applied after the file.
+    pub overrides: &'a [String],
+    /// The settle backend (`--backend`), over `settle.backend`.
+    pub backend: Option<BackendKind>,
+    /// The external backend's server command line (`--settle-cmd`), over `settle.command`;
+    /// it selects the `external` backend unless `backend` says otherwise (which is an error).
+    pub settle_command: Option<&'a str>,
+    /// Whether the job settles against colliders (`--colliders`): without a `backend`
+    /// choice (or a server command), they select `qp`.
+    pub colliders: bool,
+}
+
+impl Choices<'_> {
+    /// The effective configuration: defaults, file, overrides, then the choices, validated.
+    pub fn config(&self) -> Result<Config, ConfigError> {
+        let mut config = Config::load(self.config_file, self.overrides)?;
+        if let Some(command) = self.settle_command {
+            config.settle.command = command.to_string();
+            if let Some(backend) = self.backend.filter(|b| *b != BackendKind::External) {
+                return Err(ConfigError::Conflict(format!(
+                    "--settle-cmd is the external backend's server, but --backend is {}",
+                    backend.label()
+                )));
+            }
+        }
+        if let Some(backend) = self.backend {
+            config.settle.backend = backend;
+        } else if self.settle_command.is_some() {
+            config.settle.backend = BackendKind::External;
+        } else if self.colliders {
+            config.settle.backend = BackendKind::Qp;
+        }
+        config.validate()?;
+        Ok(config)
+    }
+}
 
 /// Per-run overrides of the configuration's `[preload]` section (e.g. from command-line flags);
 /// `None` keeps the configured value.
