@@ -15,8 +15,8 @@ use preload_groom::{CurveGroup, GenerateParams, Groom, Style, UpAxis};
 use preload_optimizer::{Method, Progress};
 use preload_pipeline::{Backend, Config, PipelineError, PreloadOverrides, SimContext};
 use preload_settle::{
-    BatchEntry, Drive, Pins, Settle, SettleError, SettleStatus, StrandProblem, StrandReport,
-    StrandSettled, StrandState,
+    BatchEntry, BatchSettle, Drive, Pins, Settle, SettleError, SettleStatus, StrandProblem,
+    StrandReport, StrandSettled, StrandState,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
@@ -510,17 +510,9 @@ impl PySettle {
     }
 }
 
-impl Settle for PySettle {
+impl BatchSettle for PySettle {
     fn name(&self) -> String {
         format!("python/{}", self.name)
-    }
-
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        preload_settle::settle_strand_as_batch(self, problem, warm)
     }
 
     fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
@@ -565,10 +557,6 @@ impl Settle for PySettle {
             Ok(settled) => settled.into_iter().map(Ok).collect(),
             Err(err) => vec![Err(self.fail(err)); batch.len()],
         }
-    }
-
-    fn drive(&self) -> Drive {
-        Drive::LockStep
     }
 }
 

@@ -11,9 +11,7 @@ use crate::protocol::{
     ErrorReply, HelloReply, PROTOCOL, Request, STATE_PER_VERTEX, SettleReply, WireProblem,
     WireSettled, cut, encode, sanitize,
 };
-use preload_settle::{
-    BatchEntry, Drive, Settle, SettleError, StrandProblem, StrandSettled, StrandState,
-};
+use preload_settle::{BatchEntry, BatchSettle, SettleError, StrandSettled};
 use std::collections::VecDeque;
 use std::io::{BufRead, BufReader, Read, Write};
 use std::os::unix::process::CommandExt;
@@ -473,17 +471,9 @@ impl ExternalSettle {
     }
 }
 
-impl Settle for ExternalSettle {
+impl BatchSettle for ExternalSettle {
     fn name(&self) -> String {
         format!("external/{}", self.hello.name)
-    }
-
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        preload_settle::settle_strand_as_batch(self, problem, warm)
     }
 
     fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
@@ -509,11 +499,6 @@ impl Settle for ExternalSettle {
             }
         }
         out
-    }
-
-    /// Lock-step: one round trip per round of the optimizer, whatever the server's batch size.
-    fn drive(&self) -> Drive {
-        Drive::LockStep
     }
 }
 

@@ -2,10 +2,7 @@
 //! object per line). `docs/settle-protocol.md` is the normative text; this module is its one
 //! implementation, used by both ends (the client backend and `preload serve`).
 
-use preload_settle::{
-    BatchEntry, Clamp, Load, Pin, SettleError, SettleStatus, StrandReport, StrandSettled,
-    StrandState,
-};
+use preload_settle::{SettleError, SettleStatus, StrandReport, StrandSettled, StrandState};
 
 /// The protocol version this build speaks.
 pub const PROTOCOL: u32 = 1;
@@ -48,37 +45,10 @@ pub struct HelloReply {
     pub max_batch: Option<usize>,
 }
 
-/// One strand's settle problem on the wire (see [`preload_settle::StrandProblem`]).
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct WireProblem {
-    /// The strand's index in the client's groom; the reply's entry repeats it.
-    pub id: usize,
-    /// Rest positions `X`, root first, in the groom's units.
-    pub rest: Vec<[f64; 3]>,
-    /// Length units per metre of every position (materials are SI).
-    pub units_per_meter: f64,
-    /// The root clamp: the root held at `root`, the first segment along the unit `tangent`.
-    pub clamp: Clamp,
-    /// Further Dirichlet pins, sorted by vertex, the root excluded.
-    pub pins: Vec<Pin>,
-    /// The load: `factor * gravity` (m/s², groom axes) on every vertex's mass.
-    pub load: Load,
-    /// Per-vertex radii in the groom's units, or `null` for the server's material radius.
-    pub radii: Option<Vec<f64>>,
-    /// Where to start: a state this server returned earlier (its positions and its opaque
-    /// state, handed back untouched), or `null` for the rest shape.
-    pub warm: Option<WireState>,
-}
-
-/// A settled state on the wire: positions and the server's own opaque numbers.
-#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
-pub struct WireState {
-    /// Vertex positions, groom units.
-    pub positions: Vec<[f64; 3]>,
-    /// The server's internal state (e.g. twist angles), stored by the client and handed back
-    /// untouched with the next problem of the strand.
-    pub state: Vec<f64>,
-}
+/// One strand's settle problem on the wire: the owned problem of the settle interface, whose
+/// serde form is the protocol's (`id`, `rest`, `units_per_meter`, `clamp`, `pins`, `load`,
+/// `radii`, `warm` with `positions` and `state`).
+pub type WireProblem = preload_settle::OwnedProblem;
 
 /// The server's answer to [`Request::Settle`]: one entry per strand, in request order.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
@@ -156,51 +126,6 @@ pub struct WireReport {
 pub struct ErrorReply {
     /// What went wrong.
     pub error: String,
-}
-
-impl WireProblem {
-    /// The wire form of a batch entry.
-    pub fn of(entry: &BatchEntry<'_>) -> WireProblem {
-        let p = &entry.problem;
-        WireProblem {
-            id: p.strand,
-            rest: p.rest.to_vec(),
-            units_per_meter: p.units_per_meter,
-            clamp: p.clamp,
-            pins: p.pins.to_vec(),
-            load: p.load,
-            radii: p.radii.map(<[f64]>::to_vec),
-            warm: entry.warm.map(|w| WireState {
-                positions: w.positions.clone(),
-                state: w.internal.clone(),
-            }),
-        }
-    }
-
-    /// The warm start as the backend takes it.
-    pub fn warm_state(&self) -> Option<StrandState> {
-        self.warm.as_ref().map(|w| StrandState {
-            positions: w.positions.clone(),
-            internal: w.state.clone(),
-        })
-    }
-
-    /// The entry this problem stands for (borrowing it), with `warm` from
-    /// [`WireProblem::warm_state`].
-    pub fn entry<'a>(&'a self, warm: Option<&'a StrandState>) -> BatchEntry<'a> {
-        BatchEntry {
-            problem: preload_settle::StrandProblem {
-                strand: self.id,
-                rest: &self.rest,
-                radii: self.radii.as_deref(),
-                units_per_meter: self.units_per_meter,
-                load: self.load,
-                clamp: self.clamp,
-                pins: &self.pins,
-            },
-            warm,
-        }
-    }
 }
 
 /// The status named `label`, if it is one of [`SettleStatus`]'s.

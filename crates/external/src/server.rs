@@ -4,7 +4,7 @@
 use crate::protocol::{
     ErrorReply, HelloReply, PROTOCOL, Request, SettleReply, WireSettled, encode,
 };
-use preload_settle::{Settle, StrandState};
+use preload_settle::Settle;
 use std::io::{BufRead, Read, Write};
 
 /// The longest request line a server reads, bytes (4 GiB: a million-vertex groom's round is
@@ -126,13 +126,7 @@ pub fn serve(
                 if !greeted {
                     return Err(bad(&mut output, "a settle request before the hello".into()));
                 }
-                let warm: Vec<Option<StrandState>> =
-                    strands.iter().map(|p| p.warm_state()).collect();
-                let entries: Vec<_> = strands
-                    .iter()
-                    .zip(&warm)
-                    .map(|(p, w)| p.entry(w.as_ref()))
-                    .collect();
+                let entries: Vec<_> = strands.iter().map(|p| p.entry()).collect();
                 let results = backend.settle_batch(&entries);
                 let reply = SettleReply {
                     batch,
@@ -140,7 +134,7 @@ pub fn serve(
                     strands: strands
                         .iter()
                         .zip(results)
-                        .map(|(p, r)| WireSettled::of(p.id, r))
+                        .map(|(p, r)| WireSettled::of(p.strand, r))
                         .collect(),
                 };
                 writeln!(output, "{}", encode(&reply))?;

@@ -124,7 +124,9 @@ pub struct StrandState {
     /// Vertex positions, groom units.
     pub positions: Vec<[f64; 3]>,
     /// Internal degrees of freedom of the model (e.g. one DER twist angle per edge); opaque to
-    /// callers, meaningful only to the backend that produced them.
+    /// callers, meaningful only to the backend that produced them. `state` in the settle
+    /// protocol.
+    #[serde(rename = "state")]
     pub internal: Vec<f64>,
 }
 
@@ -331,21 +333,101 @@ pub struct BatchEntry<'a> {
     pub warm: Option<&'a StrandState>,
 }
 
-/// One strand's settle as a batch of one: the `settle_strand` of a backend whose primitive is
-/// [`Settle::settle_batch`] (an external server, a Python function).
-pub fn settle_strand_as_batch(
-    settle: &(impl Settle + ?Sized),
-    problem: &StrandProblem<'_>,
-    warm: Option<&StrandState>,
-) -> Result<StrandSettled, SettleError> {
-    let entry = BatchEntry {
-        problem: *problem,
-        warm,
-    };
-    settle
-        .settle_batch(std::slice::from_ref(&entry))
-        .pop()
-        .unwrap_or_else(|| Err(SettleError::Backend("a batch of one gave no result".into())))
+/// A [`BatchEntry`] that owns its data: what a caller keeps while its settle waits (a strand of
+/// a lock-step round) and what the settle protocol sends (its serde form is the protocol's
+/// strand problem: the strand's index is `id`, the warm start's internal state `state`).
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct OwnedProblem {
+    /// The strand's index in the caller's groom.
+    #[serde(rename = "id")]
+    pub strand: usize,
+    /// Rest positions `X`, root first, groom units.
+    pub rest: Vec<[f64; 3]>,
+    /// Length units per metre of every position (materials are SI).
+    pub units_per_meter: f64,
+    /// The root clamp.
+    pub clamp: Clamp,
+    /// Further Dirichlet pins, sorted by vertex, the root excluded.
+    pub pins: Vec<Pin>,
+    /// The load.
+    pub load: Load,
+    /// Per-vertex radii in groom units, or `None` for the material's radius.
+    pub radii: Option<Vec<f64>>,
+    /// Where to start (a state the backend returned earlier, or positions of the caller's
+    /// choosing with an empty internal state), else the rest shape.
+    pub warm: Option<StrandState>,
+}
+
+impl OwnedProblem {
+    /// An owned copy of `entry`.
+    pub fn of(entry: &BatchEntry<'_>) -> OwnedProblem {
+        let p = &entry.problem;
+        OwnedProblem {
+            strand: p.strand,
+            rest: p.rest.to_vec(),
+            units_per_meter: p.units_per_meter,
+            clamp: p.clamp,
+            pins: p.pins.to_vec(),
+            load: p.load,
+            radii: p.radii.map(<[f64]>::to_vec),
+            warm: entry.warm.cloned(),
+        }
+    }
+
+    /// The entry this problem stands for, borrowing it.
+    pub fn entry(&self) -> BatchEntry<'_> {
+        BatchEntry {
+            problem: StrandProblem {
+                strand: self.strand,
+                rest: &self.rest,
+                radii: self.radii.as_deref(),
+                units_per_meter: self.units_per_meter,
+                load: self.load,
+                clamp: self.clamp,
+                pins: &self.pins,
+            },
+            warm: self.warm.as_ref(),
+        }
+    }
+}
+
+/// A backend whose primitive is a batch of strands (an external server, a Python function):
+/// implementing this makes it a [`Settle`] driven in lock-step rounds ([`Drive::LockStep`]:
+/// one batch a round of the optimizer), a single strand's settle a batch of one.
+pub trait BatchSettle: Sync {
+    /// As [`Settle::name`].
+    fn name(&self) -> String;
+
+    /// As [`Settle::settle_batch`]: one result per entry, in entry order.
+    fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>>;
+}
+
+impl<T: BatchSettle> Settle for T {
+    fn name(&self) -> String {
+        BatchSettle::name(self)
+    }
+
+    fn settle_strand(
+        &self,
+        problem: &StrandProblem<'_>,
+        warm: Option<&StrandState>,
+    ) -> Result<StrandSettled, SettleError> {
+        let entry = BatchEntry {
+            problem: *problem,
+            warm,
+        };
+        BatchSettle::settle_batch(self, std::slice::from_ref(&entry))
+            .pop()
+            .unwrap_or_else(|| Err(SettleError::Backend("a batch of one gave no result".into())))
+    }
+
+    fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
+        BatchSettle::settle_batch(self, batch)
+    }
+
+    fn drive(&self) -> Drive {
+        Drive::LockStep
+    }
 }
 
 /// A shared backend is a backend (the same box behind an `Arc`).

@@ -10,9 +10,8 @@
 //!   for, so both drives give the same result, bit for bit, on a deterministic backend.
 
 use super::Context;
-use preload_settle::{
-    BatchEntry, Clamp, Load, SettleError, StrandProblem, StrandSettled, StrandState,
-};
+use preload_settle::{BatchEntry, OwnedProblem, SettleError, StrandSettled};
+
 use rayon::prelude::*;
 use std::future::Future;
 use std::pin::{Pin, pin};
@@ -66,7 +65,7 @@ pub(crate) fn lock_step(ctx: &Context<'_>, mut tasks: Vec<Option<Task<'_>>>) -> 
                 *task = None;
             }
         });
-        let requests: Vec<(usize, SettleRequest)> = slots
+        let requests: Vec<(usize, OwnedProblem)> = slots
             .iter()
             .enumerate()
             .filter_map(|(i, slot)| {
@@ -104,58 +103,15 @@ pub(crate) fn lock_step(ctx: &Context<'_>, mut tasks: Vec<Option<Task<'_>>>) -> 
 /// task is suspended while the batch runs) and, once the batch is back, the answer.
 #[derive(Default)]
 pub(crate) struct Slot {
-    pub request: Option<SettleRequest>,
+    pub request: Option<OwnedProblem>,
     pub answer: Option<Result<StrandSettled, SettleError>>,
-}
-
-/// An owned [`StrandProblem`] with its warm start.
-pub(crate) struct SettleRequest {
-    strand: usize,
-    rest: Vec<[f64; 3]>,
-    radii: Option<Vec<f64>>,
-    units_per_meter: f64,
-    load: Load,
-    clamp: Clamp,
-    pins: Vec<preload_settle::Pin>,
-    warm: Option<StrandState>,
-}
-
-impl SettleRequest {
-    pub fn of(problem: &StrandProblem<'_>, warm: Option<&StrandState>) -> SettleRequest {
-        SettleRequest {
-            strand: problem.strand,
-            rest: problem.rest.to_vec(),
-            radii: problem.radii.map(<[f64]>::to_vec),
-            units_per_meter: problem.units_per_meter,
-            load: problem.load,
-            clamp: problem.clamp,
-            pins: problem.pins.to_vec(),
-            warm: warm.cloned(),
-        }
-    }
-
-    /// The batch entry this request stands for.
-    pub fn entry(&self) -> BatchEntry<'_> {
-        BatchEntry {
-            problem: StrandProblem {
-                strand: self.strand,
-                rest: &self.rest,
-                radii: self.radii.as_deref(),
-                units_per_meter: self.units_per_meter,
-                load: self.load,
-                clamp: self.clamp,
-                pins: &self.pins,
-            },
-            warm: self.warm.as_ref(),
-        }
-    }
 }
 
 /// A settle of the lock-step drive: the first poll leaves the request in the strand's slot and
 /// waits; the driver runs the round's batch and puts the answer there; the next poll takes it.
 pub(super) struct LockStepSettle<'c> {
     pub slot: &'c Mutex<Slot>,
-    pub request: Option<SettleRequest>,
+    pub request: Option<OwnedProblem>,
 }
 
 impl Future for LockStepSettle<'_> {

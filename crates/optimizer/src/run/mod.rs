@@ -26,11 +26,12 @@ use crate::report::{
 };
 use crate::{PreloadError, PreloadSettings};
 use anderson::AndersonMemory;
-use lock_step::{LockStepSettle, SettleRequest};
+use lock_step::LockStepSettle;
 use pin_search::SearchState;
 use preload_math::vec3::{Vec3, distance, sub};
 use preload_settle::{
-    Clamp, Load, Pin, Settle, SettleStatus, StrandProblem, StrandSettled, StrandState,
+    BatchEntry, Clamp, Load, OwnedProblem, Pin, Settle, SettleStatus, StrandProblem, StrandSettled,
+    StrandState,
 };
 use std::sync::Mutex;
 
@@ -265,7 +266,7 @@ impl<'a> StrandRun<'a> {
             Some(slots) => {
                 LockStepSettle {
                     slot: &slots[self.strand],
-                    request: Some(SettleRequest::of(&problem, warm)),
+                    request: Some(OwnedProblem::of(&BatchEntry { problem, warm })),
                 }
                 .await?
             }
