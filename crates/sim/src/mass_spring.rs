@@ -67,10 +67,11 @@
 //!   `ℓ_t sin(κ_ref ℓ_t / 2)` (`κ_ref` the *reference curvature*,
 //!   [`DEFAULT_REFERENCE_CURVATURE`] = 20 m⁻¹) are left out: on a straight run they would only
 //!   add a stiff quartic term, and on a planar bend (no torsion to resist) only spurious
-//!   bending, which the direction springs already carry. (Earlier the test used `Λ_t`, so planar
-//!   bends got torsion springs too: at a straight goal such a spring, stretched by the chord
-//!   difference, pulls with about `GJ/ℓ²` however slight the rest bend, which made inverse
-//!   statics of a cantilever a near-discontinuous problem.) Rather than switching at the floor,
+//!   bending, which the direction springs already carry. (The test is on `Λ_φ`, not `Λ_t`:
+//!   with `Λ_t` planar bends would get torsion springs too, and at a straight goal such a
+//!   spring, stretched by the chord difference, pulls with about `GJ/ℓ²` however slight the
+//!   rest bend, which makes inverse statics of a cantilever a near-discontinuous problem.)
+//!   Rather than switching at the floor,
 //!   a spring's stiffness is faded in by a C¹ ramp of `Λ_φ` over `[floor/2, floor]` (full above
 //!   it): with a hard switch the rest data jump where a lever crosses the floor, so the force
 //!   of a goal as a function of the rest positions does too, and a Newton solve for rest
@@ -89,8 +90,8 @@
 //! about the root could never be balanced. A direction spring's force at the goal is
 //! `k (d - R d̄)` projected: linear in the rest direction, of either sign, in any direction, so
 //! every goal is the equilibrium of some rest shape. It also holds the direction of a bend, so
-//! the chain keeps the bending stiffness about straight runs that the old elements lacked (a
-//! kink after a straight run no longer swings freely about it).
+//! the chain keeps the bending stiffness about straight runs that magnitude-only elements lack
+//! (a kink after a straight run does not swing freely about it).
 //!
 //! # Limits (what a positions-only chain does not do)
 //!

@@ -1,0 +1,6 @@
+//! Every integration test of the crate in one test binary: one link for all of them.
+
+mod cli;
+mod external;
+mod guards;
+mod simulate;
