@@ -30,13 +30,7 @@ pub fn gravity_for_load_parameter(material: &Material, length: f64, beta: f64) -
 
 /// The largest distance between corresponding points of two point lists, over `length`.
 pub fn max_distance_over(a: &[[f64; 3]], b: &[[f64; 3]], length: f64) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| {
-            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-        })
-        .fold(0.0, f64::max)
-        / length
+    preload_math::vec3::largest_distance(a, b) / length
 }
 
 /// The load (gravity along -Y, full factor) that gives a strand of `length` metres the

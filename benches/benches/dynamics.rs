@@ -10,7 +10,7 @@
 //! per 1,000 vertices.
 
 use criterion::{BatchSize, Criterion, criterion_group, criterion_main};
-use preload_groom::{GenerateParams, Groom, Style, generate};
+use preload_groom::Groom;
 use preload_optimizer::{PreloadSettings, preload};
 use preload_pipeline::{BackendSpec, Config, DynamicsContext};
 use preload_settle::Load;
@@ -22,16 +22,7 @@ use std::hint::black_box;
 const WARM_FRAMES: usize = 6;
 
 fn groom() -> Groom {
-    let mut g = generate(&GenerateParams {
-        strands: 400,
-        points: 25,
-        length: 0.1,
-        seed: 11,
-        ..GenerateParams::for_style(Style::Wavy)
-    })
-    .expect("valid generator parameters");
-    g.widths = None;
-    g
+    preload_benches::wavy_10k()
 }
 
 /// 30° about the up axis in 0.5 s, from t = 0, about the origin (the scalp sphere's centre).
@@ -54,16 +45,10 @@ fn bench_frame(c: &mut Criterion) {
     let backend = BackendSpec::newton(ModelKind::Der, Material::default())
         .build()
         .expect("valid default backend");
-    let preloaded = preload(
-        &goal,
-        backend.as_ref(),
-        load,
-        &PreloadSettings::fast(),
-        None,
-        &|_| {},
-    )
-    .expect("preload runs")
-    .to_groom(&goal);
+    let settings = PreloadSettings::default();
+    let preloaded = preload(&goal, backend.as_ref(), load, &settings, None, &|_| {})
+        .expect("preload runs")
+        .to_groom(&goal);
     let mut plain = goal.clone();
     plain.rest_points = None;
     plain.pinned = None;

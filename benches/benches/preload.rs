@@ -8,7 +8,7 @@
 //! `preload run GROOM --method paper` (see the closing notes).
 
 use criterion::{Criterion, criterion_group, criterion_main};
-use preload_groom::{GenerateParams, Groom, Style, generate};
+use preload_groom::Groom;
 use preload_optimizer::{PreloadSettings, preload};
 use preload_pipeline::BackendSpec;
 use preload_settle::Load;
@@ -16,16 +16,7 @@ use preload_sim::{Material, ModelKind};
 use std::hint::black_box;
 
 fn groom() -> Groom {
-    let mut g = generate(&GenerateParams {
-        strands: 400,
-        points: 25,
-        length: 0.1,
-        seed: 11,
-        ..GenerateParams::for_style(Style::Wavy)
-    })
-    .expect("valid generator parameters");
-    g.widths = None;
-    g
+    preload_benches::wavy_10k()
 }
 
 fn bench_preload(c: &mut Criterion) {

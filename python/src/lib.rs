@@ -5,7 +5,7 @@
 //! primvars, strings), each copied once into Rust on the way in; arrays on the way out are moved
 //! into numpy without a copy (`PyArray::from_owned_array`). Every computation runs on a worker
 //! thread with the GIL released; the calling thread watches for Ctrl-C and, on it, stops the
-//! run at its next settle (every backend is wrapped in a [`Cancellable`]). A Python settle
+//! run at its next settle (every backend is wrapped by [`cancellable`]). A Python settle
 //! callable is one more batch backend ([`PySettle`], driven in lock-step rounds like an
 //! external server).
 
@@ -15,8 +15,8 @@ use preload_groom::{CurveGroup, GenerateParams, Groom, Style, UpAxis};
 use preload_optimizer::{Method, Progress};
 use preload_pipeline::{Backend, Config, PipelineError, PreloadOverrides, SimContext};
 use preload_settle::{
-    BatchEntry, BatchSettle, Drive, Pins, Settle, SettleError, SettleStatus, StrandProblem,
-    StrandReport, StrandSettled, StrandState,
+    BatchEntry, BatchSettle, Checked, Pins, ProblemCheck, Settle, SettleError, SettleStatus,
+    StrandProblem, StrandReport, StrandSettled, StrandState,
 };
 use pyo3::create_exception;
 use pyo3::exceptions::PyException;
@@ -297,40 +297,23 @@ fn generate<'py>(
 
 /// A backend whose settles fail (an error, so the run stops) once `cancel` is set: how Ctrl-C
 /// ends a run at its next settle.
-struct Cancellable<'c> {
+fn cancellable<'c>(
     inner: &'c dyn Settle,
     cancel: &'c AtomicBool,
+) -> Checked<&'c dyn Settle, impl ProblemCheck + 'c> {
+    Checked {
+        inner,
+        check: move |_: &StrandProblem<'_>| {
+            if cancel.load(Ordering::Relaxed) {
+                Err(SettleError::Backend(INTERRUPTED.into()))
+            } else {
+                Ok(())
+            }
+        },
+    }
 }
 
 const INTERRUPTED: &str = "interrupted";
-
-impl Settle for Cancellable<'_> {
-    fn name(&self) -> String {
-        self.inner.name()
-    }
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        if self.cancel.load(Ordering::Relaxed) {
-            return Err(SettleError::Backend(INTERRUPTED.into()));
-        }
-        self.inner.settle_strand(problem, warm)
-    }
-    fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
-        if self.cancel.load(Ordering::Relaxed) {
-            return vec![Err(SettleError::Backend(INTERRUPTED.into())); batch.len()];
-        }
-        self.inner.settle_batch(batch)
-    }
-    fn drive(&self) -> Drive {
-        self.inner.drive()
-    }
-    fn vertex_masses(&self, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
-        self.inner.vertex_masses(problem)
-    }
-}
 
 /// A Python callable as the closed box: called with a list of problems (one dict per strand,
 /// the fields of the settle protocol with numpy arrays), it returns one dict per strand
@@ -787,10 +770,7 @@ fn run<'py>(
         Ok(())
     };
     let cancel = AtomicBool::new(false);
-    let backend = Cancellable {
-        inner: job.ctx.backend.as_ref(),
-        cancel: &cancel,
-    };
+    let backend = cancellable(job.ctx.backend.as_ref(), &cancel);
     let map_name = map.clone();
     let outcome = interruptible(py, &cancel, &mut deliver, || -> Result<_, PipelineError> {
         let map_values = match &map_name {
@@ -856,10 +836,7 @@ fn verify<'py>(
         hold_map,
     };
     let cancel = AtomicBool::new(false);
-    let backend = Cancellable {
-        inner: job.ctx.backend.as_ref(),
-        cancel: &cancel,
-    };
+    let backend = cancellable(job.ctx.backend.as_ref(), &cancel);
     let outcome = interruptible(py, &cancel, &mut no_tick, || -> Result<_, PipelineError> {
         let physical = job.ctx.physical_view(&job.groom);
         Ok(preload_optimizer::verify_with(
@@ -885,10 +862,7 @@ fn settle<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let job = job(py, groom, overrides, settle, colliders)?;
     let cancel = AtomicBool::new(false);
-    let backend = Cancellable {
-        inner: job.ctx.backend.as_ref(),
-        cancel: &cancel,
-    };
+    let backend = cancellable(job.ctx.backend.as_ref(), &cancel);
     let pins = Pins::from_groom_flags(&job.groom);
     let outcome = interruptible(py, &cancel, &mut no_tick, || {
         backend.settle(

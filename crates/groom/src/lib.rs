@@ -27,6 +27,7 @@
 //! | `.json` | yes | yes | everything, f64 exact |
 
 mod io;
+mod scope;
 // The model's modules under their old paths, for the format code.
 pub(crate) use preload_model::{error, model, validate};
 

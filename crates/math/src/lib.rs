@@ -1,6 +1,7 @@
 //! Small shared numerics for every `preload` crate, with no dependency beyond std.
 //!
 //! - [`vec3`]: arithmetic on `[f64; 3]` (sums, products, norms, normalisation).
+//! - [`rng`]: [`rng::SplitMix64`], a deterministic generator for test vectors.
 //! - [`band_cholesky`]: [`band_cholesky::BandCholesky`], the Cholesky factorisation `A = L Lᵀ`
 //!   of a symmetric positive definite band matrix and its exact solves.
 //!
@@ -9,5 +10,6 @@
 //! on it being bitwise stable.
 
 pub mod band_cholesky;
+pub mod rng;
 pub mod shape;
 pub mod vec3;

@@ -79,6 +79,15 @@ pub fn distance(a: Vec3, b: Vec3) -> f64 {
     norm(sub(a, b))
 }
 
+/// The largest distance between corresponding points of `a` and `b` (0 for empty lists; a NaN
+/// distance is passed over, as `f64::max` does).
+pub fn largest_distance(a: &[Vec3], b: &[Vec3]) -> f64 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| distance(*p, *q))
+        .fold(0.0, f64::max)
+}
+
 /// `a / |a|` (as `scale(a, 1 / |a|)`), or `None` for a zero or non-finite vector.
 #[inline]
 pub fn normalized(a: Vec3) -> Option<Vec3> {

@@ -378,10 +378,48 @@ impl FastSettings {
 /// The word that turns a limit off in a configuration file.
 const OFF: &str = "off";
 
+/// A number of a configuration file, or the word that turns a limit off.
+enum NumberOrOff {
+    Number(f64),
+    Off,
+}
+
+/// Read a [`NumberOrOff`] from whatever the format holds (TOML and JSON integers and floats,
+/// the string `"off"`).
+fn number_or_off<'de, D: serde::Deserializer<'de>>(
+    d: D,
+    expecting: &'static str,
+) -> Result<NumberOrOff, D::Error> {
+    use serde::de;
+    struct Visitor(&'static str);
+    impl de::Visitor<'_> for Visitor {
+        type Value = NumberOrOff;
+        fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
+            f.write_str(self.0)
+        }
+        fn visit_f64<E: de::Error>(self, v: f64) -> Result<NumberOrOff, E> {
+            Ok(NumberOrOff::Number(v))
+        }
+        fn visit_i64<E: de::Error>(self, v: i64) -> Result<NumberOrOff, E> {
+            Ok(NumberOrOff::Number(v as f64))
+        }
+        fn visit_u64<E: de::Error>(self, v: u64) -> Result<NumberOrOff, E> {
+            Ok(NumberOrOff::Number(v as f64))
+        }
+        fn visit_str<E: de::Error>(self, v: &str) -> Result<NumberOrOff, E> {
+            match v {
+                OFF => Ok(NumberOrOff::Off),
+                _ => Err(E::invalid_value(de::Unexpected::Str(v), &self)),
+            }
+        }
+    }
+    d.deserialize_any(Visitor(expecting))
+}
+
 /// Serde for an `Option<usize>` written as a count or `"off"`.
 mod off_or_count {
-    use super::OFF;
-    use serde::{Deserializer, Serializer, de};
+    use super::{NumberOrOff, OFF, number_or_off};
+    use serde::{Deserializer, Serializer, de::Error};
 
     pub fn serialize<S: Serializer>(value: &Option<usize>, s: S) -> Result<S::Ok, S::Error> {
         match value {
@@ -391,38 +429,23 @@ mod off_or_count {
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<usize>, D::Error> {
-        struct Visitor;
-        impl de::Visitor<'_> for Visitor {
-            type Value = Option<usize>;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a count (a non-negative integer) or \"off\"")
+        match number_or_off(d, "a count (a non-negative integer) or \"off\"")? {
+            NumberOrOff::Off => Ok(None),
+            // Counts in configuration files are small; a fraction or a negative is not one.
+            NumberOrOff::Number(v) if v >= 0.0 && v.fract() == 0.0 && v <= 1e15 => {
+                Ok(Some(v as usize))
             }
-            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Self::Value, E> {
-                usize::try_from(v)
-                    .map(Some)
-                    .map_err(|_| E::custom(format!("{v} is too large")))
-            }
-            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Self::Value, E> {
-                u64::try_from(v)
-                    .map_err(|_| E::invalid_value(de::Unexpected::Signed(v), &self))
-                    .and_then(|v| self.visit_u64(v))
-            }
-            fn visit_str<E: de::Error>(self, v: &str) -> Result<Self::Value, E> {
-                if v == OFF {
-                    Ok(None)
-                } else {
-                    Err(E::invalid_value(de::Unexpected::Str(v), &self))
-                }
-            }
+            NumberOrOff::Number(v) => Err(D::Error::custom(format!(
+                "expected a count (a non-negative integer) or \"off\", got {v}"
+            ))),
         }
-        d.deserialize_any(Visitor)
     }
 }
 
 /// Serde for an `Option<f64>` written as a number or `"off"`.
 mod off_or_fraction {
-    use super::OFF;
-    use serde::{Deserializer, Serializer, de};
+    use super::{NumberOrOff, OFF, number_or_off};
+    use serde::{Deserializer, Serializer};
 
     pub fn serialize<S: Serializer>(value: &Option<f64>, s: S) -> Result<S::Ok, S::Error> {
         match value {
@@ -432,29 +455,9 @@ mod off_or_fraction {
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
-        struct Visitor;
-        impl de::Visitor<'_> for Visitor {
-            type Value = Option<f64>;
-            fn expecting(&self, f: &mut std::fmt::Formatter) -> std::fmt::Result {
-                f.write_str("a number or \"off\"")
-            }
-            fn visit_f64<E: de::Error>(self, v: f64) -> Result<Self::Value, E> {
-                Ok(Some(v))
-            }
-            fn visit_i64<E: de::Error>(self, v: i64) -> Result<Self::Value, E> {
-                Ok(Some(v as f64))
-            }
-            fn visit_u64<E: de::Error>(self, v: u64) -> Result<Self::Value, E> {
-                Ok(Some(v as f64))
-            }
-            fn visit_str<E: de::Error>(self, v: &str) -> Result<Self::Value, E> {
-                if v == OFF {
-                    Ok(None)
-                } else {
-                    Err(E::invalid_value(de::Unexpected::Str(v), &self))
-                }
-            }
-        }
-        d.deserialize_any(Visitor)
+        Ok(match number_or_off(d, "a number or \"off\"")? {
+            NumberOrOff::Off => None,
+            NumberOrOff::Number(v) => Some(v),
+        })
     }
 }

@@ -10,8 +10,9 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use preload_groom::Groom;
+use preload_math::vec3::largest_distance;
 use preload_settle::{Clamp, Load, Pins, SettleError, StrandProblem, StrandState};
-use preload_sim::dynamics::{Dynamics, Keyframe, Motion, PRESETS, StrandDynamics};
+use preload_sim::dynamics::{Dynamics, Keyframe, Motion, PRESETS, StepStart, StrandDynamics};
 use rayon::prelude::*;
 
 use crate::config::{BackendKind, Config};
@@ -305,13 +306,7 @@ fn median(values: &[f64]) -> f64 {
 
 /// The largest distance between corresponding points over `length`.
 fn sag_of(a: &[[f64; 3]], b: &[[f64; 3]], length: f64) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| {
-            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-        })
-        .fold(0.0, f64::max)
-        / length
+    largest_distance(a, b) / length
 }
 
 impl DynamicsContext {
@@ -439,7 +434,12 @@ impl DynamicsContext {
                     positions: goal.to_vec(),
                     internal: Vec::new(),
                 };
-                dynamics.strand(&problem, &start, &start_pose, settings)
+                dynamics.strand(&StepStart {
+                    problem: &problem,
+                    start: &start,
+                    pose: &start_pose,
+                    settings,
+                })
             })
             .collect::<Result<_, SettleError>>()?;
         let lengths: Vec<f64> = ranges

@@ -35,5 +35,5 @@ pub use error::{ConfigError, PipelineError, error_text};
 pub use figure::{SettledView, Triptych, collider_shapes, fmt_num, max_residual, residuals};
 /// The scalp motion of `preload simulate` (see [`load_motion`]).
 pub use preload_sim::dynamics::{MAX_STEP_STRETCH, Motion, PRESETS as MOTION_PRESETS};
-pub use served::Served;
+pub use served::{Served, ServedChecks, served};
 pub use settings::{Choices, PreloadOverrides};

@@ -7,31 +7,31 @@ use crate::config::{BackendKind, Config};
 use crate::error::{ConfigError, PipelineError};
 use preload_groom::Groom;
 use preload_qp::Scene;
-use preload_settle::{
-    BatchEntry, Drive, Settle, SettleError, StrandProblem, StrandSettled, StrandState,
-};
+use preload_settle::{Checked, ProblemCheck, SettleError, StrandProblem};
 
-/// An in-process backend that refuses, strand by strand, what the commands refuse up front:
-/// a load factor outside [0, 1], a physical quantity outside [`crate::PHYSICAL_RANGE`] (see
-/// [`Config::check_physical`]), a root inside a collider (see [`crate::check_roots_outside`]).
-pub struct Served {
-    inner: crate::Backend,
+/// An in-process backend that refuses, strand by strand, what the commands refuse up front
+/// (see [`ServedChecks`]).
+pub type Served = Checked<crate::Backend, ServedChecks>;
+
+/// The checks of [`Served`]: a load factor outside [0, 1], a physical quantity outside
+/// [`crate::PHYSICAL_RANGE`] (see [`Config::check_physical`]), a root inside a collider (see
+/// [`crate::check_roots_outside`]).
+pub struct ServedChecks {
     config: Config,
     scene: Scene,
 }
 
-impl Served {
-    /// `inner` (built from `config` and `scene`), checked as in-process commands check.
-    pub fn new(inner: crate::Backend, config: Config, scene: Scene) -> Served {
-        Served {
-            inner,
-            config,
-            scene,
-        }
+/// `inner` (built from `config` and `scene`), checked as in-process commands check.
+pub fn served(inner: crate::Backend, config: Config, scene: Scene) -> Served {
+    Checked {
+        inner,
+        check: ServedChecks { config, scene },
     }
+}
 
+impl ProblemCheck for ServedChecks {
     /// The in-process checks of one strand's problem.
-    pub fn check(&self, problem: &StrandProblem<'_>) -> Result<(), SettleError> {
+    fn check(&self, problem: &StrandProblem<'_>) -> Result<(), SettleError> {
         let invalid = |message: String| SettleError::InvalidInput {
             strand: problem.strand,
             vertex: None,
@@ -89,52 +89,5 @@ impl Served {
             ))),
             Err(e) => Err(invalid(e.to_string())),
         }
-    }
-}
-
-impl Settle for Served {
-    fn name(&self) -> String {
-        self.inner.name()
-    }
-
-    fn settle_strand(
-        &self,
-        problem: &StrandProblem<'_>,
-        warm: Option<&StrandState>,
-    ) -> Result<StrandSettled, SettleError> {
-        self.check(problem)?;
-        self.inner.settle_strand(problem, warm)
-    }
-
-    fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
-        // The strands that pass go to the inner backend as one batch, as they would unchecked.
-        let checks: Vec<Result<(), SettleError>> =
-            batch.iter().map(|e| self.check(&e.problem)).collect();
-        let passed: Vec<BatchEntry<'_>> = batch
-            .iter()
-            .zip(&checks)
-            .filter(|(_, c)| c.is_ok())
-            .map(|(e, _)| *e)
-            .collect();
-        let mut settled = self.inner.settle_batch(&passed).into_iter();
-        checks
-            .into_iter()
-            .map(|c| match c {
-                Ok(()) => settled.next().unwrap_or_else(|| {
-                    Err(SettleError::Backend(
-                        "the backend gave too few results".into(),
-                    ))
-                }),
-                Err(e) => Err(e),
-            })
-            .collect()
-    }
-
-    fn drive(&self) -> Drive {
-        self.inner.drive()
-    }
-
-    fn vertex_masses(&self, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
-        self.inner.vertex_masses(problem)
     }
 }

@@ -339,7 +339,12 @@ impl Shard {
             }
             Ok(())
         };
-        let residual_ok = |r: f64| r.is_finite() && r >= 0.0;
+        let check_residual = |strand: usize, residual: f64| -> Result<()> {
+            if !(residual.is_finite() && residual >= 0.0) {
+                fail!("strand {strand}: residual {residual} is not a residual");
+            }
+            Ok(())
+        };
         if let Some(result) = &self.preload {
             let report = &result.report;
             check_strand_numbers(report.strands.iter().map(|s| s.strand).collect())?;
@@ -378,13 +383,7 @@ impl Shard {
             }
             let tolerance = self.config.preload.tolerance;
             for s in &report.strands {
-                if !residual_ok(s.residual) {
-                    fail!(
-                        "strand {}: residual {} is not a residual",
-                        s.strand,
-                        s.residual
-                    );
-                }
+                check_residual(s.strand, s.residual)?;
                 if s.converged && s.residual > tolerance {
                     fail!(
                         "strand {}: reported converged with residual {} above the tolerance {}",
@@ -419,13 +418,7 @@ impl Shard {
             check_strand_numbers(report.strands.iter().map(|s| s.strand).collect())?;
             let tolerance = self.verify.as_ref().map_or(0.0, |v| v.tolerance);
             for s in &report.strands {
-                if !residual_ok(s.residual) {
-                    fail!(
-                        "strand {}: residual {} is not a residual",
-                        s.strand,
-                        s.residual
-                    );
-                }
+                check_residual(s.strand, s.residual)?;
                 if s.passed && s.residual > tolerance && s.free_residual.is_none() {
                     fail!(
                         "strand {}: reported passed with residual {} above the tolerance {}",

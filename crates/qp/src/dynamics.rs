@@ -8,10 +8,8 @@
 //! groom's rest pose and move rigidly with the scalp: the stepper solves in the scalp's frame,
 //! where they are fixed.
 
-use preload_settle::{SettleError, StrandProblem, StrandReport, StrandState};
-use preload_sim::dynamics::{
-    Dynamics, RigidTransform, StepSettings, StepSolver, StrandDynamics, StrandStepper,
-};
+use preload_settle::{SettleError, StrandReport};
+use preload_sim::dynamics::{Dynamics, StepSolver, StepStart, StrandDynamics, StrandStepper};
 use preload_sim::strand::{Iterate, StrandSystem};
 use preload_sim::{Der, MassSpring, Material, ModelKind, RodModel};
 
@@ -48,14 +46,14 @@ impl<M: RodModel> Dynamics for QpSettle<M> {
 
     fn strand<'s>(
         &'s self,
-        problem: &StrandProblem<'_>,
-        start: &StrandState,
-        pose: &RigidTransform,
-        settings: StepSettings,
+        at: &StepStart<'_>,
     ) -> Result<Box<dyn StrandDynamics + 's>, SettleError> {
-        let (strand, _) = Strand::new(self.model(), self.settings(), self.scene(), problem, None)?;
-        let solver = QpStep { qp: self, strand };
-        Ok(Box::new(StrandStepper::new(solver, start, pose, settings)?))
+        let scene = self.scene();
+        let (strand, _) = Strand::new(self.model(), self.settings(), scene, at.problem, None)?;
+        Ok(Box::new(StrandStepper::new(
+            QpStep { qp: self, strand },
+            at,
+        )?))
     }
 }
 

@@ -430,6 +430,83 @@ impl<T: BatchSettle> Settle for T {
     }
 }
 
+/// A test a problem must pass before it reaches a backend (see [`Checked`]).
+pub trait ProblemCheck: Sync {
+    /// `Ok` to settle `problem`, else the error it gets instead.
+    fn check(&self, problem: &StrandProblem<'_>) -> Result<(), SettleError>;
+}
+
+impl<F: Fn(&StrandProblem<'_>) -> Result<(), SettleError> + Sync> ProblemCheck for F {
+    fn check(&self, problem: &StrandProblem<'_>) -> Result<(), SettleError> {
+        self(problem)
+    }
+}
+
+/// A backend whose every problem is checked first: a problem `check` refuses gets its error,
+/// the others go to `inner` (a batch's as one batch, as they would unchecked). Everything
+/// else (name, drive, masses) is `inner`'s.
+pub struct Checked<S, C> {
+    /// The backend that settles what passes.
+    pub inner: S,
+    /// The test.
+    pub check: C,
+}
+
+impl<S, C> Settle for Checked<S, C>
+where
+    S: std::ops::Deref + Sync,
+    S::Target: Settle,
+    C: ProblemCheck,
+{
+    fn name(&self) -> String {
+        self.inner.name()
+    }
+
+    fn settle_strand(
+        &self,
+        problem: &StrandProblem<'_>,
+        warm: Option<&StrandState>,
+    ) -> Result<StrandSettled, SettleError> {
+        self.check.check(problem)?;
+        self.inner.settle_strand(problem, warm)
+    }
+
+    fn settle_batch(&self, batch: &[BatchEntry<'_>]) -> Vec<Result<StrandSettled, SettleError>> {
+        let checks: Vec<Result<(), SettleError>> =
+            batch.iter().map(|e| self.check.check(&e.problem)).collect();
+        let passed: Vec<BatchEntry<'_>> = batch
+            .iter()
+            .zip(&checks)
+            .filter(|(_, c)| c.is_ok())
+            .map(|(e, _)| *e)
+            .collect();
+        let mut settled = if passed.is_empty() {
+            Vec::new().into_iter()
+        } else {
+            self.inner.settle_batch(&passed).into_iter()
+        };
+        checks
+            .into_iter()
+            .map(|c| match c {
+                Ok(()) => settled.next().unwrap_or_else(|| {
+                    Err(SettleError::Backend(
+                        "the backend gave too few results".into(),
+                    ))
+                }),
+                Err(e) => Err(e),
+            })
+            .collect()
+    }
+
+    fn drive(&self) -> Drive {
+        self.inner.drive()
+    }
+
+    fn vertex_masses(&self, problem: &StrandProblem<'_>) -> Option<Vec<f64>> {
+        self.inner.vertex_masses(problem)
+    }
+}
+
 /// A shared backend is a backend (the same box behind an `Arc`).
 impl<T: Settle + Send + ?Sized> Settle for std::sync::Arc<T> {
     fn name(&self) -> String {

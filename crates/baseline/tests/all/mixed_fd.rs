@@ -238,12 +238,7 @@ fn check_settle_jacobian<M: MixedDerivatives>(
 }
 
 fn support_max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| {
-            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-        })
-        .fold(0.0, f64::max)
+    preload_math::vec3::largest_distance(a, b)
 }
 
 #[test]

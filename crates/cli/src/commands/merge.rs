@@ -3,7 +3,7 @@
 
 use crate::files::{Files, Output};
 use crate::output::{Outcome, Verbosity};
-use crate::output::{fmt_num, out, outln, write_json_atomic};
+use crate::output::{fmt_num, write_json_atomic};
 use anyhow::{Context, Result, bail};
 pub use preload_pipeline::shard::{
     FileDigest, Shard, ShardKind, StrandRange, VerifyOptions, select,
@@ -199,20 +199,12 @@ fn merge_verifies(
         .collect();
     let report = preload_optimizer::join_verify_reports(parts)?;
     write_json_atomic(&report, &args.output)?;
-    if verbosity.normal() {
-        outln!(
-            "merge  {} verify parts  ->  {} (max residual {} L)",
-            args.parts.len(),
-            args.output.display(),
-            fmt_num(report.max_residual)
-        );
-        out!(
-            "{}",
-            preload_optimizer::format_verify_summary(
-                &report,
-                if verbosity.verbose() { usize::MAX } else { 10 }
-            )
-        );
-    }
+    let title = format!(
+        "merge  {} verify parts  ->  {} (max residual {} L)",
+        args.parts.len(),
+        args.output.display(),
+        fmt_num(report.max_residual)
+    );
+    crate::commands::print_verify_summary(&title, &report, verbosity);
     Ok(Outcome::from_ok(report.passed))
 }

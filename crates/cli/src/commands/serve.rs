@@ -46,7 +46,7 @@ pub fn serve(args: &ServeArgs, verbosity: Verbosity) -> Result<Outcome> {
     let scene = preload_pipeline::collider_scene(config.settle.backend, args.colliders.as_deref())?;
     let inner = BackendSpec::from_config(&config, scene.clone()).build()?;
     // Each strand is checked as the in-process commands check a groom before any work.
-    let backend = preload_pipeline::Served::new(inner, config, scene);
+    let backend = preload_pipeline::served(inner, config, scene);
     let name = backend.name();
     if verbosity.verbose() {
         errln!(

@@ -97,15 +97,24 @@ pub fn verify(args: &VerifyArgs, verbosity: Verbosity) -> Result<Outcome> {
     } else if let Some(path) = &args.sim.report {
         write_json_atomic(&report, path)?;
     }
-    if verbosity.normal() {
-        outln!("verify  {}", args.file.display());
-        out!(
-            "{}",
-            preload_optimizer::format_verify_summary(
-                &report,
-                if verbosity.verbose() { usize::MAX } else { 10 }
-            )
-        );
-    }
+    print_verify_summary(
+        &format!("verify  {}", args.file.display()),
+        &report,
+        verbosity,
+    );
     Ok(Outcome::from_ok(report.passed))
+}
+
+/// Print `title` and the summary of a verify `report` (every strand with `-v`, else the ten
+/// most notable), unless quiet.
+pub(crate) fn print_verify_summary(
+    title: &str,
+    report: &preload_optimizer::VerifyReport,
+    verbosity: Verbosity,
+) {
+    if verbosity.normal() {
+        outln!("{title}");
+        let rows = if verbosity.verbose() { usize::MAX } else { 10 };
+        out!("{}", preload_optimizer::format_verify_summary(report, rows));
+    }
 }

@@ -64,6 +64,7 @@ use std::collections::BTreeMap;
 use crate::binary::malformed;
 use crate::error::{GroomError, Result};
 use crate::model::{CurveGroup, Groom};
+use crate::scope::Scope;
 use ogawa::{Archive, Child, Group};
 
 /// The deepest nesting of objects or compound properties read.
@@ -636,46 +637,36 @@ fn per_vertex(
 ) -> Result<Vec<f64>> {
     let curves = counts.len();
     let scope = match scope {
-        Some("con") => "constant",
-        Some("uni") => "uniform",
-        Some("var" | "vtx" | "fvr") => "vertex",
+        Some("con") => Some(Scope::Constant),
+        Some("uni") => Some(Scope::Uniform),
+        Some("var" | "vtx" | "fvr") => Some(Scope::Vertex),
         Some(other) if other != "unk" => {
             return Err(bad(format!(
                 "{object}: {what} has unknown geoScope '{other}'"
             )));
         }
-        _ if values.len() == vertices => "vertex",
-        _ if values.len() == curves => "uniform",
-        _ if values.len() == 1 => "constant",
-        _ => "unknown",
+        _ => Scope::of_len(values.len(), curves, vertices),
     };
-    let expected = match scope {
-        "constant" => 1,
-        "uniform" => curves,
-        "vertex" => vertices,
-        _ => usize::MAX,
-    };
-    if values.len() != expected {
-        return Err(bad(format!(
+    let expected = scope.map(|s| s.expected(curves, vertices));
+    match scope {
+        Some(scope) if expected == Some(values.len()) => Ok(scope.expand(values, counts, vertices)),
+        _ => Err(bad(format!(
             "{object}: {what} has {} values; {} vertices in {curves} curves{}",
             values.len(),
             vertices,
-            if expected == usize::MAX {
-                String::new()
-            } else {
-                format!(" ({scope} scope needs {expected})")
+            match (scope, expected) {
+                (Some(scope), Some(expected)) => format!(
+                    " ({} scope needs {expected})",
+                    match scope {
+                        Scope::Constant => "constant",
+                        Scope::Uniform => "uniform",
+                        Scope::Vertex => "vertex",
+                    }
+                ),
+                _ => String::new(),
             }
-        )));
+        ))),
     }
-    Ok(match scope {
-        "constant" => vec![values[0]; vertices],
-        "uniform" => counts
-            .iter()
-            .zip(values)
-            .flat_map(|(&n, v)| std::iter::repeat_n(v, n))
-            .collect(),
-        _ => values,
-    })
 }
 
 /// Read one curves object.

@@ -5,6 +5,7 @@ use super::text::*;
 use crate::binary::malformed;
 use crate::error::Result;
 use crate::model::{CurveGroup, Groom, UpAxis};
+use crate::scope::Scope;
 use openusd::sdf::{AbstractData, Path, Specifier, Value};
 use std::collections::BTreeMap;
 use std::collections::btree_map::Entry;
@@ -270,51 +271,41 @@ pub(super) fn per_vertex<T: Clone>(
     vertices: usize,
 ) -> Result<Vec<T>> {
     let curves = counts.len();
-    let interpolation = match interpolation {
-        Some(i) => i,
-        None if values.len() == vertices => "vertex",
-        None if values.len() == curves => "uniform",
-        None if values.len() == 1 => "constant",
-        None => {
-            return Err(invalid_at(
-                prim,
-                format!(
-                    "{what} has {} values but there are {vertices} vertices and {curves} curves \
-                     (and no interpolation metadata)",
-                    values.len()
-                ),
-            ));
-        }
-    };
-    let expected = match interpolation {
-        "constant" => 1,
-        "uniform" => curves,
-        "vertex" | "varying" | "faceVarying" => vertices,
-        other => {
+    let (name, scope) = match interpolation {
+        Some(name @ "constant") => (name, Scope::Constant),
+        Some(name @ "uniform") => (name, Scope::Uniform),
+        Some(name @ ("vertex" | "varying" | "faceVarying")) => (name, Scope::Vertex),
+        Some(other) => {
             return Err(invalid_at(
                 prim,
                 format!("{what} has unsupported interpolation '{other}'"),
             ));
         }
+        None => match Scope::of_len(values.len(), curves, vertices) {
+            Some(scope) => ("", scope),
+            None => {
+                return Err(invalid_at(
+                    prim,
+                    format!(
+                        "{what} has {} values but there are {vertices} vertices and {curves} \
+                         curves (and no interpolation metadata)",
+                        values.len()
+                    ),
+                ));
+            }
+        },
     };
+    let expected = scope.expected(curves, vertices);
     if values.len() != expected {
         return Err(invalid_at(
             prim,
             format!(
-                "{what} has {} values, but {interpolation} interpolation needs {expected}",
+                "{what} has {} values, but {name} interpolation needs {expected}",
                 values.len()
             ),
         ));
     }
-    Ok(match interpolation {
-        "constant" => vec![values[0].clone(); vertices],
-        "uniform" => counts
-            .iter()
-            .zip(values)
-            .flat_map(|(&n, v)| std::iter::repeat_n(v, n))
-            .collect(),
-        _ => values,
-    })
+    Ok(scope.expand(values, counts, vertices))
 }
 
 pub(super) fn read_prim(

@@ -16,14 +16,6 @@ fn expected(name: &str) -> Value {
     all[name].clone()
 }
 
-fn f64s(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
-
 /// Equal to rounding: PyAlembic composes the transform with its own order of operations (f64).
 fn close(a: f64, b: f64) -> bool {
     (a - b).abs() <= 1e-13 * a.abs().max(b.abs()).max(1.0)
@@ -40,7 +32,12 @@ fn assert_as_printed(name: &str) -> preload_groom::Groom {
         .map(|n| n.as_u64().unwrap() as usize)
         .collect();
     assert_eq!(g.curve_vertex_counts, counts, "{name}");
-    let points: Vec<Vec<f64>> = e["points"].as_array().unwrap().iter().map(f64s).collect();
+    let points: Vec<Vec<f64>> = e["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(common::f64s)
+        .collect();
     assert_eq!(points.len(), g.vertex_count(), "{name}");
     for (i, (p, q)) in g.points.iter().zip(&points).enumerate() {
         for k in 0..3 {
@@ -50,11 +47,15 @@ fn assert_as_printed(name: &str) -> preload_groom::Groom {
             );
         }
     }
-    assert_eq!(g.widths.as_ref().unwrap(), &f64s(&e["widths"]), "{name}");
+    assert_eq!(
+        g.widths.as_ref().unwrap(),
+        &common::f64s(&e["widths"]),
+        "{name}"
+    );
     let primvars = e["primvars"].as_object().unwrap();
     assert_eq!(g.primvars.len(), primvars.len(), "{name}");
     for (p, values) in primvars {
-        assert_eq!(&g.primvars[p], &f64s(values), "{name}: {p}");
+        assert_eq!(&g.primvars[p], &common::f64s(values), "{name}: {p}");
     }
     g
 }
@@ -92,7 +93,12 @@ fn two_curve_objects_under_transforms_load_as_the_writer_printed() {
     assert_eq!(g.curve_vertex_counts, counts);
     assert_eq!(g.strand_count(), 5);
     assert_eq!(g.vertex_count(), 22);
-    let points: Vec<Vec<f64>> = e["points"].as_array().unwrap().iter().map(f64s).collect();
+    let points: Vec<Vec<f64>> = e["points"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(common::f64s)
+        .collect();
     assert_eq!(points.len(), g.vertex_count());
     for (i, (p, q)) in g.points.iter().zip(&points).enumerate() {
         for k in 0..3 {
@@ -103,12 +109,12 @@ fn two_curve_objects_under_transforms_load_as_the_writer_printed() {
     // (0, 1, 0).
     assert!(close(g.points[0][1], 5.0) && close(g.points[0][2], 3.0));
     // Widths: plain in one object, indexed in the other; exact (f32 values).
-    assert_eq!(g.widths.as_ref().unwrap(), &f64s(&e["widths"]));
+    assert_eq!(g.widths.as_ref().unwrap(), &common::f64s(&e["widths"]));
     // Float attributes (vertex and uniform scope) are primvars; the int groom_group_id is not.
     let names: Vec<&String> = g.primvars.keys().collect();
     assert_eq!(names, ["groom_guide_weight", "groom_roughness"]);
     for (name, values) in e["primvars"].as_object().unwrap() {
-        assert_eq!(&g.primvars[name], &f64s(values), "{name}");
+        assert_eq!(&g.primvars[name], &common::f64s(values), "{name}");
     }
     // One group per curves object, by object path.
     let groups: Vec<(&str, usize)> = g

@@ -3,18 +3,12 @@
 use preload_groom::Groom;
 use preload_groom::usda::{Animation, write_string_animated};
 
+/// Two 3-point curves up the y axis, at x = 0 and x = 1.
 fn groom() -> Groom {
-    Groom::from_curves(
-        vec![3, 3],
-        vec![
-            [0.0, 0.0, 0.0],
-            [0.0, 1.0, 0.0],
-            [0.0, 2.0, 0.0],
-            [1.0, 0.0, 0.0],
-            [1.0, 1.0, 0.0],
-            [1.0, 2.0, 0.0],
-        ],
-    )
+    let points = (0..2)
+        .flat_map(|c| (0..3).map(move |i| [f64::from(c), f64::from(i), 0.0]))
+        .collect();
+    Groom::from_curves(vec![3, 3], points)
 }
 
 fn frames(g: &Groom) -> Vec<Vec<[f64; 3]>> {

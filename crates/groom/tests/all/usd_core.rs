@@ -66,20 +66,12 @@ fn run_script(python: &Path, args: &[&std::ffi::OsStr]) -> Value {
     serde_json::from_slice(&out.stdout).expect("check.py prints JSON")
 }
 
-fn f64s(v: &Value) -> Vec<f64> {
-    v.as_array()
-        .unwrap()
-        .iter()
-        .map(|x| x.as_f64().unwrap())
-        .collect()
-}
-
 fn vec3s(v: &Value) -> Vec<[f64; 3]> {
     v.as_array()
         .unwrap()
         .iter()
         .map(|p| {
-            let c = f64s(p);
+            let c = common::f64s(p);
             [c[0], c[1], c[2]]
         })
         .collect()
@@ -114,7 +106,7 @@ fn groom_of(file: &Value) -> Groom {
             assert_eq!(prim["widths_interpolation"], "vertex");
             g.widths
                 .get_or_insert_with(Vec::new)
-                .extend(f64s(&prim["widths"]));
+                .extend(common::f64s(&prim["widths"]));
         }
         if let Some(rest) = prim.get("rest_points") {
             assert_eq!(prim["rest_type"], "point3d[]");
@@ -136,7 +128,7 @@ fn groom_of(file: &Value) -> Groom {
             g.primvars
                 .entry(name.clone())
                 .or_default()
-                .extend(f64s(values));
+                .extend(common::f64s(values));
         }
     }
     g

@@ -3,7 +3,9 @@
 
 use preload_qp::{Collider, QpSettings, Scene, qp_dynamics};
 use preload_settle::{Clamp, Load, StrandProblem, StrandState};
-use preload_sim::dynamics::{Dynamics, Motion, RigidTransform, StepSettings, newton_dynamics};
+use preload_sim::dynamics::{
+    Dynamics, Motion, RigidTransform, StepSettings, StepStart, newton_dynamics,
+};
 use preload_sim::{Material, ModelKind, NewtonSettings};
 
 const LENGTH: f64 = 0.1;
@@ -38,7 +40,12 @@ fn run(dynamics: &dyn Dynamics) -> Vec<Vec<[f64; 3]>> {
     let h = settings.step();
     let still = Motion::preset("still", [0.0; 3], [0.0, 1.0, 0.0]).unwrap();
     let mut strand = dynamics
-        .strand(&problem, &start, &RigidTransform::identity(), settings)
+        .strand(&StepStart {
+            problem: &problem,
+            start: &start,
+            pose: &RigidTransform::identity(),
+            settings,
+        })
         .unwrap();
     (0..24)
         .map(|step| {

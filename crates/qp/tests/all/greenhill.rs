@@ -18,24 +18,16 @@ const UNITS: [f64; 3] = [1.0, 100.0, 1000.0];
 /// The discrete Greenhill load of the column, rounded down (measured 7.8329–7.8336).
 const DISCRETE_GREENHILL: f64 = 7.83;
 
-fn material(ratio: f64) -> Material {
-    Material {
-        radius: LENGTH / ratio,
-        ..Material::default()
-    }
-}
-
-fn unit(v: [f64; 3]) -> [f64; 3] {
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] / n, v[1] / n, v[2] / n]
-}
-
 /// Settle the straight column along `up` with both backends for every model, slenderness,
 /// load and unit; push every case that is wrong (or where the backends disagree) to `failures`.
 fn sweep(ratios: &[f64], betas: &[f64], up: [f64; 3], failures: &mut Vec<String>) {
     for kind in [ModelKind::Der, ModelKind::MassSpring] {
         for &ratio in ratios {
-            let m = material(ratio);
+            // Hair material of slenderness L / r = ratio.
+            let m = Material {
+                radius: LENGTH / ratio,
+                ..Material::default()
+            };
             let qp = qp_backend(kind, m, QpSettings::default(), Scene::empty());
             let newton = settle_backend(kind, m, NewtonSettings::default());
             for &beta in betas {
@@ -111,7 +103,7 @@ fn a_slender_column_off_every_axis_gets_the_newton_verdict() {
     // test (every pivot above 1e-11 |A_kk|) failed a stable straight column at L/r = 10⁵. Just
     // above the load, at qL³/EI = 7.9 and 8.0, f64 does not resolve that column's negative
     // curvature in world coordinates (see `preload-sim`'s `newton/stability.rs`): left out.
-    let up = unit([0.3, 0.9, 0.3]);
+    let up = preload_math::vec3::normalized([0.3, 0.9, 0.3]).unwrap();
     let mut failures = Vec::new();
     sweep(
         &[1e2, 1e3, 1e4],

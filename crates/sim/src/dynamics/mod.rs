@@ -60,20 +60,30 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandDynamics for StrandStepper<'a,
     }
 }
 
+/// Where a strand's time stepping starts.
+#[derive(Debug, Clone, Copy)]
+pub struct StepStart<'a> {
+    /// The strand's problem (rest shape, clamp, pins, load).
+    pub problem: &'a StrandProblem<'a>,
+    /// Its state at rest: positions in groom units, in the scalp's frame; internal DOFs empty
+    /// for their rest values.
+    pub start: &'a StrandState,
+    /// The scalp's pose.
+    pub pose: &'a RigidTransform,
+    /// The step settings.
+    pub settings: StepSettings,
+}
+
 /// A time-stepping backend: makes the stepper of each strand.
 pub trait Dynamics: Send + Sync {
     /// A short name, e.g. `newton/der`.
     fn name(&self) -> String;
 
-    /// The stepper of `problem`'s strand, at rest at `start` (positions in groom units, in the
-    /// scalp's frame; internal DOFs empty for their rest values) with the scalp at `pose`. Bad
-    /// input (problem, start, settings) is an error.
+    /// The stepper of a strand from `at` (see [`StepStart`]). Bad input (problem, start,
+    /// settings) is an error.
     fn strand<'s>(
         &'s self,
-        problem: &StrandProblem<'_>,
-        start: &StrandState,
-        pose: &RigidTransform,
-        settings: StepSettings,
+        at: &StepStart<'_>,
     ) -> Result<Box<dyn StrandDynamics + 's>, SettleError>;
 }
 
@@ -84,13 +94,12 @@ impl<M: RodModel> Dynamics for NewtonSettle<M> {
 
     fn strand<'s>(
         &'s self,
-        problem: &StrandProblem<'_>,
-        start: &StrandState,
-        pose: &RigidTransform,
-        settings: StepSettings,
+        at: &StepStart<'_>,
     ) -> Result<Box<dyn StrandDynamics + 's>, SettleError> {
-        let solver = NewtonStep::new(self, problem)?;
-        Ok(Box::new(StrandStepper::new(solver, start, pose, settings)?))
+        Ok(Box::new(StrandStepper::new(
+            NewtonStep::new(self, at.problem)?,
+            at,
+        )?))
     }
 }
 

@@ -24,9 +24,10 @@
 //! are not meant to be). Internal DOFs (DER twists) carry no inertia and are solved
 //! quasi-statically in every step.
 
-use preload_settle::{SettleError, SettleStatus, StrandProblem, StrandReport, StrandState};
+use preload_settle::{SettleError, SettleStatus, StrandProblem, StrandReport};
 use std::sync::Arc;
 
+use super::StepStart;
 use super::motion::{Motion, RigidTransform};
 use crate::band::Band;
 use crate::linsolve::ReducedPattern;
@@ -228,12 +229,8 @@ impl<'a, M: RodModel, S: StepSolver<'a, M>> StrandStepper<'a, M, S> {
     /// A stepper at the state `start` (positions in groom units, in the scalp's frame: the
     /// groom as it is at rest on the scalp; internal DOFs in the shared state layout, empty for
     /// their rest values), at rest, with the scalp at `pose`.
-    pub fn new(
-        mut solver: S,
-        start: &StrandState,
-        pose: &RigidTransform,
-        settings: StepSettings,
-    ) -> Result<StrandStepper<'a, M, S>, SettleError> {
+    pub fn new(mut solver: S, at: &StepStart<'_>) -> Result<StrandStepper<'a, M, S>, SettleError> {
+        let (start, pose, settings) = (at.start, at.pose, at.settings);
         settings.validate()?;
         let sys = solver.system();
         if start.positions.len() != sys.n_vertices {

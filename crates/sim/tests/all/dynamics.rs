@@ -2,7 +2,9 @@
 //! a preloaded cantilever held still.
 
 use preload_settle::{Clamp, Load, Settle, StrandProblem, StrandState};
-use preload_sim::dynamics::{Dynamics, Motion, RigidTransform, StepSettings};
+use preload_sim::dynamics::{
+    Dynamics, Motion, RigidTransform, StepSettings, StepStart, StrandDynamics,
+};
 use preload_sim::{Der, MassSpring, Material, NewtonSettings, NewtonSettle, RodModel};
 
 const LENGTH: f64 = 0.1;
@@ -35,6 +37,23 @@ fn still() -> Motion {
 }
 
 /// The state at `positions` with the internal DOFs at rest.
+/// The stepper of `problem`'s strand on `backend`, from `start` with the scalp at `pose`.
+fn stepper<'s>(
+    backend: &'s dyn Dynamics,
+    problem: &StrandProblem<'_>,
+    start: &StrandState,
+    pose: &RigidTransform,
+    settings: StepSettings,
+) -> Box<dyn StrandDynamics + 's> {
+    let at = StepStart {
+        problem,
+        start,
+        pose,
+        settings,
+    };
+    backend.strand(&at).expect("a valid strand and start")
+}
+
 fn at_rest(positions: &[[f64; 3]]) -> StrandState {
     StrandState {
         positions: positions.to_vec(),
@@ -78,9 +97,7 @@ fn measured_frequency(dynamics: &dyn Dynamics, n: usize, steps_per_period: f64) 
         ..Default::default()
     };
     let pose = RigidTransform::identity();
-    let mut strand = dynamics
-        .strand(&p, &at_rest(&rest), &pose, settings)
-        .unwrap();
+    let mut strand = stepper(dynamics, &p, &at_rest(&rest), &pose, settings);
     let steps = (4.5 * steps_per_period) as usize;
     let mut tip = Vec::with_capacity(steps);
     let still = still();
@@ -128,7 +145,7 @@ fn energy_never_grows<M: RodModel>(model: M) {
     let settings = StepSettings::default();
     let h = settings.step();
     let pose = RigidTransform::identity();
-    let mut strand = newton.strand(&p, &at_rest(&rest), &pose, settings).unwrap();
+    let mut strand = stepper(&newton, &p, &at_rest(&rest), &pose, settings);
     let start = strand.energies().total();
     let mut previous = start;
     let mut scale: f64 = 0.0;
@@ -167,13 +184,7 @@ fn mass_spring_energy_never_grows_without_damping() {
 
 /// The largest vertex distance between two shapes, over the strand length.
 fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| {
-            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-        })
-        .fold(0.0, f64::max)
-        / LENGTH
+    preload_math::vec3::largest_distance(a, b) / LENGTH
 }
 
 /// A preloaded cantilever (the groom is the static equilibrium of its rest shape) held still
@@ -200,12 +211,8 @@ fn preloaded_cantilever_held_still<M: RodModel>(model: M) {
     let preloaded = problem(&rest, &rest, g);
     let naive = problem(&groom, &groom, g);
     // The settled state with its internal DOFs (DER twists): the equilibrium itself.
-    let mut held = newton
-        .strand(&preloaded, &settled.state, &pose, settings)
-        .unwrap();
-    let mut own_rest = newton
-        .strand(&naive, &at_rest(&groom), &pose, settings)
-        .unwrap();
+    let mut held = stepper(&newton, &preloaded, &settled.state, &pose, settings);
+    let mut own_rest = stepper(&newton, &naive, &at_rest(&groom), &pose, settings);
     let (mut held_max, mut own_max) = (0.0f64, 0.0f64);
     let still = still();
     for step in 0..48 {
@@ -246,9 +253,7 @@ fn clamp_moves_with_the_scalp() {
     let motion = Motion::preset("turn", [0.0, 0.0, 0.0], [0.0, 1.0, 0.0]).unwrap();
     let settings = StepSettings::default();
     let h = settings.step();
-    let mut strand = newton
-        .strand(&p, &at_rest(&rest), &motion.at(0.0), settings)
-        .unwrap();
+    let mut strand = stepper(&newton, &p, &at_rest(&rest), &motion.at(0.0), settings);
     for frame in 1..=24 {
         let pose = motion.at(frame as f64 * h);
         assert!(
@@ -291,7 +296,7 @@ fn tip_series(settings: StepSettings, periods: f64) -> (Vec<f64>, f64, f64) {
         ..settings
     };
     let pose = RigidTransform::identity();
-    let mut strand = newton.strand(&p, &at_rest(&rest), &pose, settings).unwrap();
+    let mut strand = stepper(&newton, &p, &at_rest(&rest), &pose, settings);
     let still = still();
     let steps = (periods * 400.0) as usize;
     let tip = (0..steps)
@@ -393,7 +398,7 @@ fn a_failed_step_is_split_into_half_steps() {
             max_splits,
             ..Default::default()
         };
-        let mut strand = newton.strand(&p, &at_rest(&rest), &pose, settings).unwrap();
+        let mut strand = stepper(&newton, &p, &at_rest(&rest), &pose, settings);
         strand.advance(&still, 0.0, settings.step())
     };
     let unsplit = first(0);

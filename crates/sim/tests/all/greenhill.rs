@@ -50,8 +50,7 @@ fn material(ratio: f64) -> Material {
 
 /// Unit vector of `v`.
 fn unit(v: [f64; 3]) -> [f64; 3] {
-    let n = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
-    [v[0] / n, v[1] / n, v[2] / n]
+    preload_math::vec3::normalized(v).expect("a non-zero direction")
 }
 
 /// The straight column along `up` in groom units (`units` per metre) and its load at `beta`.
@@ -156,12 +155,7 @@ fn upright_columns_buckle_above_greenhill_whatever_the_slenderness_and_units() {
         let tips = sweep(kind, &SLENDERNESS, [0.0, 1.0, 0.0], &mut failures);
         check_units_invariance(kind, &tips, &mut failures);
     }
-    assert!(
-        failures.is_empty(),
-        "{} failed cases:\n{}",
-        failures.len(),
-        failures.join("\n")
-    );
+    assert_none(&failures);
 }
 
 #[test]
@@ -181,12 +175,7 @@ fn a_column_off_every_axis_gets_the_same_verdict() {
         let tips = sweep(kind, ratios, up, &mut failures);
         check_units_invariance(kind, &tips, &mut failures);
     }
-    assert!(
-        failures.is_empty(),
-        "{} failed cases:\n{}",
-        failures.len(),
-        failures.join("\n")
-    );
+    assert_none(&failures);
 }
 
 /// The exact Hessian of `model` at the straight equilibrium of the upright column of
@@ -310,4 +299,11 @@ fn the_verdict_does_not_depend_on_the_scale_of_the_hessian() {
     }
     check(Der::new);
     check(MassSpring::new);
+}
+
+/// Fail with every case in `failures`, one a line.
+fn assert_none(failures: &[String]) {
+    if !failures.is_empty() {
+        panic!("{} failed cases:\n{}", failures.len(), failures.join("\n"));
+    }
 }

@@ -46,12 +46,7 @@ fn settle_converged(settle: &dyn Settle, p: &StrandProblem<'_>) -> preload_settl
 }
 
 fn max_distance(a: &[[f64; 3]], b: &[[f64; 3]]) -> f64 {
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| {
-            ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
-        })
-        .fold(0.0, f64::max)
+    preload_math::vec3::largest_distance(a, b)
 }
 
 #[test]

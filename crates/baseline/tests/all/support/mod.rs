@@ -6,24 +6,8 @@ use preload_groom::{GenerateParams, Groom, Style, generate};
 use preload_math::vec3::{div, norm, sub};
 use preload_sim::{ClampSi, Material};
 
-/// SplitMix64: a tiny deterministic generator.
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Rng {
-        Rng(seed)
-    }
-
-    /// Uniform in [-1, 1).
-    pub fn symmetric(&mut self) -> f64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^= z >> 31;
-        (z >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-}
+/// The deterministic generator of the test vectors.
+pub use preload_math::rng::SplitMix64 as Rng;
 
 /// Stretch, bend and twist of comparable size for segments of ~0.1 m (as in the sim tests), so
 /// that no term hides the others in a relative error.

@@ -103,3 +103,12 @@ pub fn assert_invalid_at(e: &GroomError, strand: Option<usize>, vertex: Option<u
         "{e}"
     );
 }
+
+/// The numbers of a JSON array (what the fixture writers and `check.py` print).
+pub fn f64s(v: &serde_json::Value) -> Vec<f64> {
+    v.as_array()
+        .unwrap()
+        .iter()
+        .map(|x| x.as_f64().unwrap())
+        .collect()
+}

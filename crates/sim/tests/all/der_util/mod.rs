@@ -7,27 +7,8 @@
 use preload_sim::der::{DerFrames, DerRest};
 use preload_sim::{Band, ClampSi, Der, Material, RodModel};
 
-/// SplitMix64: a tiny deterministic generator (tests must not depend on a seed source).
-pub struct Rng(u64);
-
-impl Rng {
-    pub fn new(seed: u64) -> Rng {
-        Rng(seed)
-    }
-
-    pub fn next_u64(&mut self) -> u64 {
-        self.0 = self.0.wrapping_add(0x9E37_79B9_7F4A_7C15);
-        let mut z = self.0;
-        z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
-        z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
-        z ^ (z >> 31)
-    }
-
-    /// Uniform in [-1, 1).
-    pub fn symmetric(&mut self) -> f64 {
-        (self.next_u64() >> 11) as f64 / (1u64 << 52) as f64 - 1.0
-    }
-}
+/// The deterministic generator of the test vectors.
+pub use preload_math::rng::SplitMix64 as Rng;
 
 /// Stretch, bend and twist of comparable magnitude for segments of ~0.1 m: radius 0.05 m gives
 /// EA ≈ 7.9 N, EI ≈ 4.9e-3 N·m² (EI/l² ≈ 0.5 N), GJ ≈ 3.9e-3 N·m².
