@@ -10,10 +10,10 @@ use preload_sim::{Material, ModelKind, NewtonSettings};
 
 const LENGTH: f64 = 0.1;
 
+/// A horizontal strand of `n` evenly spaced vertices along x from the origin.
 fn cantilever(n: usize) -> Vec<[f64; 3]> {
-    (0..n)
-        .map(|i| [LENGTH * i as f64 / (n - 1) as f64, 0.0, 0.0])
-        .collect()
+    let spacing = LENGTH / (n - 1) as f64;
+    (0..n).map(|i| [spacing * i as f64, 0.0, 0.0]).collect()
 }
 
 /// The strand's vertices after 24 steps of a cantilever released straight under qL³/EI = 5.
