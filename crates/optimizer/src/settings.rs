@@ -166,7 +166,7 @@ pub struct FastSettings {
     /// Expert. When a pin search added at most this fraction of the strand's vertices as
     /// pins, the strand stands nearly on its own: a **ramp check** goes on from where the
     /// failed step began with the pins from before, halving the step, and drops the search's
-    /// pins where its ramp reaches the stop. In [0, 1]; `None` (`"off"`): no ramp check.
+    /// pins where its ramp reaches the stop. In (0, 1]; `None` (`"off"`): no ramp check.
     /// Default 0.25.
     #[serde(with = "off_or_fraction")]
     pub ramp_check_fraction: Option<f64>,
@@ -358,11 +358,11 @@ impl FastSettings {
             ));
         }
         if let Some(v) = self.ramp_check_fraction
-            && !(0.0..=1.0).contains(&v)
+            && !(v > 0.0 && v <= 1.0)
         {
             return Err(invalid(
                 "fast.ramp_check_fraction",
-                "must be in [0, 1] (\"off\": no ramp check)",
+                "must be in (0, 1] (\"off\": no ramp check)",
             ));
         }
         if self.ramp_check_failures == 0 {
@@ -378,9 +378,11 @@ impl FastSettings {
 /// The word that turns a limit off in a configuration file.
 const OFF: &str = "off";
 
-/// A number of a configuration file, or the word that turns a limit off.
+/// A number of a configuration file, or the word that turns a limit off. Integers stay
+/// integers, so that every count round-trips exactly.
 enum NumberOrOff {
-    Number(f64),
+    Integer(i128),
+    Float(f64),
     Off,
 }
 
@@ -398,13 +400,13 @@ fn number_or_off<'de, D: serde::Deserializer<'de>>(
             f.write_str(self.0)
         }
         fn visit_f64<E: de::Error>(self, v: f64) -> Result<NumberOrOff, E> {
-            Ok(NumberOrOff::Number(v))
+            Ok(NumberOrOff::Float(v))
         }
         fn visit_i64<E: de::Error>(self, v: i64) -> Result<NumberOrOff, E> {
-            Ok(NumberOrOff::Number(v as f64))
+            Ok(NumberOrOff::Integer(i128::from(v)))
         }
         fn visit_u64<E: de::Error>(self, v: u64) -> Result<NumberOrOff, E> {
-            Ok(NumberOrOff::Number(v as f64))
+            Ok(NumberOrOff::Integer(i128::from(v)))
         }
         fn visit_str<E: de::Error>(self, v: &str) -> Result<NumberOrOff, E> {
             match v {
@@ -429,15 +431,13 @@ mod off_or_count {
     }
 
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<usize>, D::Error> {
-        match number_or_off(d, "a count (a non-negative integer) or \"off\"")? {
+        let expected = "a count (a non-negative integer) or \"off\"";
+        match number_or_off(d, expected)? {
             NumberOrOff::Off => Ok(None),
-            // Counts in configuration files are small; a fraction or a negative is not one.
-            NumberOrOff::Number(v) if v >= 0.0 && v.fract() == 0.0 && v <= 1e15 => {
-                Ok(Some(v as usize))
-            }
-            NumberOrOff::Number(v) => Err(D::Error::custom(format!(
-                "expected a count (a non-negative integer) or \"off\", got {v}"
-            ))),
+            NumberOrOff::Integer(v) => usize::try_from(v)
+                .map(Some)
+                .map_err(|_| D::Error::custom(format!("expected {expected}, got {v}"))),
+            NumberOrOff::Float(v) => Err(D::Error::custom(format!("expected {expected}, got {v}"))),
         }
     }
 }
@@ -457,7 +457,8 @@ mod off_or_fraction {
     pub fn deserialize<'de, D: Deserializer<'de>>(d: D) -> Result<Option<f64>, D::Error> {
         Ok(match number_or_off(d, "a number or \"off\"")? {
             NumberOrOff::Off => None,
-            NumberOrOff::Number(v) => Some(v),
+            NumberOrOff::Integer(v) => Some(v as f64),
+            NumberOrOff::Float(v) => Some(v),
         })
     }
 }

@@ -261,14 +261,22 @@ impl Config {
             })?,
             None => toml::Table::new(),
         };
-        for item in overrides {
-            apply_override(&mut table, item)?;
-        }
         let origin = file
             .map(|(_, p)| p.display().to_string())
             .unwrap_or_else(|| "--set".into());
+        // A key of an earlier version is named where it was written: the file, or `--set`.
         if let Some((key, what)) = removed_key(&table) {
             return Err(ConfigError::RemovedKey { origin, key, what });
+        }
+        for item in overrides {
+            apply_override(&mut table, item)?;
+        }
+        if let Some((key, what)) = removed_key(&table) {
+            return Err(ConfigError::RemovedKey {
+                origin: "--set".into(),
+                key,
+                what,
+            });
         }
         let config: Config = toml::Value::Table(table)
             .try_into()
@@ -538,9 +546,20 @@ impl Config {
         // Lines of the printed TOML, each with the key path it sets (`None`: not a key line).
         fn keyed_lines(text: &str) -> Vec<(Option<String>, &str)> {
             let mut section = String::new();
+            // Inside a multi-line string (a `settle.command` with a line break) no line is a
+            // key or a section header.
+            let mut in_string = false;
             text.lines()
                 .map(|line| {
-                    if let Some(name) = line.strip_prefix('[').and_then(|l| l.strip_suffix(']')) {
+                    let was_in_string = in_string;
+                    if (line.matches("\"\"\"").count() + line.matches("'''").count()) % 2 == 1 {
+                        in_string = !in_string;
+                    }
+                    if was_in_string {
+                        (None, line)
+                    } else if let Some(name) =
+                        line.strip_prefix('[').and_then(|l| l.strip_suffix(']'))
+                    {
                         section = name.to_string();
                         (None, line)
                     } else if let Some((key, _)) = line.split_once(" = ") {
@@ -711,6 +730,16 @@ mod tests {
             let text = err.to_string();
             assert!(text.contains(key) && text.contains(what), "{text}");
         }
+        // The key is named where it was written.
+        let err = Config::from_text(
+            Some(("", Path::new("new.toml"))),
+            &["preload.fast.predictor=true".into()],
+        )
+        .unwrap_err();
+        assert!(err.to_string().starts_with("--set: "), "{err}");
+        let file = "[preload.fast]\npredictor = true\n";
+        let err = Config::from_text(Some((file, Path::new("old.toml"))), &[]).unwrap_err();
+        assert!(err.to_string().starts_with("old.toml: "), "{err}");
         let file = "[preload.fast]\nfall_limit = 0.8\n";
         let err = Config::from_text(Some((file, Path::new("old.toml"))), &[]).unwrap_err();
         assert_eq!(
@@ -751,6 +780,14 @@ mod tests {
         assert_eq!(
             Config::from_text(Some((&user, Path::new("u.toml"))), &[]).unwrap(),
             changed
+        );
+        // A string with line breaks that look like keys hides nothing of itself.
+        let file = "[settle]\ncommand = \"\"\"server\ntopple_limit = 0.7\n[preload.fast]\"\"\"\n";
+        let odd = Config::from_text(Some((file, Path::new("odd.toml"))), &[]).unwrap();
+        let user = odd.to_toml_user_tier();
+        assert_eq!(
+            Config::from_text(Some((&user, Path::new("u.toml"))), &[]).unwrap(),
+            odd
         );
     }
 

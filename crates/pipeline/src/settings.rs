@@ -21,7 +21,8 @@ pub struct Choices<'a> {
     /// it selects the `external` backend unless `backend` says otherwise (which is an error).
     pub settle_command: Option<&'a str>,
     /// Whether the job settles against colliders (`--colliders`): without a `backend`
-    /// choice (or a server command), they select `qp`.
+    /// choice (or a server command), they select `qp`; with `settle.backend = "external"`
+    /// configured they are an error.
     pub colliders: bool,
 }
 
@@ -43,6 +44,14 @@ impl Choices<'_> {
         } else if self.settle_command.is_some() {
             config.settle.backend = BackendKind::External;
         } else if self.colliders {
+            // A configured settle server is not dropped for the in-process QP without a word.
+            if config.settle.backend == BackendKind::External {
+                return Err(ConfigError::Conflict(
+                    "colliders are settled by the qp backend, but settle.backend is external \
+                     (a settle server handles its own colliders)"
+                        .into(),
+                ));
+            }
             config.settle.backend = BackendKind::Qp;
         }
         config.validate()?;
@@ -86,5 +95,61 @@ impl Config {
         }
         settings.validate()?;
         Ok(settings)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn choices_take_precedence_over_the_configuration_in_one_order() {
+        let set = |items: &[&str]| items.iter().map(|s| s.to_string()).collect::<Vec<_>>();
+        // Colliders select qp; a server command selects external; an explicit backend wins.
+        let overrides = set(&[]);
+        let choose = |backend, settle_command, colliders| Choices {
+            overrides: &overrides,
+            backend,
+            settle_command,
+            colliders,
+            ..Default::default()
+        };
+        assert_eq!(
+            choose(None, None, true).config().unwrap().settle.backend,
+            BackendKind::Qp
+        );
+        assert_eq!(
+            choose(None, Some("server"), false)
+                .config()
+                .unwrap()
+                .settle
+                .backend,
+            BackendKind::External
+        );
+        assert_eq!(
+            choose(Some(BackendKind::Newton), None, false)
+                .config()
+                .unwrap()
+                .settle
+                .backend,
+            BackendKind::Newton
+        );
+        let conflict = choose(Some(BackendKind::Qp), Some("server"), false).config();
+        assert!(
+            matches!(conflict, Err(ConfigError::Conflict(_))),
+            "{conflict:?}"
+        );
+        // A configured server is not dropped for colliders without a word.
+        let external = set(&["settle.backend=external", "settle.command=server"]);
+        let choices = Choices {
+            overrides: &external,
+            colliders: true,
+            ..Default::default()
+        };
+        let err = choices.config().unwrap_err();
+        assert!(
+            err.to_string().contains("settle.backend is external"),
+            "{err}"
+        );
     }
 }

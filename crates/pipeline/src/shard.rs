@@ -39,7 +39,7 @@ macro_rules! fail {
 /// The value of a shard's `format` key.
 const SHARD_FORMAT: &str = "preload-shard";
 /// The shard schema version this build reads and writes.
-const SHARD_VERSION: u32 = 2;
+const SHARD_VERSION: u32 = 3;
 
 /// A range of strand indices, `A..B`: from strand A (0-based) up to, not including, B.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]

@@ -481,20 +481,22 @@ where
             .map(|(e, _)| *e)
             .collect();
         let mut settled = if passed.is_empty() {
-            Vec::new().into_iter()
+            Vec::new()
         } else {
-            self.inner.settle_batch(&passed).into_iter()
+            self.inner.settle_batch(&passed)
         };
+        if settled.len() != passed.len() {
+            let message = format!(
+                "returned {} results for a batch of {} strands",
+                settled.len(),
+                passed.len()
+            );
+            settled = vec![Err(SettleError::Backend(message)); passed.len()];
+        }
+        let mut settled = settled.into_iter();
         checks
             .into_iter()
-            .map(|c| match c {
-                Ok(()) => settled.next().unwrap_or_else(|| {
-                    Err(SettleError::Backend(
-                        "the backend gave too few results".into(),
-                    ))
-                }),
-                Err(e) => Err(e),
-            })
+            .map(|c| c.and_then(|()| settled.next().expect("one result per passed entry")))
             .collect()
     }
 

@@ -255,7 +255,8 @@ fn a_strand_that_needs_a_ramp_but_no_pins_is_not_pinned() {
 
 #[test]
 fn ramp_check_fraction_must_be_a_fraction() {
-    for bad in [-0.1, 1.5, f64::NAN] {
+    // 0 would be a second way to say "off".
+    for bad in [-0.1, 0.0, 1.5, f64::NAN] {
         assert_refused("fast.ramp_check_fraction", |f| {
             f.ramp_check_fraction = Some(bad)
         });
