@@ -138,9 +138,9 @@ pub use deformation::{
 };
 pub use error::PreloadError;
 pub use report::{
-    COMPENSATION_PRIMVAR, InnerFailureCounts, PinKind, PreloadReport, PreloadResult, PreloadTotals,
-    Progress, SettleFailureCounts, StrandFailure, StrandOutcome, StrandPreloadReport, StrandVerify,
-    VerifyFailure, VerifyReport,
+    AttemptCost, COMPENSATION_PRIMVAR, CostByAttempt, InnerFailureCounts, PinKind, PreloadReport,
+    PreloadResult, PreloadTotals, Progress, SettleFailureCounts, StrandFailure, StrandOutcome,
+    StrandPreloadReport, StrandVerify, VerifyFailure, VerifyReport,
 };
 pub use settings::{
     FastSettings, MIN_STEP_SIZE, Method, PreloadSettings, REMOVED_KEYS, StudySwitches,

@@ -73,6 +73,53 @@ pub enum PinKind {
     Map,
 }
 
+/// Settles and their solver iterations in one kind of attempt.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct AttemptCost {
+    /// Settles.
+    pub settles: u64,
+    /// Their solver (Newton or SQP) iterations.
+    pub solver_iterations: u64,
+}
+
+impl AttemptCost {
+    fn add(&mut self, other: &AttemptCost) {
+        self.settles += other.settles;
+        self.solver_iterations += other.solver_iterations;
+    }
+}
+
+/// Where a strand's settles went, by the kind of attempt that asked for them: the trace of a
+/// run's cost (the kinds sum to `settle_calls` and `solver_iterations`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[serde(default)]
+pub struct CostByAttempt {
+    /// The paper method's damped loop.
+    pub paper: AttemptCost,
+    /// The fast method's ramp steps (accepted or rejected).
+    pub ramp: AttemptCost,
+    /// The ramp checks' steps.
+    pub ramp_check: AttemptCost,
+    /// The pin searches' quick tests.
+    pub search_test: AttemptCost,
+    /// The pin searches' polishes to the tolerance.
+    pub polish: AttemptCost,
+    /// The certificate's settles from the second start.
+    pub certificate: AttemptCost,
+}
+
+impl CostByAttempt {
+    /// Add `other`, kind by kind.
+    pub fn add(&mut self, other: &CostByAttempt) {
+        self.paper.add(&other.paper);
+        self.ramp.add(&other.ramp);
+        self.ramp_check.add(&other.ramp_check);
+        self.search_test.add(&other.search_test);
+        self.polish.add(&other.polish);
+        self.certificate.add(&other.certificate);
+    }
+}
+
 /// Counts of non-converged settle statuses, by status.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub struct SettleFailureCounts {
@@ -241,6 +288,9 @@ pub struct StrandPreloadReport {
     /// failed steps in `rejected_steps`.
     #[serde(default)]
     pub ramp_checks: u64,
+    /// Where the settles went, by the kind of attempt (see [`CostByAttempt`]).
+    #[serde(default)]
+    pub cost_by_attempt: CostByAttempt,
     /// Status of the last settle.
     pub final_status: SettleStatus,
     /// Why the strand failed (`None` unless the outcome is `Failed`).
@@ -292,6 +342,9 @@ pub struct PreloadTotals {
     pub factorizations: u64,
     /// Non-converged settles by status, all strands.
     pub settle_failures: SettleFailureCounts,
+    /// Where the settles went, by the kind of attempt, all strands.
+    #[serde(default)]
+    pub cost_by_attempt: CostByAttempt,
     /// Largest final residual over strand length.
     pub max_residual: f64,
     /// The strand with the largest final residual (`None` without strands).
@@ -331,6 +384,7 @@ impl PreloadTotals {
             t.solver_iterations += s.solver_iterations;
             t.factorizations += s.factorizations;
             t.settle_failures.add(&s.settle_failures);
+            t.cost_by_attempt.add(&s.cost_by_attempt);
             // NaN residuals (a broken strand) rank as worst.
             if t.worst_strand.is_none() || worse(s.residual, t.max_residual) {
                 t.max_residual = s.residual;

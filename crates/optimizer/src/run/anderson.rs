@@ -1,7 +1,7 @@
 //! The accelerated attempt: a safeguarded type-II Anderson iteration of the fixed-point map
 //! `G(X) = X + F⁻¹ (x_goal − S(X))` (or its form in intrinsic coordinates) at one ramp position.
 
-use super::{Attempt, Context, Evaluation, StrandRun};
+use super::{Attempt, Context, Evaluation, Phase, StrandRun};
 use crate::PreloadError;
 use crate::deformation::BodyLoad;
 use crate::report::FailureReason;
@@ -106,6 +106,12 @@ impl StrandRun<'_> {
         resume: Option<Resume>,
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
+        self.phase = match kind {
+            AttemptKind::Full => Phase::Polish,
+            AttemptKind::Ramp => Phase::Ramp,
+            AttemptKind::Check => Phase::RampCheck,
+            AttemptKind::Test => Phase::SearchTest,
+        };
         let rejection_limit = match kind {
             AttemptKind::Test => s.fast.search_rejections.min(s.growth_limit),
             AttemptKind::Full | AttemptKind::Ramp | AttemptKind::Check => s.growth_limit,

@@ -1,6 +1,6 @@
 //! The strand's certificate at the end of its run (see [`crate::certificate`]).
 
-use super::{Context, StrandRun};
+use super::{Context, Phase, StrandRun};
 use crate::report::StrandFailure;
 use preload_settle::StrandState;
 
@@ -20,6 +20,7 @@ impl StrandRun<'_> {
             return;
         }
         let t = ctx.steps();
+        self.phase = Phase::Certificate;
         let free = self.free_vertices(t);
         // The statuses the run ends with are its own, not the certificate's settles'.
         let final_status = self.final_status;

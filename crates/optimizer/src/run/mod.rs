@@ -21,8 +21,8 @@ pub(crate) use progress::ProgressState;
 
 use crate::deformation::StrandDeformation;
 use crate::report::{
-    FailureReason, InnerFailureCounts, PinKind, SettleFailureCounts, StrandFailure, StrandOutcome,
-    StrandPreloadReport,
+    CostByAttempt, FailureReason, InnerFailureCounts, PinKind, SettleFailureCounts, StrandFailure,
+    StrandOutcome, StrandPreloadReport,
 };
 use crate::{PreloadError, PreloadSettings};
 use anderson::AndersonMemory;
@@ -53,6 +53,17 @@ impl Context<'_> {
     fn steps(&self) -> f64 {
         self.settings.steps as f64
     }
+}
+
+/// The kind of attempt a settle is for (the trace of [`CostByAttempt`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Phase {
+    Paper,
+    Ramp,
+    RampCheck,
+    SearchTest,
+    Polish,
+    Certificate,
 }
 
 /// Outcome of one inner-loop attempt.
@@ -106,6 +117,9 @@ pub(crate) struct StrandRun<'a> {
     pin_searches: u64,
     search_tests: u64,
     ramp_checks: u64,
+    /// The kind of attempt the next settles are for.
+    phase: Phase,
+    cost_by_attempt: CostByAttempt,
     /// Whether the first settle of the last accelerated attempt left the free part beyond
     /// `fast.topple_limit` (see [`StrandRun::fell`]).
     toppled: bool,
@@ -162,6 +176,8 @@ impl<'a> StrandRun<'a> {
             pin_searches: 0,
             search_tests: 0,
             ramp_checks: 0,
+            phase: Phase::Paper,
+            cost_by_attempt: CostByAttempt::default(),
             toppled: false,
             test_memory: None,
             mass_shares,
@@ -275,6 +291,16 @@ impl<'a> StrandRun<'a> {
         self.settle_calls += 1;
         self.solver_iterations += u64::from(settled.report.solver_iterations);
         self.factorizations += u64::from(settled.report.factorizations);
+        let cost = match self.phase {
+            Phase::Paper => &mut self.cost_by_attempt.paper,
+            Phase::Ramp => &mut self.cost_by_attempt.ramp,
+            Phase::RampCheck => &mut self.cost_by_attempt.ramp_check,
+            Phase::SearchTest => &mut self.cost_by_attempt.search_test,
+            Phase::Polish => &mut self.cost_by_attempt.polish,
+            Phase::Certificate => &mut self.cost_by_attempt.certificate,
+        };
+        cost.settles += 1;
+        cost.solver_iterations += u64::from(settled.report.solver_iterations);
         self.settle_failures.record(settled.report.status);
         self.final_status = settled.report.status;
         let x = &settled.state.positions;
@@ -397,6 +423,7 @@ impl<'a> StrandRun<'a> {
             pin_searches: self.pin_searches,
             search_tests: self.search_tests,
             ramp_checks: self.ramp_checks,
+            cost_by_attempt: self.cost_by_attempt,
             final_status: self.final_status,
             failure: self.failure,
             consistency: self.consistency,

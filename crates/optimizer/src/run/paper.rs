@@ -1,6 +1,6 @@
 //! The paper's method: the damped inner loop `X += α F⁻¹ dx` and the step-by-step fail-safe.
 
-use super::{Attempt, Context, StrandRun};
+use super::{Attempt, Context, Phase, StrandRun};
 use crate::PreloadError;
 use crate::report::{FailureReason, StrandFailure};
 use preload_math::vec3::{add, is_finite, scale};
@@ -15,6 +15,7 @@ impl StrandRun<'_> {
         tolerance: f64,
     ) -> Result<Attempt, PreloadError> {
         let s = ctx.settings;
+        self.phase = Phase::Paper;
         let free = self.free_vertices(t);
         let mut previous = f64::INFINITY;
         let mut increases = 0;

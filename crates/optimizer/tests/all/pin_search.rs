@@ -724,3 +724,42 @@ fn a_ramp_checks_step_does_not_grow_again() {
     let check = verify(&result.to_groom(&groom), &settle.inner, gravity(), 1e-5).unwrap();
     assert!(check.passed, "{check:?}");
 }
+
+#[test]
+fn the_cost_by_attempt_kind_accounts_for_every_settle() {
+    let groom = three_lengths();
+    for settings in [PreloadSettings::paper(), search_first()] {
+        let result = run(&groom, &rising(9, None), &settings);
+        let sum = |c: &preload_optimizer::CostByAttempt| {
+            let kinds = [
+                c.paper,
+                c.ramp,
+                c.ramp_check,
+                c.search_test,
+                c.polish,
+                c.certificate,
+            ];
+            (
+                kinds.iter().map(|k| k.settles).sum::<u64>(),
+                kinds.iter().map(|k| k.solver_iterations).sum::<u64>(),
+            )
+        };
+        for r in &result.report.strands {
+            let c = &r.cost_by_attempt;
+            assert_eq!(sum(c), (r.settle_calls, r.solver_iterations), "{r:?}");
+            // One certificate settle per strand that reached it.
+            assert_eq!(c.certificate.settles, 1, "{r:?}");
+            if settings.method == preload_optimizer::Method::Paper {
+                assert_eq!(c.paper.settles + 1, r.settle_calls, "{r:?}");
+            } else {
+                assert_eq!(c.paper.settles, 0, "{r:?}");
+                assert!(c.search_test.settles > 0 && c.ramp.settles > 0, "{r:?}");
+            }
+        }
+        let t = &result.report.totals;
+        assert_eq!(
+            sum(&t.cost_by_attempt),
+            (t.settle_calls, t.solver_iterations)
+        );
+    }
+}
