@@ -1,7 +1,7 @@
 //! USD names: the prim path of a groom without groups, the primvars preload writes, the
 //! identifier rules, and the names of the result (`output.rest_name`, `output.pinned_name`).
 
-use super::read::*;
+use super::read::{field, text_of};
 use crate::error::{GroomError, Result};
 use crate::model::Groom;
 use openusd::sdf::{AbstractData, Path, Value};

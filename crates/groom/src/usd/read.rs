@@ -1,7 +1,7 @@
 //! Layer read: a layer's linear `BasisCurves` prims and their primvars into a groom.
 
-use super::names::*;
-use super::text::*;
+use super::names::{DEFAULT_PRIM_PATH, Role, invalid_at, one_per_point, role_of};
+use super::text::MAX_NESTING;
 use crate::binary::malformed;
 use crate::error::Result;
 use crate::model::{CurveGroup, Groom, UpAxis};

@@ -1,9 +1,9 @@
 //! The `.usda` text syntax: the nesting guard before the parser, the escape of UTF-8
 //! identifiers the parser cannot take, and text in and out of a layer.
 
-use super::names::*;
-use super::read::*;
-use super::write::*;
+use super::names::UsdNames;
+use super::read::decode_data;
+use super::write::{Animation, check_animation, encode_data};
 use crate::binary::malformed;
 use crate::error::{GroomError, Result};
 use crate::io::{Format, ReadOptions, check_writable, finish_read};

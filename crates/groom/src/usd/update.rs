@@ -1,9 +1,12 @@
 //! Rewriting a layer in place: only what changed in the groom is re-authored.
 
-use super::names::*;
-use super::read::*;
-use super::text::*;
-use super::write::*;
+use super::names::{
+    DEFAULT_PRIM_PATH, PINNED_PRIMVAR, REST_POINTS_PRIMVAR, UsdNames, check_primvar_names,
+    invalid_at, meters_per_unit, token,
+};
+use super::read::field;
+use super::text::decode;
+use super::write::{floats_f32, vec3f};
 use crate::binary::{check_f32_range, malformed};
 use crate::error::{GroomError, Result};
 use crate::io::check_writable;

@@ -1,7 +1,10 @@
 //! Layer write: a groom (and optionally its animation) into a layer.
 
-use super::names::*;
-use super::text::*;
+use super::names::{
+    DEFAULT_PRIM_PATH, ROLE_KEY, UsdNames, check_primvar_names, meters_per_unit, prim_elements,
+    token,
+};
+use super::text::MAX_PRIM_DEPTH;
 use crate::binary::check_f32_range;
 use crate::error::{GroomError, Result};
 use crate::io::check_writable;
