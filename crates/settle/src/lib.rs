@@ -391,6 +391,23 @@ impl OwnedProblem {
     }
 }
 
+/// `results` of a batch of `asked` entries as the batch's answer: unchanged when there is one
+/// per entry, else the error saying how many came back, for every entry (a backend that
+/// returns another count is broken as a whole).
+pub fn batch_results(
+    results: Vec<Result<StrandSettled, SettleError>>,
+    asked: usize,
+) -> Vec<Result<StrandSettled, SettleError>> {
+    if results.len() == asked {
+        return results;
+    }
+    let message = format!(
+        "returned {} results for a batch of {asked} strands",
+        results.len()
+    );
+    vec![Err(SettleError::Backend(message)); asked]
+}
+
 /// A backend whose primitive is a batch of strands (an external server, a Python function):
 /// implementing this makes it a [`Settle`] driven in lock-step rounds ([`Drive::LockStep`]:
 /// one batch a round of the optimizer), a single strand's settle a batch of one.
@@ -480,19 +497,11 @@ where
             .filter(|(_, c)| c.is_ok())
             .map(|(e, _)| *e)
             .collect();
-        let mut settled = if passed.is_empty() {
+        let settled = if passed.is_empty() {
             Vec::new()
         } else {
-            self.inner.settle_batch(&passed)
+            batch_results(self.inner.settle_batch(&passed), passed.len())
         };
-        if settled.len() != passed.len() {
-            let message = format!(
-                "returned {} results for a batch of {} strands",
-                settled.len(),
-                passed.len()
-            );
-            settled = vec![Err(SettleError::Backend(message)); passed.len()];
-        }
         let mut settled = settled.into_iter();
         checks
             .into_iter()
@@ -636,14 +645,7 @@ pub trait Settle: Sync {
                 })
             })
             .collect::<Result<Vec<_>, SettleError>>()?;
-        let settled = self.settle_batch(&batch);
-        if settled.len() != batch.len() {
-            return Err(SettleError::Backend(format!(
-                "returned {} results for a batch of {} strands",
-                settled.len(),
-                batch.len()
-            )));
-        }
+        let settled = batch_results(self.settle_batch(&batch), batch.len());
         let strands = settled.into_iter().collect::<Result<Vec<_>, _>>()?;
         Ok(Settled { strands })
     }

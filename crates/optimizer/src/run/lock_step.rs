@@ -79,17 +79,10 @@ pub(crate) fn lock_step(ctx: &Context<'_>, mut tasks: Vec<Option<Task<'_>>>) -> 
             return rounds;
         }
         let entries: Vec<BatchEntry<'_>> = requests.iter().map(|(_, r)| r.entry()).collect();
-        let mut answers = ctx.settle.settle_batch(&entries);
+        let answers =
+            preload_settle::batch_results(ctx.settle.settle_batch(&entries), entries.len());
         rounds.count += 1;
         rounds.largest = rounds.largest.max(entries.len());
-        if answers.len() != entries.len() {
-            let message = format!(
-                "returned {} results for a batch of {} strands",
-                answers.len(),
-                entries.len()
-            );
-            answers = vec![Err(SettleError::Backend(message)); entries.len()];
-        }
         for ((i, _), answer) in requests.iter().zip(answers) {
             slots[*i]
                 .lock()
