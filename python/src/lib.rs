@@ -617,8 +617,8 @@ fn job(
         colliders: colliders.is_some(),
         ..Default::default()
     };
-    let mut python = None;
-    let ctx = match settle {
+    // A name chooses a backend; a callable is the backend.
+    let callable = match settle {
         Some(s) if s.is_instance_of::<PyString>() => {
             let name: String = s.extract()?;
             choices.backend = Some(match name.as_str() {
@@ -632,8 +632,7 @@ fn job(
                     )));
                 }
             });
-            let config = choices.config().map_err(|e| input_error(&e))?;
-            start_context(py, config, colliders.as_deref(), &mut groom)?
+            None
         }
         Some(callable) => {
             if !callable.is_callable() {
@@ -646,6 +645,14 @@ fn job(
                     "colliders are for the qp backend; a settle callable handles its own",
                 ));
             }
+            Some(callable)
+        }
+        None => None,
+    };
+    let config = choices.config().map_err(|e| input_error(&e))?;
+    let mut python = None;
+    let ctx = match callable {
+        Some(callable) => {
             let name = callable
                 .getattr("__name__")
                 .and_then(|n| n.extract::<String>())
@@ -657,13 +664,9 @@ fn job(
             });
             python = Some(std::sync::Arc::clone(&backend));
             let boxed: Backend = Box::new(backend);
-            let config = choices.config().map_err(|e| input_error(&e))?;
             SimContext::with_backend(config, boxed, &mut groom)
         }
-        None => {
-            let config = choices.config().map_err(|e| input_error(&e))?;
-            start_context(py, config, colliders.as_deref(), &mut groom)?
-        }
+        None => start_context(py, config, colliders.as_deref(), &mut groom)?,
     };
     Ok(Job { ctx, groom, python })
 }
