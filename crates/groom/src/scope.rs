@@ -27,6 +27,15 @@ impl Scope {
         }
     }
 
+    /// The scope's name in messages: `constant`, `uniform` or `vertex`.
+    pub fn name(self) -> &'static str {
+        match self {
+            Scope::Constant => "constant",
+            Scope::Uniform => "uniform",
+            Scope::Vertex => "vertex",
+        }
+    }
+
     /// How many values this scope needs.
     pub fn expected(self, curves: usize, vertices: usize) -> usize {
         match self {

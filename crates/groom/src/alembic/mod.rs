@@ -655,14 +655,9 @@ fn per_vertex(
             values.len(),
             vertices,
             match (scope, expected) {
-                (Some(scope), Some(expected)) => format!(
-                    " ({} scope needs {expected})",
-                    match scope {
-                        Scope::Constant => "constant",
-                        Scope::Uniform => "uniform",
-                        Scope::Vertex => "vertex",
-                    }
-                ),
+                (Some(scope), Some(expected)) => {
+                    format!(" ({} scope needs {expected})", scope.name())
+                }
                 _ => String::new(),
             }
         ))),
