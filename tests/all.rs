@@ -5,3 +5,4 @@ mod cantilever_inverse;
 mod greenhill_failsafe;
 mod inexact_box;
 mod lock_step;
+mod positions_only_start;

@@ -62,13 +62,16 @@
 //! A [`StrandState`] stores the vertex positions (groom units) and, in
 //! [`StrandState::internal`], the model's DOF vector with the position DOFs removed, in DOF
 //! order (for DER: one twist angle per edge). A warm start must come from the same model and
-//! strand length; an empty `internal` starts the internal DOFs from the rest values. Model
+//! strand length; an empty `internal` starts the internal DOFs from the rest values, first
+//! settled at the held warm positions where they are far out of balance there and the Hessian
+//! is indefinite (`relax.rs`: a curled strand started from its groom). Model
 //! frames (DER reference frames) are rebuilt from the warm positions with
 //! [`RodModel::initial_frames`].
 
 mod fallback;
 mod iterate;
 mod pattern;
+mod relax;
 mod settings;
 mod stability;
 
@@ -79,7 +82,9 @@ pub use crate::strand::{
     STANDARD_GRAVITY, held_prefix, load_warm_start, prepare_strand_rest, rebuild_with_rest_lengths,
 };
 
-use preload_settle::{Settle, SettleError, StrandProblem, StrandSettled, StrandState};
+use preload_settle::{
+    Settle, SettleError, StrandProblem, StrandReport, StrandSettled, StrandState,
+};
 
 use crate::der::Der;
 use crate::mass_spring::MassSpring;
@@ -174,7 +179,26 @@ impl<M: RodModel> Settle for NewtonSettle<M> {
             settings: &self.settings,
             pattern,
         };
-        let (q, report) = self.iterate(&strand, q);
+        // A start of positions only whose internal DOFs are far out of balance and whose
+        // Hessian is indefinite: its internal DOFs first (see `relax.rs`); the probe's
+        // factorisation is counted.
+        let mut first = StrandReport::default();
+        let q = if warm.is_some_and(|w| w.internal.is_empty())
+            && self.internal_out_of_balance(&strand, &q)
+        {
+            first.factorizations += 1;
+            if self.positive_definite_at(&strand, &q) {
+                q
+            } else {
+                let (relaxed, report) = self.relax_internal(problem, q)?;
+                relax::add_counts(&mut first, &report);
+                relaxed
+            }
+        } else {
+            q
+        };
+        let (q, mut report) = self.iterate(&strand, q);
+        relax::add_counts(&mut report, &first);
         Ok(StrandSettled {
             state: strand.state(&q),
             report,
