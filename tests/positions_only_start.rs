@@ -9,7 +9,7 @@
 
 use preload_groom::{GenerateParams, Style, generate};
 use preload_optimizer::{PreloadSettings, StrandOutcome, verify};
-use preload_settle::{Clamp, Load, Pin, Settle, SettleStatus, StrandProblem, StrandState};
+use preload_settle::{Clamp, Load, Pin, SettleStatus, StrandProblem, StrandState};
 use preload_sim::{Material, ModelKind, NewtonSettings, settle_backend};
 use preload_tests::{max_distance_over, preload_with};
 
