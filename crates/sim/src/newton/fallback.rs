@@ -8,7 +8,36 @@ use super::iterate::Strand;
 use crate::band::Band;
 use crate::linsolve::{FactorError, LdltWorkspace, ReducedPattern};
 use crate::model::RodModel;
-use crate::strand::Iterate;
+use crate::strand::{Iterate, StrandSystem};
+
+/// What convergence asks of each free DOF's net force at the iterate a step starts from
+/// ([`StrandSystem::residual_bounds`]), computed the first time a trial point needs it: only a
+/// step whose energy change is below the energy's rounding is judged by its forces, and most
+/// iterations take none (the bounds cost about 6 % of a time step when computed at every
+/// iteration).
+pub(super) struct StepBounds<'a> {
+    hess: &'a Band,
+    tolerance: f64,
+    values: std::cell::OnceCell<Vec<f64>>,
+}
+
+impl<'a> StepBounds<'a> {
+    /// The bounds of the exact Hessian `hess` at the start of the step, to `tolerance`.
+    pub(super) fn new(hess: &'a Band, tolerance: f64) -> StepBounds<'a> {
+        StepBounds {
+            hess,
+            tolerance,
+            values: std::cell::OnceCell::new(),
+        }
+    }
+
+    /// The bounds at `q`, the iterate the step starts from (the same `q` at every call: trial
+    /// points are judged before the iterate moves).
+    fn at<M: RodModel>(&self, st: &StrandSystem<'_, M>, q: &[f64]) -> &[f64] {
+        self.values
+            .get_or_init(|| st.residual_bounds(self.hess, q, self.tolerance))
+    }
+}
 
 impl<M: RodModel> NewtonSettle<M> {
     /// Levenberg–Marquardt steps on the exact Hessian in `band` (not positive definite):
@@ -29,7 +58,7 @@ impl<M: RodModel> NewtonSettle<M> {
         sigma: &mut f64,
         rhs: &mut [f64],
         step: &mut [f64],
-        bounds: &[f64],
+        bounds: &StepBounds<'_>,
         report: &mut StrandReport,
     ) -> bool {
         let set = &self.settings;
@@ -59,7 +88,7 @@ impl<M: RodModel> NewtonSettle<M> {
             } else if predicted <= noise && actual.abs() <= noise {
                 // Below the energy's rounding: accept if the forces do not grow.
                 let _ = st.gradient(&frames, &trial, &mut trial_grad);
-                st.forces_do_not_grow(&trial_grad, &it.grad, bounds)
+                st.forces_do_not_grow(&trial_grad, &it.grad, bounds.at(st, &it.q))
             } else {
                 actual >= 1e-4 * predicted
             };
@@ -113,7 +142,7 @@ impl<M: RodModel> NewtonSettle<M> {
         step: &mut [f64],
         max_move: f64,
         max_reductions: u32,
-        bounds: &[f64],
+        bounds: &StepBounds<'_>,
         report: &mut StrandReport,
     ) -> bool {
         let cap = self.settings.max_step * st.length;
@@ -174,7 +203,7 @@ impl<M: RodModel> NewtonSettle<M> {
         step: &[f64],
         slope: f64,
         max_reductions: u32,
-        bounds: &[f64],
+        bounds: &StepBounds<'_>,
         report: &mut StrandReport,
     ) -> bool {
         let set = &self.settings;
@@ -191,7 +220,7 @@ impl<M: RodModel> NewtonSettle<M> {
             } else if (alpha * slope).abs() <= noise && e - it.energy <= noise {
                 // The energy cannot resolve this step: accept it if the forces do not grow.
                 let _ = st.gradient(&frames, &trial, &mut trial_grad);
-                st.forces_do_not_grow(&trial_grad, &it.grad, bounds)
+                st.forces_do_not_grow(&trial_grad, &it.grad, bounds.at(st, &it.q))
             } else {
                 false
             };

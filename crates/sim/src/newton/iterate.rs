@@ -5,6 +5,7 @@ use std::sync::Arc;
 
 use preload_settle::{SettleStatus, StrandReport};
 
+use super::fallback::StepBounds;
 use super::stability::{Escape, Stability};
 use super::{NewtonSettings, NewtonSettle};
 use crate::band::Band;
@@ -171,7 +172,7 @@ impl<M: RodModel> NewtonSettle<M> {
             let cap = set.max_step * st.length;
             // Where energies cannot rank two points, a step is judged by its forces, each
             // against what convergence asks of it here (see `StrandSystem::bounded_residual`).
-            let bounds = st.residual_bounds(&exact_band, &it.q, set.tolerance);
+            let bounds = StepBounds::new(&exact_band, set.tolerance);
             let cautious = set.cautious_modified_steps && !exact_pd;
             // A modified step moving a vertex by many strand lengths comes from a nearly
             // singular direction, not from the physics: do not follow it, even scaled down.
