@@ -145,6 +145,11 @@ impl<M: RodModel> StrandSystem<'_, M> {
             check.worst = check.worst.max(r);
             if r > tolerance {
                 check.within_tolerance = false;
+                // One force above its floor settles `within_floor`; the other rows' sums
+                // would not change it (they cost a band row each: most of the check).
+                if !check.within_floor {
+                    continue;
+                }
                 let lo = d.saturating_sub(bw);
                 let hi = (d + bw).min(n - 1);
                 let mut row = self.force[d].abs();
