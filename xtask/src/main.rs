@@ -3,9 +3,9 @@
 //! - `cargo xtask compare [--quick] [--sample K] [--json] [--markdown FILE]`: method × model
 //!   comparison table.
 //! - `cargo xtask snapshots`: the insta snapshot suite (with `cargo insta test` when installed).
-//! - `cargo xtask scale [--quick] [--sizes 10k,100k,1m] [--points 25,100] [--threads 1,2]
-//!   [--paper] [--timeout S] [--json] [--out FILE]`: settle and preload cost per vertex and
-//!   peak memory as grooms grow, every phase in its own child process.
+//! - `cargo xtask scale [--quick] [--styles wavy,curly] [--sizes 10k,100k,1m] [--points 25,100]
+//!   [--threads 1,2] [--paper] [--timeout S] [--json] [--out FILE]`: settle and preload cost
+//!   per vertex and peak memory as grooms grow, every phase in its own child process.
 //! - `cargo xtask fuzz --seconds N [--target NAME]`: build the cargo-fuzz targets and run each
 //!   for N seconds in turn (see `fuzz/README.md`).
 
@@ -14,7 +14,7 @@ use clap::{Parser, Subcommand};
 use std::path::PathBuf;
 use std::process::Command;
 use std::time::Duration;
-use xtask::scale::{self, Phase};
+use xtask::scale::{self, Phase, ScaleStyle};
 
 #[derive(Debug, Parser)]
 #[command(name = "cargo xtask", about = "preload workspace tasks")]
@@ -47,12 +47,15 @@ enum Task {
         #[arg(long = "model", value_name = "MODEL", value_delimiter = ',')]
         models: Vec<String>,
     },
-    /// Settle and fast-preload cost per vertex and peak memory on synthetic wavy grooms of
-    /// growing size (each phase in its own process; build with --release).
+    /// Settle and fast-preload cost per vertex and peak memory on synthetic wavy and curly
+    /// grooms of growing size (each phase in its own process; build with --release).
     Scale {
-        /// Only the 10k-vertex size (seconds).
+        /// Only the 10k-vertex size (seconds for wavy, a minute for curly).
         #[arg(long)]
         quick: bool,
+        /// Groom styles (`wavy`, `curly`; separate by commas; default both).
+        #[arg(long, value_delimiter = ',', value_name = "STYLE")]
+        styles: Vec<String>,
         /// Vertex counts (`10k`, `100k`, `1m`, or a plain count; separate by commas; default
         /// 10k,100k,1m).
         #[arg(long, value_delimiter = ',', value_name = "N")]
@@ -81,6 +84,9 @@ enum Task {
     /// runs in a child process per phase).
     #[command(hide = true)]
     ScaleCase {
+        /// `wavy` or `curly`.
+        #[arg(long)]
+        style: String,
         /// Vertices of the groom.
         #[arg(long)]
         vertices: usize,
@@ -177,6 +183,7 @@ fn main() -> Result<()> {
         }
         Task::Scale {
             quick,
+            styles,
             sizes,
             points,
             threads,
@@ -193,6 +200,14 @@ fn main() -> Result<()> {
                 sizes
                     .iter()
                     .map(|s| scale::parse_size(s))
+                    .collect::<Result<_>>()?
+            };
+            let styles = if styles.is_empty() {
+                scale::STYLES.to_vec()
+            } else {
+                styles
+                    .iter()
+                    .map(|s| ScaleStyle::parse(s))
                     .collect::<Result<_>>()?
             };
             let points = if points.is_empty() {
@@ -212,15 +227,23 @@ fn main() -> Result<()> {
             let exe = std::env::current_exe()?;
             let mut rows = Vec::new();
             let mut skipped = Vec::new();
-            for &vertices in &sizes {
-                for &p in &points {
-                    let mut methods = vec![Phase::Fast];
-                    if paper && vertices <= scale::SIZES[0] {
-                        methods.push(Phase::Paper);
-                    }
-                    for &t in &threads {
-                        let settle =
-                            match scale::run_case(&exe, vertices, p, t, Phase::Settle, timeout) {
+            for &style in &styles {
+                for &vertices in &sizes {
+                    for &p in &points {
+                        let mut methods = vec![Phase::Fast];
+                        if paper && vertices <= scale::SIZES[0] {
+                            methods.push(Phase::Paper);
+                        }
+                        for &t in &threads {
+                            let settle = match scale::run_case(
+                                &exe,
+                                style,
+                                vertices,
+                                p,
+                                t,
+                                Phase::Settle,
+                                timeout,
+                            ) {
                                 Ok(m) => m,
                                 Err(e) => {
                                     eprintln!("  {e:#}");
@@ -228,26 +251,29 @@ fn main() -> Result<()> {
                                     continue;
                                 }
                             };
-                        for &method in &methods {
-                            match scale::run_case(&exe, vertices, p, t, method, timeout) {
-                                Ok(preload) => {
-                                    if !json {
-                                        eprintln!(
-                                            "  {vertices} vertices / {p} points / {t} threads: settle {:.2} s, {} {:.2} s",
-                                            settle.wall_seconds,
-                                            method.label(),
-                                            preload.wall_seconds
-                                        );
+                            for &method in &methods {
+                                match scale::run_case(&exe, style, vertices, p, t, method, timeout)
+                                {
+                                    Ok(preload) => {
+                                        if !json {
+                                            eprintln!(
+                                                "  {} {vertices} vertices / {p} points / {t} threads: settle {:.2} s, {} {:.2} s",
+                                                style.label(),
+                                                settle.wall_seconds,
+                                                method.label(),
+                                                preload.wall_seconds
+                                            );
+                                        }
+                                        rows.push(scale::Row {
+                                            settle: settle.clone(),
+                                            preload,
+                                            parallel_efficiency: None,
+                                        });
                                     }
-                                    rows.push(scale::Row {
-                                        settle: settle.clone(),
-                                        preload,
-                                        parallel_efficiency: None,
-                                    });
-                                }
-                                Err(e) => {
-                                    eprintln!("  {e:#}");
-                                    skipped.push(format!("{e:#}"));
+                                    Err(e) => {
+                                        eprintln!("  {e:#}");
+                                        skipped.push(format!("{e:#}"));
+                                    }
                                 }
                             }
                         }
@@ -271,11 +297,17 @@ fn main() -> Result<()> {
             Ok(())
         }
         Task::ScaleCase {
+            style,
             vertices,
             points,
             phase,
         } => {
-            let m = scale::measure(vertices, points, Phase::parse(&phase)?)?;
+            let m = scale::measure(
+                ScaleStyle::parse(&style)?,
+                vertices,
+                points,
+                Phase::parse(&phase)?,
+            )?;
             println!("{}", serde_json::to_string(&m)?);
             Ok(())
         }

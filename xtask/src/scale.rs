@@ -1,8 +1,9 @@
 //! `cargo xtask scale`: what one vertex costs as grooms grow.
 //!
-//! Every case is a synthetic `wavy` groom (length 0.1 m, seed 11, the CLI's `preload generate`
-//! defaults otherwise) of a given vertex count and points per strand: the 10k / 25 case is 400
-//! strands of 25 points. Each case is run with the default configuration (DER, Newton), as the
+//! Every case is a synthetic groom of a given style, vertex count and points per strand (seed 11,
+//! the CLI's `preload generate` defaults otherwise): `wavy` (length 0.1 m, strands that stand
+//! on their own) and `curly` (upright helices of 0.2 m, the hardest groom: every strand needs
+//! fail-safe pins). The 10k / 25 case is 400 strands of 25 points. Each case is run with the default configuration (DER, Newton), as the
 //! CLI runs it, in two phases:
 //!
 //! - `settle`: one full settle of the groom from its points as rest shape (`preload settle`);
@@ -23,10 +24,42 @@ use std::path::Path;
 use std::process::{Command, Stdio};
 use std::time::{Duration, Instant};
 
-/// Strand length of every scale groom, m.
+/// Strand length of the wavy scale grooms, m.
 pub const LENGTH: f64 = 0.1;
+/// Strand length of the curly scale grooms, m.
+pub const CURLY_LENGTH: f64 = 0.2;
 /// Seed of every scale groom.
 pub const SEED: u64 = 11;
+/// The groom styles of a full run.
+pub const STYLES: [ScaleStyle; 2] = [ScaleStyle::Wavy, ScaleStyle::Curly];
+
+/// The style of a scale groom.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ScaleStyle {
+    /// `wavy`, [`LENGTH`].
+    Wavy,
+    /// `curly`, [`CURLY_LENGTH`].
+    Curly,
+}
+
+impl ScaleStyle {
+    /// The label of the command line and the table.
+    pub fn label(self) -> &'static str {
+        match self {
+            ScaleStyle::Wavy => "wavy",
+            ScaleStyle::Curly => "curly",
+        }
+    }
+
+    /// Parse a label.
+    pub fn parse(label: &str) -> Result<ScaleStyle> {
+        STYLES
+            .into_iter()
+            .find(|s| s.label() == label)
+            .with_context(|| format!("unknown scale style `{label}` (wavy or curly)"))
+    }
+}
 /// The vertex counts of a full run.
 pub const SIZES: [usize; 3] = [10_000, 100_000, 1_000_000];
 /// Points per strand of a full run.
@@ -34,15 +67,19 @@ pub const POINTS: [usize; 2] = [25, 100];
 /// `RAYON_NUM_THREADS` of a full run.
 pub const THREADS: [usize; 2] = [1, 2];
 
-/// The groom of `vertices` vertices at `points` points per strand (`vertices / points` strands,
-/// at least one): `wavy`, [`LENGTH`], seed [`SEED`].
-pub fn groom(vertices: usize, points: usize) -> Result<Groom> {
+/// The groom of `style` with `vertices` vertices at `points` points per strand
+/// (`vertices / points` strands, at least one), seed [`SEED`].
+pub fn groom(style: ScaleStyle, vertices: usize, points: usize) -> Result<Groom> {
+    let (style, length) = match style {
+        ScaleStyle::Wavy => (Style::Wavy, LENGTH),
+        ScaleStyle::Curly => (Style::Curly, CURLY_LENGTH),
+    };
     Ok(preload_groom::generate(&GenerateParams {
         strands: (vertices / points).max(1),
         points,
-        length: LENGTH,
+        length,
         seed: SEED,
-        ..GenerateParams::for_style(Style::Wavy)
+        ..GenerateParams::for_style(style)
     })?)
 }
 
@@ -80,6 +117,8 @@ impl Phase {
 /// One phase of one case, measured in its own process.
 #[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Measure {
+    /// The groom's style.
+    pub style: ScaleStyle,
     /// The phase.
     pub phase: Phase,
     /// Strands of the groom.
@@ -146,8 +185,8 @@ pub fn process_cpu_seconds() -> f64 {
 }
 
 /// Run one phase in this process (the child's side of [`run_case`]).
-pub fn measure(vertices: usize, points: usize, phase: Phase) -> Result<Measure> {
-    let mut groom = groom(vertices, points)?;
+pub fn measure(style: ScaleStyle, vertices: usize, points: usize, phase: Phase) -> Result<Measure> {
+    let mut groom = groom(style, vertices, points)?;
     let config = Config::load(None, &[])?;
     let ctx = SimContext::new(config, None, &mut groom)?;
     let threads = rayon_threads();
@@ -199,6 +238,7 @@ pub fn measure(vertices: usize, points: usize, phase: Phase) -> Result<Measure> 
     let wall_seconds = started.elapsed().as_secs_f64();
     let cpu_seconds = process_cpu_seconds() - cpu_before;
     Ok(Measure {
+        style,
         phase,
         strands: groom.strand_count(),
         vertices: groom.vertex_count(),
@@ -230,6 +270,7 @@ fn rayon_threads() -> usize {
 /// (by its process id) and returns an error saying so.
 pub fn run_case(
     exe: &Path,
+    style: ScaleStyle,
     vertices: usize,
     points: usize,
     threads: usize,
@@ -239,6 +280,8 @@ pub fn run_case(
     let mut child = Command::new(exe)
         .args([
             "scale-case",
+            "--style",
+            style.label(),
             "--vertices",
             &vertices.to_string(),
             "--points",
@@ -260,7 +303,8 @@ pub fn run_case(
             child.kill()?;
             child.wait()?;
             bail!(
-                "{vertices} vertices / {points} points / {threads} threads / {}: timed out after {:.0} s",
+                "{} {vertices} vertices / {points} points / {threads} threads / {}: timed out after {:.0} s",
+                style.label(),
                 phase.label(),
                 started.elapsed().as_secs_f64()
             );
@@ -270,7 +314,8 @@ pub fn run_case(
     let output = child.wait_with_output()?;
     if !output.status.success() {
         bail!(
-            "{vertices} vertices / {points} points / {threads} threads / {}: child failed ({})",
+            "{} {vertices} vertices / {points} points / {threads} threads / {}: child failed ({})",
+            style.label(),
             phase.label(),
             output.status
         );
@@ -314,13 +359,14 @@ impl Row {
 }
 
 /// Fill in [`Row::parallel_efficiency`] for the rows with more than one thread: the same case
-/// (vertices, points, method) on one thread, over the thread count times this row's time.
+/// (style, vertices, points, method) on one thread, over the thread count times this row's time.
 pub fn fill_efficiency(rows: &mut [Row]) {
-    let single: Vec<(usize, usize, Phase, f64)> = rows
+    let single: Vec<(ScaleStyle, usize, usize, Phase, f64)> = rows
         .iter()
         .filter(|r| r.preload.threads == 1)
         .map(|r| {
             (
+                r.preload.style,
                 r.preload.vertices,
                 r.preload.points,
                 r.preload.phase,
@@ -332,22 +378,23 @@ pub fn fill_efficiency(rows: &mut [Row]) {
         let p = &r.preload;
         r.parallel_efficiency = single
             .iter()
-            .find(|s| (s.0, s.1, s.2) == (p.vertices, p.points, p.phase))
-            .map(|s| s.3 / (p.threads as f64 * p.wall_seconds));
+            .find(|s| (s.0, s.1, s.2, s.3) == (p.style, p.vertices, p.points, p.phase))
+            .map(|s| s.4 / (p.threads as f64 * p.wall_seconds));
     }
 }
 
 /// The table as GitHub markdown.
 pub fn format_markdown(rows: &[Row]) -> String {
     let mut out = String::from(
-        "| vertices | points | strands | threads | method | settle s | preload s | preload / settle | settles | Newton its | pinned | failed | µs / vertex | CPU µs / vertex | peak RSS MB | bytes / vertex | parallel eff. |\n\
-         |---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
+        "| groom | vertices | points | strands | threads | method | settle s | preload s | preload / settle | settles | Newton its | pinned | failed | µs / vertex | CPU µs / vertex | peak RSS MB | bytes / vertex | parallel eff. |\n\
+         |---|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|\n",
     );
     for r in rows {
         let p = &r.preload;
         let _ = writeln!(
             out,
-            "| {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.1} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.0} | {} |",
+            "| {} | {} | {} | {} | {} | {} | {:.3} | {:.3} | {:.1} | {} | {} | {} | {} | {:.1} | {:.1} | {:.1} | {:.0} | {} |",
+            p.style.label(),
             p.vertices,
             p.points,
             p.strands,
@@ -405,15 +452,21 @@ mod tests {
 
     #[test]
     fn the_small_case_is_400_wavy_strands_of_25_points() {
-        let g = groom(10_000, 25).unwrap();
+        let g = groom(ScaleStyle::Wavy, 10_000, 25).unwrap();
         assert_eq!((g.strand_count(), g.vertex_count()), (400, 10_000));
-        let strands = groom(1_000_000, 100).unwrap().strand_count();
+        let strands = groom(ScaleStyle::Wavy, 1_000_000, 100)
+            .unwrap()
+            .strand_count();
         assert_eq!(strands, 10_000);
+        let curly = groom(ScaleStyle::Curly, 10_000, 25).unwrap();
+        assert_eq!(curly.vertex_count(), 10_000);
+        assert_eq!(ScaleStyle::parse("curly").unwrap(), ScaleStyle::Curly);
+        assert!(ScaleStyle::parse("frizzy").is_err());
     }
 
     #[test]
     fn a_phase_measures_in_process() {
-        let m = measure(60, 20, Phase::Settle).unwrap();
+        let m = measure(ScaleStyle::Wavy, 60, 20, Phase::Settle).unwrap();
         assert_eq!((m.strands, m.vertices, m.settles), (3, 60, 3));
         assert_eq!(m.failed_strands, 0);
         assert!(m.solver_iterations >= 3 && m.wall_seconds > 0.0);
@@ -423,6 +476,7 @@ mod tests {
     #[test]
     fn efficiency_pairs_the_one_thread_row() {
         let m = |threads, wall_seconds| Measure {
+            style: ScaleStyle::Wavy,
             phase: Phase::Fast,
             strands: 4,
             vertices: 100,
