@@ -8,7 +8,8 @@
 //! the twist relaxed at the held positions first, the whole settle takes a handful.
 
 use preload_groom::{GenerateParams, Style, generate};
-use preload_optimizer::{PreloadSettings, StrandOutcome, verify};
+use preload_optimizer::{PreloadSettings, StrandOutcome, VerifySettings, verify};
+use preload_pipeline::{Config, PreloadOverrides, SimContext};
 use preload_settle::{Clamp, Load, Pin, SettleStatus, StrandProblem, StrandState};
 use preload_sim::{Material, ModelKind, NewtonSettings, settle_backend};
 use preload_tests::{max_distance_over, preload_with};
@@ -80,4 +81,45 @@ fn a_preloaded_curl_settles_from_its_groom_in_a_few_newton_iterations() {
         sorted[sorted.len() / 2] <= 6 && sorted.iter().all(|&n| n <= 15),
         "Newton iterations per strand from the groom: {iterations:?}"
     );
+}
+
+/// A curl whose rest shape at the pin count the search found has a second equilibrium: the
+/// box settles back onto the groom from the groom, and 0.45 L away from the certificate's
+/// second start. The fail-safe pins one more vertex and certifies again, instead of failing the
+/// strand (strands 3195 and 3437 of the 100k-vertex curly scale groom, run as the CLI runs them:
+/// 5 pins and `inconsistent` before, 6 pins and certified now).
+#[test]
+fn a_bistable_curl_gets_one_more_pin_instead_of_failing() {
+    let params = GenerateParams {
+        strands: 4000,
+        points: 25,
+        seed: 11,
+        ..GenerateParams::for_style(Style::Curly)
+    };
+    let whole = generate(&params).expect("valid generator parameters");
+    for strand in [3195, 3437] {
+        let mut goal = whole.strand_subset(strand..strand + 1);
+        let config = Config::load(None, &[]).unwrap();
+        let ctx = SimContext::new(config, None, &mut goal).unwrap();
+        let settings = ctx
+            .config
+            .preload_settings(&PreloadOverrides::default())
+            .unwrap();
+        let result = ctx.preload(&goal, &settings, None, &|_| {}).unwrap();
+        let report = &result.report.strands[0];
+        assert_eq!(
+            report.outcome,
+            StrandOutcome::ConvergedWithPins,
+            "strand {strand}: {report:?}"
+        );
+        assert_eq!(
+            report.failsafe_pins,
+            vec![1, 2, 3, 4, 5, 6],
+            "strand {strand}"
+        );
+        let check = ctx
+            .verify(&result.to_groom(&goal), &VerifySettings::default())
+            .unwrap();
+        assert!(check.passed, "strand {strand}: {:?}", check.strands[0]);
+    }
 }

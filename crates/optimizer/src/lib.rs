@@ -335,5 +335,6 @@ async fn paper_run(run: &mut StrandRun<'_>, ctx: &Context<'_>) {
 async fn fast_run(run: &mut StrandRun<'_>, ctx: &Context<'_>) {
     run.fast(ctx).await;
     run.certify(ctx).await;
+    run.repin_if_bistable(ctx).await;
     ctx.progress.completed_one();
 }

@@ -218,3 +218,81 @@ impl StrandRun<'_> {
         }
     }
 }
+
+/// The smallest difference, over the strand's length, between the certificate's two answers
+/// that counts as a second equilibrium of the rest shape rather than an imprecise box: the
+/// inexact boxes of the test suite (a fixed iteration count, a loose force tolerance) land
+/// 1.6e-7 to 5e-2 L from their first answer; the bistable curls of the curly scale groom land
+/// 0.45 L away, in a shape of their own.
+const SECOND_EQUILIBRIUM: f64 = 0.1;
+
+/// At most this many fail-safe pins are added to a bistable strand (one was enough for every
+/// bistable curl seen); beyond, the strand fails as inconsistent, as it would have without.
+const MAX_BISTABLE_PINS: usize = 3;
+
+impl StrandRun<'_> {
+    /// The fast method's answer to a certificate that found the rest shape bistable: the box,
+    /// started from the second start, converged to another equilibrium at least
+    /// [`SECOND_EQUILIBRIUM`] away. The fail-safe pins one more vertex at a time (at most
+    /// [`MAX_BISTABLE_PINS`]), each count polished to the tolerance from the last converged
+    /// state and certified again, until the certificate passes. Otherwise the strand keeps its
+    /// first failure, rest shape and certificate, as it would have without this: an imprecise
+    /// box is never answered with pins.
+    ///
+    /// Measured on the curly 100k-vertex scale groom (`cargo xtask scale --styles curly`): two
+    /// of its 4,000 strands had a second equilibrium 0.45 L away at 5 pins; 6 pins certify.
+    pub(super) async fn pin_until_consistent(
+        &mut self,
+        ctx: &Context<'_>,
+    ) -> Result<(), PreloadError> {
+        let bistable = self.failure == Some(StrandFailure::Inconsistent)
+            && self.error.is_none()
+            && self.certificate_status.is_some_and(|s| s.is_converged())
+            && self.consistency.is_some_and(|d| d >= SECOND_EQUILIBRIUM);
+        if !bistable {
+            return Ok(());
+        }
+        let first = (
+            self.solve_state(),
+            self.failsafe,
+            self.consistency,
+            self.certificate_status,
+        );
+        let stop = ctx.steps();
+        let tolerance = ctx.settings.tolerance;
+        let mut from = first.0.clone();
+        // Up to every vertex but the tip pinned (one free segment, which the certificate still
+        // judges; all pinned is a failure of its own).
+        let most = (first.1 + MAX_BISTABLE_PINS).min(self.vertex_count().saturating_sub(2));
+        for pins in first.1 + 1..=most {
+            self.failure = None;
+            let converged = self
+                .pin_test(
+                    ctx,
+                    stop,
+                    tolerance,
+                    pins,
+                    PinTest::Polish,
+                    TestStart {
+                        state: &from,
+                        pins: None,
+                    },
+                )
+                .await?;
+            if !converged {
+                continue;
+            }
+            self.certify(ctx).await;
+            if self.error.is_some() || self.failure != Some(StrandFailure::Inconsistent) {
+                return Ok(());
+            }
+            from = self.solve_state();
+        }
+        self.restore_state(&first.0);
+        self.failsafe = first.1;
+        self.consistency = first.2;
+        self.certificate_status = first.3;
+        self.failure = Some(StrandFailure::Inconsistent);
+        Ok(())
+    }
+}

@@ -25,6 +25,14 @@ impl StrandRun<'_> {
         }
     }
 
+    /// Fast method, after the certificate: more fail-safe pins where it found the rest shape
+    /// bistable (see [`StrandRun::pin_until_consistent`]).
+    pub async fn repin_if_bistable(&mut self, ctx: &Context<'_>) {
+        if let Err(e) = self.pin_until_consistent(ctx).await {
+            self.error = Some(e);
+        }
+    }
+
     /// The secant predictor of the adaptive ramp: the free vertices' rest positions at `target`
     /// extrapolated from `saved_rest` at `t` and the rest shape at the accepted position before
     /// it (`previous`, if any).
