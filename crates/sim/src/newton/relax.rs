@@ -1,24 +1,23 @@
 //! The start of a settle from positions alone: the model's internal DOFs relaxed first.
 //!
 //! A warm start that brings positions but no internal DOFs (the groom itself, as `verify` and
-//! the optimizer's settles at full load start, or another start made of positions only) used
-//! to start those DOFs from their rest values. For DER that is the rest twist measured in the
-//! reference frames of the *start* positions: on a curled strand whose rest shape differs from
-//! the start (a preloaded rest under its groom) it is far from the twist the start's centreline
-//! wants, so the first iterate carries large twist torques and, through the bend–twist
-//! coupling, position forces of several strand weights on an indefinite Hessian; Newton then
-//! spends a dozen modified steps before its quadratic phase, although the equilibrium it finds
-//! lies within 1e-5 strand lengths of the start. (DER itself treats the twist as quasi-static:
-//! for a given centreline the material frame is the one in twist equilibrium.)
+//! the optimizer's settles at full load start, or another start made of positions only) starts
+//! those DOFs from their rest values. For DER that is the rest twist measured in the reference
+//! frames of the *start* positions: on a curled strand whose rest shape differs from the start
+//! (a preloaded rest under its groom) it is far from the twist the start's centreline wants, so
+//! the first iterate carries large twist torques and, through the bend–twist coupling, position
+//! forces of several strand weights on an indefinite Hessian. Newton would then spend a dozen
+//! modified steps before its quadratic phase, although the equilibrium it finds lies within
+//! 1e-5 strand lengths of the start. (DER itself treats the twist as quasi-static: for a given
+//! centreline the material frame is the one in twist equilibrium.)
 //!
 //! So where such a start's internal DOFs are far out of balance ([`INTERNAL_OUT_OF_BALANCE`])
-//! and its exact Hessian is indefinite (the symptom; elsewhere Newton's own steps do as well,
-//! and a relaxation would only add iterations: relaxing every such start costs Ratboy 25 %
-//! more Newton iterations), the internal DOFs are first settled with every
-//! position held at the start: a small
-//! problem (one twist angle per edge, the positions fixed) solved by the same Newton loop, whose
-//! iterations and factorisations the settle's report counts. The full settle then starts from
-//! the start positions with their own equilibrium twist.
+//! and its exact Hessian is indefinite, the internal DOFs are first settled with every position
+//! held at the start: a small problem (one twist angle per edge) solved by the same Newton loop,
+//! whose iterations and factorisations the settle's report counts. The full settle then starts
+//! from the start positions with their own equilibrium twist. Elsewhere Newton's own steps do as
+//! well, and a relaxation would only add iterations (relaxing every such start costs Ratboy
+//! 25 % more Newton iterations).
 
 use preload_settle::{SettleError, SettleStatus, StrandProblem, StrandReport};
 
