@@ -2,7 +2,8 @@
 
 mod artist_map;
 mod cantilever_inverse;
+mod curls;
+mod curls;
 mod greenhill_failsafe;
 mod inexact_box;
 mod lock_step;
-mod positions_only_start;

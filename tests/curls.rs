@@ -1,11 +1,6 @@
-//! A settle from positions alone (the groom, as `verify` and the optimizer's settles at full
-//! load start) on curled hair: the start's twist must not cost Newton a detour.
-//!
-//! The rest shape of a preloaded upright curl differs from its groom, so the twist the rest
-//! shape carries, measured in the groom's own frames, is far from the twist the groom's
-//! centreline wants. Started with that twist, DER's Newton spent up to 25 iterations, most of them
-//! on an indefinite Hessian, to settle a strand it ends within 1e-5 of its length from; with
-//! the twist relaxed at the held positions first, the whole settle takes a handful.
+//! Upright curls, the hardest grooms: a settle from positions alone must not cost Newton a
+//! detour through the twist, and a rest shape with a second equilibrium gets a pin instead of
+//! failing.
 
 use preload_groom::{GenerateParams, Style, generate};
 use preload_optimizer::{PreloadSettings, StrandOutcome, VerifySettings, verify};
@@ -14,6 +9,14 @@ use preload_settle::{Clamp, Load, Pin, SettleStatus, StrandProblem, StrandState}
 use preload_sim::{Material, ModelKind, NewtonSettings, settle_backend};
 use preload_tests::{max_distance_over, preload_with};
 
+/// A settle from positions alone (the groom, as `verify` and the optimizer's settles at full
+/// load start) on curled hair: the start's twist must not cost Newton a detour.
+///
+/// The rest shape of a preloaded upright curl differs from its groom, so the twist the rest
+/// shape carries, measured in the groom's own frames, is far from the twist the groom's
+/// centreline wants. Started with that twist, DER's Newton spent up to 25 iterations, most of them
+/// on an indefinite Hessian, to settle a strand it ends within 1e-5 of its length from; with
+/// the twist relaxed at the held positions first, the whole settle takes a handful.
 #[test]
 fn a_preloaded_curl_settles_from_its_groom_in_a_few_newton_iterations() {
     let params = GenerateParams {
