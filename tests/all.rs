@@ -3,7 +3,6 @@
 mod artist_map;
 mod cantilever_inverse;
 mod curls;
-mod curls;
 mod greenhill_failsafe;
 mod inexact_box;
 mod lock_step;
