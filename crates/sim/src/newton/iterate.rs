@@ -43,12 +43,6 @@ impl<'a, M: RodModel> Deref for Strand<'a, M> {
 }
 
 impl<M: RodModel> NewtonSettle<M> {
-    /// The Newton loop from `q`; returns the last iterate and the report.
-    pub(super) fn iterate(&self, st: &Strand<'_, M>, q: Vec<f64>) -> (Vec<f64>, StrandReport) {
-        let (it, report) = self.iterate_from(st, st.iterate_at(q));
-        (it.q, report)
-    }
-
     /// The Newton loop from the iterate `it` (its frames kept: a time step carries the model's
     /// frames from step to step); returns the last iterate and the report.
     pub(crate) fn iterate_from(

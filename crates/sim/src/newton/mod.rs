@@ -181,23 +181,21 @@ impl<M: RodModel> Settle for NewtonSettle<M> {
         };
         // A start of positions only whose internal DOFs are far out of balance and whose
         // Hessian is indefinite: its internal DOFs first (see `relax.rs`); the probe's
-        // factorisation is counted.
+        // factorisation is counted. The start's iterate serves the probes and the loop.
         let mut first = StrandReport::default();
-        let q = if warm.is_some_and(|w| w.internal.is_empty())
-            && self.internal_out_of_balance(&strand, &q)
+        let mut start = strand.iterate_at(q);
+        if warm.is_some_and(|w| w.internal.is_empty())
+            && self.internal_out_of_balance(&strand, &start)
         {
             first.factorizations += 1;
-            if self.positive_definite_at(&strand, &q) {
-                q
-            } else {
-                let (relaxed, report) = self.relax_internal(problem, q)?;
+            if !self.positive_definite_at(&strand, &start) {
+                let (relaxed, report) = self.relax_internal(problem, &start)?;
                 relax::add_counts(&mut first, &report);
-                relaxed
+                start = strand.iterate_at(relaxed);
             }
-        } else {
-            q
-        };
-        let (q, mut report) = self.iterate(&strand, q);
+        }
+        let (end, mut report) = self.iterate_from(&strand, start);
+        let q = end.q;
         relax::add_counts(&mut report, &first);
         Ok(StrandSettled {
             state: strand.state(&q),

@@ -26,7 +26,7 @@ use super::iterate::Strand;
 use crate::band::Band;
 use crate::linsolve::LdltWorkspace;
 use crate::model::RodModel;
-use crate::strand::StrandSystem;
+use crate::strand::{Iterate, StrandSystem};
 
 /// The residual of an internal DOF (a torque over the strand's weight times its length) above
 /// which a start of positions only has its internal DOFs relaxed first, when its Hessian is
@@ -38,23 +38,22 @@ use crate::strand::StrandSystem;
 pub(crate) const INTERNAL_OUT_OF_BALANCE: f64 = 0.1;
 
 impl<M: RodModel> NewtonSettle<M> {
-    /// Whether some free internal DOF of `q` carries a residual above
+    /// Whether some free internal DOF of the iterate `it` carries a residual above
     /// [`INTERNAL_OUT_OF_BALANCE`] (none for a model without internal DOFs, e.g. mass-spring).
-    pub(crate) fn internal_out_of_balance(&self, st: &Strand<'_, M>, q: &[f64]) -> bool {
-        if st.free.iter().all(|&d| st.is_position[d]) {
-            return false;
-        }
-        let it = st.iterate_at(q.to_vec());
+    pub(crate) fn internal_out_of_balance(
+        &self,
+        st: &Strand<'_, M>,
+        it: &Iterate<M::Frames>,
+    ) -> bool {
         st.free
             .iter()
             .filter(|&&d| !st.is_position[d])
             .any(|&d| it.grad[d].abs() > INTERNAL_OUT_OF_BALANCE * st.scale[d])
     }
 
-    /// Whether the exact Hessian at `q` factors with every pivot clearly positive.
-    pub(crate) fn positive_definite_at(&self, st: &Strand<'_, M>, q: &[f64]) -> bool {
-        let it = st.iterate_at(q.to_vec());
-        let mut band = Band::zeros(q.len(), self.model.bandwidth());
+    /// Whether the exact Hessian at the iterate `it` factors with every pivot clearly positive.
+    pub(crate) fn positive_definite_at(&self, st: &Strand<'_, M>, it: &Iterate<M::Frames>) -> bool {
+        let mut band = Band::zeros(it.q.len(), self.model.bandwidth());
         st.hessian(&it.frames, &it.q, false, &mut band);
         if !band.raw().iter().all(|v| v.is_finite()) {
             return false;
@@ -64,14 +63,16 @@ impl<M: RodModel> NewtonSettle<M> {
         matches!(ws.factor(&st.pattern, self.settings.pivot_tolerance), Ok(i) if i.is_positive_definite())
     }
 
-    /// `q` with its free internal DOFs settled for its positions held (see the module
-    /// documentation), and the report of that settle; `q` unchanged and an empty report when
-    /// the model has no free internal DOF, or when the relaxation did not reach a finite state.
+    /// The DOFs of the iterate `start` with its free internal DOFs settled for its positions
+    /// held (see the module documentation), and the report of that settle; `start`'s DOFs
+    /// unchanged and an empty report when the model has no free internal DOF, or when the
+    /// relaxation did not reach a finite state.
     pub(crate) fn relax_internal(
         &self,
         problem: &StrandProblem<'_>,
-        q: Vec<f64>,
+        start: &Iterate<M::Frames>,
     ) -> Result<(Vec<f64>, StrandReport), SettleError> {
+        let q = &start.q;
         let mut held = StrandSystem::new(&self.model, problem, false)?;
         for (fixed, &position) in held.fixed.iter_mut().zip(&held.is_position) {
             *fixed |= position;
@@ -79,7 +80,7 @@ impl<M: RodModel> NewtonSettle<M> {
         held.fixed_list = (0..q.len()).filter(|&d| held.fixed[d]).collect();
         held.free = (0..q.len()).filter(|&d| !held.fixed[d]).collect();
         if held.free.is_empty() {
-            return Ok((q, StrandReport::default()));
+            return Ok((q.clone(), StrandReport::default()));
         }
         let pattern = self
             .patterns
@@ -90,10 +91,10 @@ impl<M: RodModel> NewtonSettle<M> {
             settings: &self.settings,
             pattern,
         };
-        let (relaxed, report) = self.iterate(&strand, q.clone());
+        let (relaxed, report) = self.iterate_from(&strand, start.clone());
         let usable =
-            report.status != SettleStatus::NonFinite && relaxed.iter().all(|v| v.is_finite());
-        Ok((if usable { relaxed } else { q }, report))
+            report.status != SettleStatus::NonFinite && relaxed.q.iter().all(|v| v.is_finite());
+        Ok((if usable { relaxed.q } else { q.clone() }, report))
     }
 }
 
