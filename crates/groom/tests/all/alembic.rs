@@ -81,41 +81,17 @@ fn a_matrix_a_slanted_rotation_and_a_non_inheriting_xform_apply_as_alembic_compo
 
 #[test]
 fn two_curve_objects_under_transforms_load_as_the_writer_printed() {
-    assert_as_printed("two_objects.abc");
-    let e = expected("two_objects.abc");
-    let g = read(&dir().join("two_objects.abc")).unwrap();
-    let counts: Vec<usize> = e["counts"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(|n| n.as_u64().unwrap() as usize)
-        .collect();
-    assert_eq!(g.curve_vertex_counts, counts);
+    // Counts, points (to rounding), widths (exact: plain in one object, indexed in the other)
+    // and every primvar's values as the writer printed them.
+    let g = assert_as_printed("two_objects.abc");
     assert_eq!(g.strand_count(), 5);
     assert_eq!(g.vertex_count(), 22);
-    let points: Vec<Vec<f64>> = e["points"]
-        .as_array()
-        .unwrap()
-        .iter()
-        .map(common::f64s)
-        .collect();
-    assert_eq!(points.len(), g.vertex_count());
-    for (i, (p, q)) in g.points.iter().zip(&points).enumerate() {
-        for k in 0..3 {
-            assert!(close(p[k], q[k]), "point {i}: {p:?} vs the writer's {q:?}");
-        }
-    }
     // The transforms were applied: the first root is at (1, 5, 3), not at the authored
     // (0, 1, 0).
     assert!(close(g.points[0][1], 5.0) && close(g.points[0][2], 3.0));
-    // Widths: plain in one object, indexed in the other; exact (f32 values).
-    assert_eq!(g.widths.as_ref().unwrap(), &common::f64s(&e["widths"]));
     // Float attributes (vertex and uniform scope) are primvars; the int groom_group_id is not.
     let names: Vec<&String> = g.primvars.keys().collect();
     assert_eq!(names, ["groom_guide_weight", "groom_roughness"]);
-    for (name, values) in e["primvars"].as_object().unwrap() {
-        assert_eq!(&g.primvars[name], &common::f64s(values), "{name}");
-    }
     // One group per curves object, by object path.
     let groups: Vec<(&str, usize)> = g
         .groups
